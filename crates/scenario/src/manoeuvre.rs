@@ -1,0 +1,535 @@
+//! Manoeuvre segments and their conversion into consistent head-frame motion.
+//!
+//! Each track is a sequence of segments played one after the other; a track that ends early
+//! holds its last state (cruise, straight, flat). Longitudinal acceleration profiles are
+//! jerk-limited trapezoids; turns are clothoid-like curvature trapezoids, so `a_y = v²κ` and
+//! `r = vκ` stay consistent at every speed; lane changes and slaloms prescribe lateral
+//! acceleration and derive `r = a_y / v`, which needs the car to be moving.
+
+use std::f64::consts::PI;
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::file::VehicleSection;
+use crate::{ScenarioError, VehicleTrace, STANDARD_GRAVITY_MPS2};
+
+/// Lowest speed at which a lateral-acceleration segment can derive its yaw rate, m/s.
+const MIN_SPEED_FOR_LATERAL_MPS: f64 = 1.0;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Direction {
+    Left,
+    Right,
+}
+
+impl Direction {
+    fn sign(self) -> f64 {
+        match self {
+            Self::Left => 1.0,
+            Self::Right => -1.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum LongitudinalSegment {
+    /// Constant speed.
+    Cruise { duration_s: f64 },
+    /// A jerk-limited acceleration pulse of `accel_mps2` (negative brakes) lasting `duration_s`.
+    Accelerate {
+        accel_mps2: f64,
+        duration_s: f64,
+        #[serde(default = "default_jerk")]
+        jerk_mps3: f64,
+    },
+    /// Jerk-limited braking at `decel_mps2` (> 0) until the car stands still.
+    BrakeToStop {
+        decel_mps2: f64,
+        #[serde(default = "default_jerk")]
+        jerk_mps3: f64,
+    },
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum LateralSegment {
+    Straight {
+        duration_s: f64,
+    },
+    /// Steady turn of `radius_m`, entered and left along linear curvature ramps of `entry_s`.
+    Turn {
+        direction: Direction,
+        radius_m: f64,
+        duration_s: f64,
+        #[serde(default = "default_entry")]
+        entry_s: f64,
+    },
+    /// One full sine period of lateral acceleration that shifts the car by `offset_m`.
+    LaneChange {
+        direction: Direction,
+        offset_m: f64,
+        duration_s: f64,
+    },
+    /// Sinusoidal lateral acceleration, starting to the left.
+    Slalom {
+        amplitude_mps2: f64,
+        period_s: f64,
+        duration_s: f64,
+    },
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum VerticalSegment {
+    Flat {
+        duration_s: f64,
+    },
+    /// A raised-cosine road bump of `height_m` crossed in `duration_s`.
+    Bump {
+        height_m: f64,
+        duration_s: f64,
+    },
+}
+
+fn default_jerk() -> f64 {
+    10.0
+}
+
+fn default_entry() -> f64 {
+    1.0
+}
+
+/// Trapezoidal pulse of amplitude `amp`, length `len`, linear ramps of `ramp` at both ends.
+fn trapezoid(t: f64, amp: f64, len: f64, ramp: f64) -> f64 {
+    if t < 0.0 || t > len {
+        return 0.0;
+    }
+    let ramp = ramp.min(len / 2.0);
+    if ramp <= 0.0 {
+        return amp;
+    }
+    amp * (t / ramp).min(1.0).min((len - t) / ramp)
+}
+
+fn check_positive(path: &Path, field: &str, value: f64, fix: &str) -> Result<(), ScenarioError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(
+            path,
+            field,
+            format!("must be > 0, got {value}"),
+            fix,
+        ))
+    }
+}
+
+fn check_finite(path: &Path, field: &str, value: f64) -> Result<(), ScenarioError> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(
+            path,
+            field,
+            format!("is not a finite number ({value})"),
+            "write a plain number",
+        ))
+    }
+}
+
+/// A segment placed on the time line: starts at `t0`, lasts `len`.
+struct Placed<T> {
+    t0: f64,
+    len: f64,
+    seg: T,
+}
+
+fn place<T: Clone>(
+    segs: &[T],
+    len_of: impl Fn(&T, f64) -> f64,
+    mut speed_after: impl FnMut(&T, f64) -> f64,
+    v0: f64,
+) -> Vec<Placed<T>> {
+    let mut t = 0.0;
+    let mut v = v0;
+    segs.iter()
+        .map(|s| {
+            let len = len_of(s, v);
+            v = speed_after(s, v);
+            let p = Placed {
+                t0: t,
+                len,
+                seg: s.clone(),
+            };
+            t += len;
+            p
+        })
+        .collect()
+}
+
+/// Pulse length and effective ramp for braking from `v` at `decel` with jerk `jerk`.
+fn brake_profile(v: f64, decel: f64, jerk: f64) -> (f64, f64, f64) {
+    let ramp = decel / jerk;
+    if v >= decel * ramp {
+        // trapezoid: Δv = decel·(len − ramp)
+        (v / decel + ramp, decel, ramp)
+    } else {
+        // triangle that never reaches `decel`: Δv = peak²/jerk
+        let peak = (v * jerk).sqrt();
+        let ramp = peak / jerk;
+        (2.0 * ramp, peak, ramp)
+    }
+}
+
+fn longitudinal_accel(
+    placed: &[Placed<LongitudinalSegment>],
+    speeds_at_start: &[f64],
+    t: f64,
+) -> f64 {
+    for (p, &v) in placed.iter().zip(speeds_at_start) {
+        if t >= p.t0 && t < p.t0 + p.len {
+            let tl = t - p.t0;
+            return match p.seg {
+                LongitudinalSegment::Cruise { .. } => 0.0,
+                LongitudinalSegment::Accelerate {
+                    accel_mps2,
+                    duration_s,
+                    jerk_mps3,
+                } => trapezoid(tl, accel_mps2, duration_s, accel_mps2.abs() / jerk_mps3),
+                LongitudinalSegment::BrakeToStop {
+                    decel_mps2,
+                    jerk_mps3,
+                } => {
+                    let (len, peak, ramp) = brake_profile(v, decel_mps2, jerk_mps3);
+                    -trapezoid(tl, peak, len, ramp)
+                }
+            };
+        }
+    }
+    0.0
+}
+
+pub(crate) fn generate(
+    path: &Path,
+    v: &VehicleSection,
+    duration_s: f64,
+    ts_s: f64,
+) -> Result<VehicleTrace, ScenarioError> {
+    check_finite(path, "vehicle.initial_speed_mps", v.initial_speed_mps)?;
+    if v.initial_speed_mps < 0.0 {
+        return Err(ScenarioError::invalid(
+            path,
+            "vehicle.initial_speed_mps",
+            "is negative",
+            "speeds are forward speeds, >= 0 m/s",
+        ));
+    }
+    for (i, s) in v.longitudinal.iter().enumerate() {
+        let f = |name: &str| format!("vehicle.longitudinal[{i}].{name}");
+        match *s {
+            LongitudinalSegment::Cruise { duration_s } => check_positive(
+                path,
+                &f("duration_s"),
+                duration_s,
+                "give the segment a length in seconds",
+            )?,
+            LongitudinalSegment::Accelerate {
+                accel_mps2,
+                duration_s,
+                jerk_mps3,
+            } => {
+                check_finite(path, &f("accel_mps2"), accel_mps2)?;
+                check_positive(
+                    path,
+                    &f("duration_s"),
+                    duration_s,
+                    "give the segment a length in seconds",
+                )?;
+                check_positive(
+                    path,
+                    &f("jerk_mps3"),
+                    jerk_mps3,
+                    "jerk limits are positive, e.g. 10 m/s³",
+                )?;
+            }
+            LongitudinalSegment::BrakeToStop {
+                decel_mps2,
+                jerk_mps3,
+            } => {
+                check_positive(
+                    path,
+                    &f("decel_mps2"),
+                    decel_mps2,
+                    "deceleration is a positive magnitude, e.g. 3 m/s²",
+                )?;
+                check_positive(
+                    path,
+                    &f("jerk_mps3"),
+                    jerk_mps3,
+                    "jerk limits are positive, e.g. 10 m/s³",
+                )?;
+            }
+        }
+    }
+    for (i, s) in v.lateral.iter().enumerate() {
+        let f = |name: &str| format!("vehicle.lateral[{i}].{name}");
+        match *s {
+            LateralSegment::Straight { duration_s } => check_positive(
+                path,
+                &f("duration_s"),
+                duration_s,
+                "give the segment a length in seconds",
+            )?,
+            LateralSegment::Turn {
+                radius_m,
+                duration_s,
+                entry_s,
+                ..
+            } => {
+                check_positive(
+                    path,
+                    &f("radius_m"),
+                    radius_m,
+                    "a turn radius is positive; pick the side with direction",
+                )?;
+                check_positive(
+                    path,
+                    &f("duration_s"),
+                    duration_s,
+                    "give the segment a length in seconds",
+                )?;
+                if !(entry_s.is_finite() && entry_s >= 0.0 && 2.0 * entry_s <= duration_s) {
+                    return Err(ScenarioError::invalid(
+                        path,
+                        f("entry_s"),
+                        format!("{entry_s} s does not fit twice in duration_s = {duration_s} s"),
+                        "use 0 <= entry_s <= duration_s / 2",
+                    ));
+                }
+            }
+            LateralSegment::LaneChange {
+                offset_m,
+                duration_s,
+                ..
+            } => {
+                check_positive(
+                    path,
+                    &f("offset_m"),
+                    offset_m,
+                    "the lateral offset is a positive distance; pick the side with direction",
+                )?;
+                check_positive(
+                    path,
+                    &f("duration_s"),
+                    duration_s,
+                    "give the segment a length in seconds",
+                )?;
+            }
+            LateralSegment::Slalom {
+                amplitude_mps2,
+                period_s,
+                duration_s,
+            } => {
+                check_finite(path, &f("amplitude_mps2"), amplitude_mps2)?;
+                check_positive(
+                    path,
+                    &f("period_s"),
+                    period_s,
+                    "give the slalom period in seconds",
+                )?;
+                check_positive(
+                    path,
+                    &f("duration_s"),
+                    duration_s,
+                    "give the segment a length in seconds",
+                )?;
+            }
+        }
+    }
+    for (i, s) in v.vertical.iter().enumerate() {
+        let f = |name: &str| format!("vehicle.vertical[{i}].{name}");
+        match *s {
+            VerticalSegment::Flat { duration_s } => check_positive(
+                path,
+                &f("duration_s"),
+                duration_s,
+                "give the segment a length in seconds",
+            )?,
+            VerticalSegment::Bump {
+                height_m,
+                duration_s,
+            } => {
+                check_finite(path, &f("height_m"), height_m)?;
+                check_positive(
+                    path,
+                    &f("duration_s"),
+                    duration_s,
+                    "give the segment a length in seconds",
+                )?;
+            }
+        }
+    }
+
+    // Longitudinal: segment lengths depend on the speed at their start (braking to a stop).
+    let speed_change = |s: &LongitudinalSegment, v: f64| match *s {
+        LongitudinalSegment::Cruise { .. } => v,
+        LongitudinalSegment::Accelerate {
+            accel_mps2,
+            duration_s,
+            jerk_mps3,
+        } => {
+            let ramp = (accel_mps2.abs() / jerk_mps3).min(duration_s / 2.0);
+            v + accel_mps2 * (duration_s - ramp)
+        }
+        LongitudinalSegment::BrakeToStop { .. } => 0.0,
+    };
+    let mut speeds_at_start = Vec::with_capacity(v.longitudinal.len());
+    let mut vs = v.initial_speed_mps;
+    for s in &v.longitudinal {
+        speeds_at_start.push(vs);
+        vs = speed_change(s, vs);
+    }
+    let long = place(
+        &v.longitudinal,
+        |s, v| match *s {
+            LongitudinalSegment::Cruise { duration_s }
+            | LongitudinalSegment::Accelerate { duration_s, .. } => duration_s,
+            LongitudinalSegment::BrakeToStop {
+                decel_mps2,
+                jerk_mps3,
+            } => brake_profile(v, decel_mps2, jerk_mps3).0,
+        },
+        speed_change,
+        v.initial_speed_mps,
+    );
+    let lat = place(
+        &v.lateral,
+        |s, _| match *s {
+            LateralSegment::Straight { duration_s }
+            | LateralSegment::Turn { duration_s, .. }
+            | LateralSegment::LaneChange { duration_s, .. }
+            | LateralSegment::Slalom { duration_s, .. } => duration_s,
+        },
+        |_, v| v,
+        0.0,
+    );
+    let vert = place(
+        &v.vertical,
+        |s, _| match *s {
+            VerticalSegment::Flat { duration_s } | VerticalSegment::Bump { duration_s, .. } => {
+                duration_s
+            }
+        },
+        |_, v| v,
+        0.0,
+    );
+
+    let n = (duration_s / ts_s).round() as usize + 1;
+    let mut trace = VehicleTrace {
+        ts_s,
+        specific_force_mps2: Vec::with_capacity(n),
+        angular_rate_radps: Vec::with_capacity(n),
+        speed_mps: Vec::with_capacity(n),
+    };
+    let mut speed = v.initial_speed_mps;
+    let mut a_prev = longitudinal_accel(&long, &speeds_at_start, 0.0);
+    for k in 0..n {
+        let t = k as f64 * ts_s;
+        let a_x = longitudinal_accel(&long, &speeds_at_start, t);
+        if k > 0 {
+            // trapezoidal integration is exact on the piecewise-linear acceleration profiles
+            speed += 0.5 * (a_prev + a_x) * ts_s;
+        }
+        a_prev = a_x;
+        if speed < -1e-6 {
+            let i = long.iter().rposition(|p| p.t0 <= t).unwrap_or(0);
+            return Err(ScenarioError::invalid(
+                path,
+                format!("vehicle.longitudinal[{i}]"),
+                format!("drives the car backwards (speed {speed:.3} m/s at t = {t:.2} s)"),
+                "shorten the deceleration or use kind = \"brake_to_stop\"",
+            ));
+        }
+        let speed_c = speed.max(0.0);
+        let (a_y, r) = lateral_motion(path, &lat, t, speed_c)?;
+        let a_z = vertical_accel(&vert, t);
+        trace
+            .specific_force_mps2
+            .push([a_x, a_y, STANDARD_GRAVITY_MPS2 + a_z]);
+        trace.angular_rate_radps.push([0.0, 0.0, r]);
+        trace.speed_mps.push(speed_c);
+    }
+    Ok(trace)
+}
+
+fn lateral_motion(
+    path: &Path,
+    lat: &[Placed<LateralSegment>],
+    t: f64,
+    v: f64,
+) -> Result<(f64, f64), ScenarioError> {
+    for (i, p) in lat.iter().enumerate() {
+        if t < p.t0 || t >= p.t0 + p.len {
+            continue;
+        }
+        let tl = t - p.t0;
+        let a_y = match p.seg {
+            LateralSegment::Straight { .. } => return Ok((0.0, 0.0)),
+            LateralSegment::Turn {
+                direction,
+                radius_m,
+                duration_s,
+                entry_s,
+            } => {
+                let kappa = trapezoid(tl, direction.sign() / radius_m, duration_s, entry_s);
+                return Ok((v * v * kappa, v * kappa));
+            }
+            LateralSegment::LaneChange {
+                direction,
+                offset_m,
+                duration_s,
+            } => {
+                // one sine period of a_y displaces by A T² / (2π)
+                let amp = 2.0 * PI * offset_m / (duration_s * duration_s);
+                direction.sign() * amp * (2.0 * PI * tl / duration_s).sin()
+            }
+            LateralSegment::Slalom {
+                amplitude_mps2,
+                period_s,
+                ..
+            } => amplitude_mps2 * (2.0 * PI * tl / period_s).sin(),
+        };
+        if v < MIN_SPEED_FOR_LATERAL_MPS {
+            return Err(ScenarioError::invalid(
+                path,
+                format!("vehicle.lateral[{i}]"),
+                format!("asks for lateral acceleration at t = {t:.2} s while the car moves at {v:.2} m/s"),
+                format!("schedule it while the car moves faster than {MIN_SPEED_FOR_LATERAL_MPS} m/s, or use kind = \"turn\""),
+            ));
+        }
+        return Ok((a_y, a_y / v));
+    }
+    Ok((0.0, 0.0))
+}
+
+fn vertical_accel(vert: &[Placed<VerticalSegment>], t: f64) -> f64 {
+    for p in vert {
+        if t >= p.t0 && t < p.t0 + p.len {
+            return match p.seg {
+                VerticalSegment::Flat { .. } => 0.0,
+                VerticalSegment::Bump {
+                    height_m,
+                    duration_s,
+                } => {
+                    // z = h/2 (1 − cos(2πt/T))
+                    let w = 2.0 * PI / duration_s;
+                    0.5 * height_m * w * w * (w * (t - p.t0)).cos()
+                }
+            };
+        }
+    }
+    0.0
+}

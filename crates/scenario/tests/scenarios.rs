@@ -1,0 +1,218 @@
+//! Scenario generation against kinematic truth, and errors that name file, field and fix.
+
+use std::path::{Path, PathBuf};
+
+use scenario::{Scenario, ScenarioError, STANDARD_GRAVITY_MPS2};
+
+fn bundled(name: &str) -> Scenario {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios")
+        .join(format!("{name}.toml"));
+    Scenario::load(p).unwrap()
+}
+
+fn err(text: &str) -> String {
+    Scenario::from_toml_str(text, Path::new("bad.toml"))
+        .unwrap_err()
+        .to_string()
+}
+
+#[test]
+fn every_bundled_scenario_loads_and_is_finite() {
+    for name in [
+        "urban",
+        "highway",
+        "slalom",
+        "iso3888_double_lane_change",
+        "emergency_braking",
+        "step_surge",
+    ] {
+        let s = bundled(name);
+        assert_eq!(s.name, name);
+        assert_eq!(s.vehicle.len(), (s.duration_s * 100.0).round() as usize + 1);
+        for (f, w) in s
+            .vehicle
+            .specific_force_mps2
+            .iter()
+            .zip(&s.vehicle.angular_rate_radps)
+        {
+            assert!(f.iter().chain(w).all(|x| x.is_finite()));
+        }
+    }
+}
+
+#[test]
+fn paper_scenarios_last_fifty_seconds() {
+    for name in ["urban", "highway", "slalom"] {
+        assert!((bundled(name).duration_s - 50.0).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn brake_to_stop_ends_exactly_at_rest() {
+    let s = bundled("emergency_braking");
+    let v = &s.vehicle.speed_mps;
+    assert!((v[0] - 27.8).abs() < 1e-12);
+    assert!(
+        v.last().unwrap().abs() < 1e-6,
+        "final speed {}",
+        v.last().unwrap()
+    );
+    let peak = s
+        .vehicle
+        .specific_force_mps2
+        .iter()
+        .map(|f| f[0])
+        .fold(0.0, f64::min);
+    assert!((peak + 8.5).abs() < 1e-9, "peak decel {peak}");
+}
+
+#[test]
+fn speed_is_the_integral_of_longitudinal_specific_force() {
+    let s = bundled("slalom");
+    let tr = &s.vehicle;
+    let mut v = tr.speed_mps[0];
+    for k in 1..tr.len() {
+        v += 0.5 * (tr.specific_force_mps2[k - 1][0] + tr.specific_force_mps2[k][0]) * tr.ts_s;
+        assert!((v.max(0.0) - tr.speed_mps[k]).abs() < 1e-9);
+    }
+    // 2 m/s² for 10 s (jerk-limited) gains 2·(10 − 0.25) m/s
+    let k10 = 1000;
+    assert!((tr.speed_mps[k10] - (5.0 + 2.0 * 9.75)).abs() < 1e-6);
+}
+
+#[test]
+fn turns_are_kinematically_consistent_and_left_is_positive() {
+    let s = bundled("urban");
+    let tr = &s.vehicle;
+    let mut heading = 0.0;
+    let mut saw_turn = false;
+    for k in 0..tr.len() {
+        let (f, w, v) = (
+            tr.specific_force_mps2[k],
+            tr.angular_rate_radps[k],
+            tr.speed_mps[k],
+        );
+        // planar kinematics: f_y = v r
+        assert!((f[1] - v * w[2]).abs() < 1e-9);
+        assert!((f[2] - STANDARD_GRAVITY_MPS2).abs() < 1e-12);
+        if w[2] > 0.01 {
+            saw_turn = true;
+            assert!(
+                f[1] > 0.0,
+                "a left turn accelerates the car to the left (+y)"
+            );
+        }
+        heading += w[2] * tr.ts_s;
+    }
+    assert!(saw_turn);
+    // the urban turn is a left turn of roughly 90°
+    assert!(
+        (heading.to_degrees() - 90.0).abs() < 15.0,
+        "turned {}°",
+        heading.to_degrees()
+    );
+}
+
+#[test]
+fn lane_change_returns_to_zero_lateral_velocity_with_the_requested_offset() {
+    let s = bundled("iso3888_double_lane_change");
+    let tr = &s.vehicle;
+    // integrate the path-frame lateral acceleration twice over the first lane change (3 s to 5.4 s)
+    let (mut vy, mut y) = (0.0, 0.0);
+    for k in 300..540 {
+        let a = tr.specific_force_mps2[k][1];
+        y += vy * tr.ts_s + 0.5 * a * tr.ts_s * tr.ts_s;
+        vy += a * tr.ts_s;
+    }
+    assert!(vy.abs() < 0.02, "lateral speed {vy}");
+    assert!((y - 3.5).abs() < 0.05, "offset {y}");
+}
+
+#[test]
+fn unknown_field_is_named() {
+    let e = err("name = \"x\"\nduration_s = 5\nspeed = 3\n[vehicle]\n[[vehicle.longitudinal]]\nkind = \"cruise\"\nduration_s = 5\n");
+    assert!(e.contains("bad.toml") && e.contains("speed"), "{e}");
+}
+
+#[test]
+fn unknown_segment_kind_is_named() {
+    let e = err("name = \"x\"\nduration_s = 5\n[vehicle]\n[[vehicle.longitudinal]]\nkind = \"warp\"\nduration_s = 5\n");
+    assert!(e.contains("warp") && e.contains("cruise"), "{e}");
+}
+
+#[test]
+fn negative_duration_names_field_and_fix() {
+    let e = err("name = \"x\"\nduration_s = 5\n[vehicle]\n[[vehicle.longitudinal]]\nkind = \"cruise\"\nduration_s = -1\n");
+    assert!(
+        e.contains("vehicle.longitudinal[0].duration_s") && e.contains("fix:"),
+        "{e}"
+    );
+}
+
+#[test]
+fn lateral_manoeuvre_at_standstill_is_rejected() {
+    let e = err("name = \"x\"\nduration_s = 5\n[vehicle]\n[[vehicle.lateral]]\nkind = \"slalom\"\namplitude_mps2 = 2\nperiod_s = 2\nduration_s = 4\n");
+    assert!(e.contains("vehicle.lateral[0]") && e.contains("m/s"), "{e}");
+}
+
+#[test]
+fn decelerating_past_zero_is_rejected() {
+    let e = err("name = \"x\"\nduration_s = 9\n[vehicle]\ninitial_speed_mps = 2\n[[vehicle.longitudinal]]\nkind = \"accelerate\"\naccel_mps2 = -1\nduration_s = 8\n");
+    assert!(
+        e.contains("vehicle.longitudinal[0]") && e.contains("backwards"),
+        "{e}"
+    );
+}
+
+#[test]
+fn csv_trace_loads_and_nan_is_reported_with_line_and_column() {
+    let dir = tempdir();
+    let csv = dir.join("trace.csv");
+    let mut text = String::from("t,f_x,f_y,f_z,w_x,w_y,w_z\n");
+    for k in 0..101 {
+        text += &format!(
+            "{},{},0,9.81,0,0,0.1\n",
+            k as f64 * 0.01,
+            (k as f64 * 0.1).sin()
+        );
+    }
+    std::fs::write(&csv, &text).unwrap();
+    let scen = dir.join("s.toml");
+    std::fs::write(
+        &scen,
+        "name = \"telemetry\"\n[vehicle]\ncsv = \"trace.csv\"\n",
+    )
+    .unwrap();
+    let s = Scenario::load(&scen).unwrap();
+    assert_eq!(s.vehicle.len(), 101);
+    assert!((s.duration_s - 1.0).abs() < 1e-12);
+    assert!((s.vehicle.angular_rate_radps[50][2] - 0.1).abs() < 1e-15);
+
+    std::fs::write(
+        &csv,
+        text.replacen("0,9.81,0,0,0.1\n0.01", "0,NaN,0,0,0.1\n0.01", 1),
+    )
+    .unwrap();
+    let e = Scenario::load(&scen).unwrap_err();
+    assert!(matches!(e, ScenarioError::Csv { line: 2, .. }), "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("trace.csv:2") && msg.contains("f_z") && msg.contains("fix:"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn missing_file_is_an_io_error_naming_it() {
+    let e = Scenario::load("no/such/scenario.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no/such/scenario.toml"), "{e}");
+}
+
+fn tempdir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cuetwin-scenario-test-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
