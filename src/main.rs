@@ -1,1 +1,274 @@
-fn main() {}
+//! `cuetwin`: the command line. Parsing and wiring only; the work lives in the crates.
+
+mod cli_study;
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use cueing::{CueingConfig, Mca, Preview, QpBackend, RunSummary, Strategy};
+use indicatif::{ProgressBar, ProgressStyle};
+use scenario::Scenario;
+
+#[derive(Parser)]
+#[command(
+    name = "cuetwin",
+    version,
+    about = "Physics-in-the-loop digital twin for driving-simulator motion cueing"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one scenario in closed loop on the ideal platform.
+    Run {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        #[command(flatten)]
+        tuning: Tuning,
+        /// Output folder for timeseries.csv and summary.json.
+        #[arg(long, default_value = "out/run")]
+        out: PathBuf,
+    },
+    /// Reproduce the paper's studies.
+    Study {
+        #[command(subcommand)]
+        study: cli_study::StudyCommand,
+    },
+    /// Per-tick solve time of each channel and of the full 8-DOF tick.
+    Bench(cli_study::BenchArgs),
+}
+
+/// Overrides on top of the scenario's `[cueing]` table.
+#[derive(clap::Args, Clone, Default)]
+pub struct Tuning {
+    /// Feasibility strategy.
+    #[arg(long, value_enum)]
+    strategy: Option<StrategyArg>,
+    /// Motion cueing algorithm.
+    #[arg(long, value_enum)]
+    mca: Option<McaArg>,
+    /// QP backend.
+    #[arg(long, value_enum)]
+    qp: Option<QpArg>,
+    /// Unmodelled first-order lag of the ideal plant, s.
+    #[arg(long)]
+    plant_lag: Option<f64>,
+    /// Reference over the horizon: constant (causal) or oracle (the scenario's future; not causal).
+    #[arg(long, value_enum)]
+    preview: Option<PreviewArg>,
+    /// Hexapod only (the paper's 2-input form), rails at rest.
+    #[arg(long)]
+    no_rails: bool,
+    /// Soft position/velocity constraints (slacks with an L1+L2 penalty).
+    #[arg(long)]
+    soft: bool,
+    /// Only the first S seconds of the scenario.
+    #[arg(long)]
+    duration: Option<f64>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum StrategyArg {
+    Normal,
+    NormalP,
+    ZeroTerminal,
+    Invariant,
+    InvariantP,
+    Braking,
+}
+
+impl From<StrategyArg> for Strategy {
+    fn from(s: StrategyArg) -> Self {
+        match s {
+            StrategyArg::Normal => Strategy::Normal,
+            StrategyArg::NormalP => Strategy::NormalP,
+            StrategyArg::ZeroTerminal => Strategy::ZeroTerminal,
+            StrategyArg::Invariant => Strategy::Invariant,
+            StrategyArg::InvariantP => Strategy::InvariantP,
+            StrategyArg::Braking => Strategy::Braking,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum McaArg {
+    Mpc,
+    Classical,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum QpArg {
+    Clarabel,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PreviewArg {
+    Constant,
+    Oracle,
+}
+
+impl Tuning {
+    /// The scenario's `[cueing]` table, then these flags.
+    pub fn config_for(&self, scen: &Scenario) -> Result<CueingConfig> {
+        let mut cfg = CueingConfig::from_table(&scen.cueing)
+            .with_context(|| format!("{}: [cueing]", scen.path.display()))?;
+        self.apply(&mut cfg);
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    pub fn apply(&self, cfg: &mut CueingConfig) {
+        if let Some(s) = self.strategy {
+            cfg.strategy = s.into();
+        }
+        if let Some(m) = self.mca {
+            cfg.mca = match m {
+                McaArg::Mpc => Mca::Mpc,
+                McaArg::Classical => Mca::Classical,
+            };
+        }
+        if let Some(QpArg::Clarabel) = self.qp {
+            cfg.qp = QpBackend::Clarabel;
+        }
+        if let Some(l) = self.plant_lag {
+            cfg.plant_lag_s = l;
+        }
+        if let Some(p) = self.preview {
+            cfg.preview = match p {
+                PreviewArg::Constant => Preview::Constant,
+                PreviewArg::Oracle => Preview::Oracle,
+            };
+        }
+        if self.no_rails {
+            cfg.rails = false;
+        }
+        if self.soft {
+            cfg.soft.enabled = true;
+        }
+    }
+
+    pub fn trace(&self, scen: &Scenario) -> Result<scenario::VehicleTrace> {
+        match self.duration {
+            Some(d) if !(d.is_finite() && d > 0.0) => {
+                bail!("--duration {d}: give a positive number of seconds")
+            }
+            Some(d) => Ok(scen.vehicle.window(d)),
+            None => Ok(scen.vehicle.clone()),
+        }
+    }
+}
+
+/// A progress bar on a terminal, nothing in CI or when piped.
+pub fn progress_bar(len: u64, label: &str) -> ProgressBar {
+    if std::io::stderr().is_terminal() && std::env::var_os("CI").is_none() {
+        let pb = ProgressBar::new(len);
+        pb.set_style(
+            ProgressStyle::with_template("{msg:>24} [{bar:40}] {pos}/{len} {eta}")
+                .expect("static template")
+                .progress_chars("=> "),
+        );
+        pb.set_message(label.to_string());
+        pb
+    } else {
+        ProgressBar::hidden()
+    }
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run {
+            scenario,
+            tuning,
+            out,
+        } => cmd_run(&scenario, &tuning, &out),
+        Command::Study { study } => cli_study::run_study(study),
+        Command::Bench(args) => cli_study::run_bench(args),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn cmd_run(path: &Path, tuning: &Tuning, out: &Path) -> Result<()> {
+    let scen = Scenario::load(path)?;
+    let cfg = tuning.config_for(&scen)?;
+    let trace = tuning.trace(&scen)?;
+    let pb = progress_bar(trace.len() as u64, &scen.name);
+    let result = cueing::run(&trace, &cfg, &mut |k, _| {
+        if k % 20 == 0 {
+            pb.set_position(k as u64)
+        }
+    })?;
+    pb.finish_and_clear();
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let csv_path = out.join("timeseries.csv");
+    let mut csv = std::io::BufWriter::new(
+        std::fs::File::create(&csv_path)
+            .with_context(|| format!("creating {}", csv_path.display()))?,
+    );
+    result.write_timeseries_csv(&mut csv)?;
+    let summary = result.summary();
+    let json_path = out.join("summary.json");
+    let doc = serde_json::json!({
+        "scenario": scen.name,
+        "scenario_file": scen.path,
+        "summary": summary,
+    });
+    std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?)
+        .with_context(|| format!("writing {}", json_path.display()))?;
+    print_summary(&scen.name, &summary);
+    println!("wrote {} and {}", csv_path.display(), json_path.display());
+    Ok(())
+}
+
+fn print_summary(name: &str, s: &RunSummary) {
+    let strategy = s.strategy.map_or("-", |st| st.name());
+    let mca = match s.mca {
+        Mca::Mpc => "mpc",
+        Mca::Classical => "classical",
+    };
+    println!(
+        "{name}: {mca} / {strategy}, plant lag {} s, {:.1} s, {} ticks",
+        s.plant_lag_s, s.duration_s, s.ticks
+    );
+    println!("| cue | RMSE | max err | corr |");
+    println!("|---|---|---|---|");
+    for f in &s.fidelity {
+        let corr = f.correlation.map_or("-".into(), |c| format!("{c:.3}"));
+        println!(
+            "| {} [{}] | {:.4} | {:.4} | {corr} |",
+            f.axis.name(),
+            f.axis.unit(),
+            f.rmse,
+            f.max_abs_error
+        );
+    }
+    println!("| DOF | peak pos | pos/limit | vel/limit | acc/limit |");
+    println!("|---|---|---|---|---|");
+    for w in &s.workspace {
+        println!(
+            "| {} | {:.4} {} | {:.2} | {:.2} | {:.2} |",
+            w.dof.name(),
+            w.max_abs_position,
+            w.dof.unit(),
+            w.position_fraction,
+            w.velocity_fraction,
+            w.acceleration_fraction
+        );
+    }
+    println!(
+        "QPs: {} solved, {} infeasible, {} iteration-limit, {} numerical; fallbacks: {} shifted plan, {} braking",
+        s.qp.solved, s.qp.infeasible, s.qp.iteration_limit, s.qp.numerical_error, s.qp.fallback_shifted_plan, s.qp.fallback_braking
+    );
+    println!(
+        "tick solve time: median {:.3} ms, p99 {:.3} ms, max {:.3} ms (budget {} ms, {} misses); limit-violation ticks: {}",
+        s.tick_solve_time_ms.median, s.tick_solve_time_ms.p99, s.tick_solve_time_ms.max, s.tick_budget_ms, s.deadline_misses, s.limit_violation_ticks
+    );
+}

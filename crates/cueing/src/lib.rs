@@ -1,1 +1,65 @@
+//! MPC motion cueing for an 8-DOF driving simulator (hexapod on X/Y rails), after Rengifo et al.,
+//! *Feasibility Analysis for Constrained MPC-Based Motion Cueing Algorithm*, and the classical
+//! washout it is compared with.
+//!
+//! # Frames and signs (stated once, for the whole crate)
+//!
+//! Head frame, right-handed: x forward, y left, z up. Roll φ, pitch θ, yaw ψ are right-handed
+//! rotations about x, y, z: positive pitch is nose **down**, positive roll is the right side down.
+//! Specific force is `f = Rᵀ(a − g_vec)` with `g_vec = (0, 0, −g)`; for small angles
+//!
+//! ```text
+//! f_x = a_x − g·θ        f_y = a_y + g·φ        f_z − g = a_z
+//! ```
+//!
+//! The paper writes eqs. (4)–(7) as `f_x = a_x + g sin θ`, `f_y = a_y − g sin φ cos θ`,
+//! `f_z = a_z − g cos θ cos φ`: those are the same physics in the z-down vehicle frame (x forward,
+//! y right, z down, pitch positive nose up), i.e. `θ_paper = −θ`, `y_paper = −y`. Tilting nose
+//! **up** (θ < 0 here) therefore cues forward acceleration (f_x > 0), as in the paper's Fig. 1.
+//! The vertical channel works on the deviation of f_z from 1 g.
+//!
+//! Units: SI everywhere (m, m/s, m/s², rad, rad/s, rad/s², s); cue vectors are ordered
+//! `[f_x, f_y, f_z − g, ω_x, ω_y, ω_z]`, DOF arrays follow [`Dof::ALL`].
+//!
+//! # Structure
+//!
+//! * [`channel`]: the four channels (longitudinal/pitch, lateral/roll, vertical, yaw) and their
+//!   continuous platform ⊕ vestibular models.
+//! * [`mpc`]: one channel's MPC — exact discretisation of the non-uniform horizon, embedded
+//!   integrator, move blocking, condensed QP (17), the six strategies, fallbacks.
+//! * [`qp`]: the [`QpSolver`] trait and its backends.
+//! * [`sim`]: the closed loop on the ideal plant and the run summary; [`study`]: the paper's
+//!   studies.
 
+pub mod channel;
+pub mod classical;
+pub mod config;
+pub mod metrics;
+pub mod mpc;
+pub mod plant;
+pub mod qp;
+pub mod riccati;
+pub mod sim;
+pub mod study;
+
+pub use channel::{ChannelKind, CueAxis};
+pub use config::{CueingConfig, Dof, Mca, Preview, QpBackend, Strategy};
+pub use qp::{QpProblem, QpSolution, QpSolver, QpStatus};
+pub use sim::{run, RunResult, RunSummary};
+
+/// Errors of the cueing layer.
+#[derive(Debug, thiserror::Error)]
+pub enum CueingError {
+    #[error("cueing config field `{field}`: {problem}; fix: {fix}")]
+    Config {
+        field: String,
+        problem: String,
+        fix: String,
+    },
+    #[error("model: {0}")]
+    Model(String),
+    #[error(transparent)]
+    Lti(#[from] vestibular::LtiError),
+    #[error(transparent)]
+    Qp(#[from] qp::QpError),
+}

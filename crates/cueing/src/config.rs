@@ -1,0 +1,547 @@
+//! Run configuration: the MCA, its MPC tuning, platform limits and the ideal plant.
+//!
+//! Every field has a documented default; a scenario's `[cueing]` table or a CLI flag overrides
+//! any of them. Units are SI (m, rad, s); angles are radians everywhere except the few fields
+//! whose name ends in `_deg` / `_dps`.
+
+use serde::{Deserialize, Serialize};
+use vestibular::Preset;
+
+use crate::CueingError;
+
+/// The eight platform DOFs, in the order used by every 8-element array in this crate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Dof {
+    RailX,
+    RailY,
+    X,
+    Y,
+    Z,
+    Roll,
+    Pitch,
+    Yaw,
+}
+
+impl Dof {
+    pub const ALL: [Dof; 8] = [
+        Dof::RailX,
+        Dof::RailY,
+        Dof::X,
+        Dof::Y,
+        Dof::Z,
+        Dof::Roll,
+        Dof::Pitch,
+        Dof::Yaw,
+    ];
+
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Dof::RailX => "rail_x",
+            Dof::RailY => "rail_y",
+            Dof::X => "x",
+            Dof::Y => "y",
+            Dof::Z => "z",
+            Dof::Roll => "roll",
+            Dof::Pitch => "pitch",
+            Dof::Yaw => "yaw",
+        }
+    }
+
+    /// SI unit of the DOF's position ("m" or "rad").
+    pub fn unit(self) -> &'static str {
+        match self {
+            Dof::Roll | Dof::Pitch | Dof::Yaw => "rad",
+            _ => "m",
+        }
+    }
+
+    pub fn is_rail(self) -> bool {
+        matches!(self, Dof::RailX | Dof::RailY)
+    }
+
+    pub fn is_tilt(self) -> bool {
+        matches!(self, Dof::Roll | Dof::Pitch)
+    }
+}
+
+/// Symmetric limits of one DOF: |position|, |velocity|, |acceleration|, in m, m/s, m/s²
+/// (rad, rad/s, rad/s² for rotations).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DofLimits {
+    pub position: f64,
+    pub velocity: f64,
+    pub acceleration: f64,
+}
+
+/// Limits of all eight DOFs, Table I of the paper by default.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Limits {
+    pub rail_x: DofLimits,
+    pub rail_y: DofLimits,
+    pub x: DofLimits,
+    pub y: DofLimits,
+    pub z: DofLimits,
+    pub roll: DofLimits,
+    pub pitch: DofLimits,
+    pub yaw: DofLimits,
+}
+
+impl Default for Limits {
+    /// Table I of the paper (Renault ULTIMATE). Yaw velocity reads "60°/s²" in the table; it is
+    /// taken as 60°/s, the only reading consistent with its column.
+    fn default() -> Self {
+        let d = |p: f64, v: f64, a: f64| DofLimits {
+            position: p,
+            velocity: v,
+            acceleration: a,
+        };
+        let r = f64::to_radians;
+        Self {
+            x: d(0.28, 0.7, 7.5),
+            y: d(0.26, 0.7, 7.5),
+            z: d(0.20, 0.4, 5.0),
+            roll: d(r(15.0), r(40.0), r(300.0)),
+            pitch: d(r(15.0), r(40.0), r(300.0)),
+            yaw: d(r(15.0), r(60.0), r(600.0)),
+            rail_x: d(2.6, 2.0, 5.0),
+            rail_y: d(2.6, 3.0, 5.0),
+        }
+    }
+}
+
+impl Limits {
+    pub fn get(&self, dof: Dof) -> DofLimits {
+        match dof {
+            Dof::RailX => self.rail_x,
+            Dof::RailY => self.rail_y,
+            Dof::X => self.x,
+            Dof::Y => self.y,
+            Dof::Z => self.z,
+            Dof::Roll => self.roll,
+            Dof::Pitch => self.pitch,
+            Dof::Yaw => self.yaw,
+        }
+    }
+
+    /// The velocity bound the MPC plans with: tilt DOFs are held under the tilt-rate threshold.
+    pub fn planning_velocity(&self, dof: Dof, tilt_rate_limit_radps: f64) -> f64 {
+        let v = self.get(dof).velocity;
+        if dof.is_tilt() {
+            v.min(tilt_rate_limit_radps)
+        } else {
+            v
+        }
+    }
+}
+
+/// Which motion cueing algorithm drives the platform.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mca {
+    #[default]
+    Mpc,
+    Classical,
+}
+
+/// The feasibility strategies of Section IV of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Strategy {
+    /// Box constraints on every predicted step ("normal constraints").
+    Normal,
+    /// Normal, plus the DARE terminal weight P (S4).
+    NormalP,
+    /// x(N) = 0 for the platform states (S1).
+    ZeroTerminal,
+    /// Terminal washout set, eq. (19).
+    Invariant,
+    /// Invariant set plus terminal weight P (S2).
+    InvariantP,
+    /// The braking law, eqs. (20)–(21), on every predicted step (S3).
+    #[default]
+    Braking,
+}
+
+impl Strategy {
+    pub const ALL: [Strategy; 6] = [
+        Strategy::ZeroTerminal,
+        Strategy::Invariant,
+        Strategy::InvariantP,
+        Strategy::Braking,
+        Strategy::Normal,
+        Strategy::NormalP,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::Normal => "normal",
+            Strategy::NormalP => "normal_p",
+            Strategy::ZeroTerminal => "zero_terminal",
+            Strategy::Invariant => "invariant",
+            Strategy::InvariantP => "invariant_p",
+            Strategy::Braking => "braking",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    pub fn terminal_weight(self) -> bool {
+        matches!(self, Strategy::NormalP | Strategy::InvariantP)
+    }
+
+    pub fn invariant_set(self) -> bool {
+        matches!(self, Strategy::Invariant | Strategy::InvariantP)
+    }
+}
+
+/// How the reference is extended over the prediction horizon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preview {
+    /// R_s = r(k) on every predicted step, eq. (16): causal.
+    #[default]
+    Constant,
+    /// The scenario's own future perceived motion. Not causal: only for offline validation,
+    /// where the whole drive is known in advance.
+    Oracle,
+}
+
+/// The QP backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QpBackend {
+    /// Interior point, with infeasibility certificates (clarabel).
+    #[default]
+    Clarabel,
+}
+
+impl QpBackend {
+    pub fn name(self) -> &'static str {
+        match self {
+            QpBackend::Clarabel => "clarabel",
+        }
+    }
+}
+
+/// One segment of the non-uniform prediction window: `count` steps of `step_s` seconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HorizonSegment {
+    pub step_s: f64,
+    pub count: usize,
+}
+
+/// Cost weights of eq. (14). Platform weights multiply the square of the quantity divided by its
+/// limit, so they are dimensionless and comparable across DOFs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Weights {
+    /// Q_δ on perceived specific force error, per (m/s²)².
+    pub specific_force: f64,
+    /// Q_δ on perceived angular rate error, per (rad/s)².
+    pub angular_rate: f64,
+    /// Q_q on hexapod translation (x, y, z) position / limit.
+    pub hexapod_position: f64,
+    pub hexapod_velocity: f64,
+    /// Q_q on rail position / limit: lower than the hexapod's, so the rails carry the
+    /// low-frequency motion and the hexapod keeps its stroke for onsets.
+    pub rail_position: f64,
+    pub rail_velocity: f64,
+    /// Q_q on hexapod rotation angle / limit (tilt and yaw).
+    pub rotation_angle: f64,
+    pub rotation_rate: f64,
+    /// Q_q on every DOF's acceleration / limit (the u(k−1) part of the state).
+    pub acceleration: f64,
+    /// Q_λ on each hexapod input increment / acceleration limit.
+    pub hexapod_move: f64,
+    /// Q_λ on rail increments: higher than the hexapod's, so onsets go to the hexapod.
+    pub rail_move: f64,
+}
+
+impl Default for Weights {
+    fn default() -> Self {
+        Self {
+            specific_force: 1.0,
+            angular_rate: 10.0,
+            hexapod_position: 0.5,
+            hexapod_velocity: 0.05,
+            rail_position: 0.05,
+            rail_velocity: 0.01,
+            rotation_angle: 0.01,
+            rotation_rate: 0.01,
+            acceleration: 0.001,
+            hexapod_move: 0.01,
+            rail_move: 0.1,
+        }
+    }
+}
+
+/// Soft constraints: position and velocity boxes relaxed by one slack per DOF and quantity,
+/// penalised by `l1·s + l2·s²`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SoftConstraints {
+    pub enabled: bool,
+    pub l1: f64,
+    pub l2: f64,
+}
+
+impl Default for SoftConstraints {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            l1: 1e3,
+            l2: 1e5,
+        }
+    }
+}
+
+/// Braking-law parameters of eqs. (20)–(21).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BrakingLaw {
+    pub c_v: f64,
+    pub c_a: f64,
+    pub t_s: f64,
+}
+
+impl Default for BrakingLaw {
+    fn default() -> Self {
+        Self {
+            c_v: 4.0,
+            c_a: 2.0,
+            t_s: 1.2,
+        }
+    }
+}
+
+/// Invariant-set parameters of eq. (19).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InvariantSet {
+    /// Washout deceleration threshold for translations, m/s² (the paper's a_s).
+    pub a_s_mps2: f64,
+    /// Its angle analogue, rad/s²: the tilt acceleration that changes the tilt-induced specific
+    /// force by a_s per second at 1 g is a_s/g rad/s²; the default uses that value.
+    pub alpha_s_radps2: f64,
+    /// Chords of the parabola p = p_max − v²/(2 a_s) that make the set polyhedral (an inner
+    /// approximation, so the linear set never admits a state the parabola rejects).
+    pub chords: usize,
+}
+
+impl Default for InvariantSet {
+    fn default() -> Self {
+        Self {
+            a_s_mps2: 0.2,
+            alpha_s_radps2: 0.2 / scenario::STANDARD_GRAVITY_MPS2,
+            chords: 4,
+        }
+    }
+}
+
+/// Classical washout (TU Delft SIMONA-style defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClassicalParams {
+    /// Gain on specific force before filtering.
+    pub gain_specific_force: f64,
+    /// Gain on angular rate before filtering.
+    pub gain_angular_rate: f64,
+    /// Second-order high-pass natural frequencies on x, y, z, rad/s (ζ = 1).
+    pub hp_omega_radps: [f64; 3],
+    /// Third-order break frequency that returns the position to neutral, rad/s.
+    pub hp_break_radps: f64,
+    /// Tilt-coordination low-pass natural frequency, rad/s, and damping.
+    pub tilt_lp_omega_radps: f64,
+    pub tilt_lp_zeta: f64,
+    /// First-order high-pass on rotations, rad/s.
+    pub rot_hp_omega_radps: f64,
+}
+
+impl Default for ClassicalParams {
+    fn default() -> Self {
+        Self {
+            gain_specific_force: 0.6,
+            gain_angular_rate: 0.6,
+            hp_omega_radps: [0.8, 1.0, 1.0],
+            hp_break_radps: 0.2,
+            tilt_lp_omega_radps: 2.0,
+            tilt_lp_zeta: 1.0,
+            rot_hp_omega_radps: 1.0,
+        }
+    }
+}
+
+/// The whole cueing configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CueingConfig {
+    pub mca: Mca,
+    pub strategy: Strategy,
+    pub vestibular: Preset,
+    /// Use the X/Y rails (3-input translational channels); false gives the paper's 2-input form.
+    pub rails: bool,
+    pub horizon: Vec<HorizonSegment>,
+    /// Prediction steps at which the input may change (move blocking); must start with 0.
+    pub moves: Vec<usize>,
+    pub preview: Preview,
+    pub weights: Weights,
+    pub limits: Limits,
+    /// Tilt-coordination rate threshold, deg/s.
+    pub tilt_rate_limit_dps: f64,
+    pub soft: SoftConstraints,
+    pub braking: BrakingLaw,
+    pub invariant: InvariantSet,
+    pub classical: ClassicalParams,
+    pub qp: QpBackend,
+    /// Unmodelled first-order lag of the ideal plant on commanded accelerations, s (0 = exact).
+    pub plant_lag_s: f64,
+    /// Real-time budget of one tick's solve, s.
+    pub tick_budget_s: f64,
+}
+
+impl Default for CueingConfig {
+    fn default() -> Self {
+        Self {
+            mca: Mca::Mpc,
+            strategy: Strategy::Braking,
+            vestibular: Preset::ReymondKemeny,
+            rails: true,
+            horizon: vec![
+                HorizonSegment {
+                    step_s: 0.01,
+                    count: 10,
+                },
+                HorizonSegment {
+                    step_s: 0.1,
+                    count: 70,
+                },
+            ],
+            moves: vec![0, 1, 2, 4, 10, 14, 20, 28, 40, 55],
+            preview: Preview::Constant,
+            weights: Weights::default(),
+            limits: Limits::default(),
+            tilt_rate_limit_dps: 3.0,
+            soft: SoftConstraints::default(),
+            braking: BrakingLaw::default(),
+            invariant: InvariantSet::default(),
+            classical: ClassicalParams::default(),
+            qp: QpBackend::Clarabel,
+            plant_lag_s: 0.0,
+            tick_budget_s: 0.01,
+        }
+    }
+}
+
+impl CueingConfig {
+    /// Reads overrides from a scenario's `[cueing]` table on top of the defaults.
+    pub fn from_table(table: &toml::Table) -> Result<Self, CueingError> {
+        let cfg: Self =
+            toml::Value::Table(table.clone())
+                .try_into()
+                .map_err(|e: toml::de::Error| CueingError::Config {
+                    field: "cueing".into(),
+                    problem: e.message().to_string(),
+                    fix: "see the field list in the cueing crate's CueingConfig docs".into(),
+                })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Prediction step lengths, s, one per step.
+    pub fn step_lengths_s(&self) -> Vec<f64> {
+        self.horizon
+            .iter()
+            .flat_map(|s| std::iter::repeat_n(s.step_s, s.count))
+            .collect()
+    }
+
+    pub fn prediction_steps(&self) -> usize {
+        self.horizon.iter().map(|s| s.count).sum()
+    }
+
+    pub fn tilt_rate_limit_radps(&self) -> f64 {
+        self.tilt_rate_limit_dps.to_radians()
+    }
+
+    pub fn validate(&self) -> Result<(), CueingError> {
+        let bad = |field: &str, problem: String, fix: &str| {
+            Err(CueingError::Config {
+                field: field.into(),
+                problem,
+                fix: fix.into(),
+            })
+        };
+        if self.horizon.is_empty() {
+            return bad(
+                "horizon",
+                "is empty".into(),
+                "give at least one {step_s, count} segment",
+            );
+        }
+        for (i, s) in self.horizon.iter().enumerate() {
+            if !(s.step_s.is_finite() && s.step_s > 0.0) || s.count == 0 {
+                return bad(
+                    &format!("horizon[{i}]"),
+                    format!("step_s = {}, count = {}", s.step_s, s.count),
+                    "steps are > 0 s and counts >= 1",
+                );
+            }
+        }
+        let np = self.prediction_steps();
+        if self.moves.first() != Some(&0) {
+            return bad(
+                "moves",
+                format!("{:?} does not start with step 0", self.moves),
+                "the first move is the one applied now: start the list with 0",
+            );
+        }
+        if !self.moves.windows(2).all(|w| w[0] < w[1]) || *self.moves.last().unwrap() >= np {
+            return bad(
+                "moves",
+                format!(
+                    "{:?} is not strictly increasing below Np = {np}",
+                    self.moves
+                ),
+                "list distinct prediction steps in increasing order, each < Np",
+            );
+        }
+        if !(self.tilt_rate_limit_dps.is_finite() && self.tilt_rate_limit_dps > 0.0) {
+            return bad(
+                "tilt_rate_limit_dps",
+                format!("{}", self.tilt_rate_limit_dps),
+                "a positive rate, e.g. 3.0 deg/s",
+            );
+        }
+        if !(self.plant_lag_s.is_finite() && self.plant_lag_s >= 0.0) {
+            return bad(
+                "plant_lag_s",
+                format!("{}", self.plant_lag_s),
+                "0 for the exact plant, or a time constant in seconds",
+            );
+        }
+        for dof in Dof::ALL {
+            let l = self.limits.get(dof);
+            if ![l.position, l.velocity, l.acceleration]
+                .iter()
+                .all(|x| x.is_finite() && *x > 0.0)
+            {
+                return bad(
+                    &format!("limits.{}", dof.name()),
+                    format!("{l:?}"),
+                    "limits are positive magnitudes in SI units",
+                );
+            }
+        }
+        Ok(())
+    }
+}

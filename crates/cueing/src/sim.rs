@@ -1,0 +1,455 @@
+//! The closed loop on the ideal platform: vehicle → perceived reference → MCA → plant →
+//! simulator cue → perceived simulator cue, one tick every `ts`.
+//!
+//! Feedback: every tick the MPC's initial state is read back from the plant (positions,
+//! velocities) and from the perception of the plant's own motion (organ states), never from its
+//! own prediction, so an unmodelled plant lag shows up as model–plant mismatch.
+
+use std::io::Write;
+
+use scenario::{VehicleTrace, STANDARD_GRAVITY_MPS2};
+use serde::{Deserialize, Serialize};
+use vestibular::Perception;
+
+use crate::channel::{Channel, ChannelKind, CueAxis};
+use crate::classical::ClassicalWashout;
+use crate::config::{CueingConfig, Dof, Mca};
+use crate::metrics::{correlation, max_abs_error, rmse, Percentiles};
+use crate::mpc::{ChannelMpc, Fallback};
+use crate::plant::{IdealPlant, PlatformState};
+use crate::qp::QpStatus;
+use crate::CueingError;
+
+/// One channel's solver outcome at one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ChannelTick {
+    pub status: QpStatus,
+    pub fallback: Fallback,
+    pub solve_time_s: f64,
+    pub iterations: u32,
+}
+
+/// Everything recorded at one tick. Cue vectors are `[f_x, f_y, f_z − g, ω_x, ω_y, ω_z]`.
+#[derive(Debug, Clone)]
+pub struct TickRecord {
+    pub t_s: f64,
+    pub vehicle_cue: [f64; 6],
+    pub vehicle_perceived: [f64; 6],
+    pub sim_cue: [f64; 6],
+    pub sim_perceived: [f64; 6],
+    pub platform: PlatformState,
+    pub command: [f64; 8],
+    /// Per channel in [`ChannelKind::ALL`] order; empty for the classical MCA.
+    pub channels: Vec<ChannelTick>,
+}
+
+/// Size of one channel's QP.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct QpSize {
+    pub channel: ChannelKind,
+    pub variables: usize,
+    pub rows: usize,
+    pub states: usize,
+    pub moves: usize,
+}
+
+/// A whole run.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    pub config: CueingConfig,
+    pub ticks: Vec<TickRecord>,
+    pub qp_sizes: Vec<QpSize>,
+}
+
+/// The 8-DOF simulator cue from the platform state, through the same channel maps the MPC uses.
+pub fn simulator_cue(state: &PlatformState) -> [f64; 6] {
+    let mut cue = [0.0; 6];
+    for kind in ChannelKind::ALL {
+        let ch = Channel::new(kind, true);
+        let pick = |a: &[f64; 8]| ch.dofs.iter().map(|d| a[d.index()]).collect::<Vec<_>>();
+        let (p, v, a) = (pick(&state.pos), pick(&state.vel), pick(&state.acc));
+        for m in &ch.cues {
+            cue[m.axis.index()] = Channel::cue_signal(m, &p, &v, &a);
+        }
+    }
+    cue
+}
+
+/// The vehicle cue vector at sample k.
+pub fn vehicle_cue(trace: &VehicleTrace, k: usize) -> [f64; 6] {
+    let f = trace.specific_force_mps2[k];
+    let w = trace.angular_rate_radps[k];
+    [f[0], f[1], f[2] - STANDARD_GRAVITY_MPS2, w[0], w[1], w[2]]
+}
+
+fn split(c: &[f64; 6]) -> ([f64; 3], [f64; 3]) {
+    ([c[0], c[1], c[2]], [c[3], c[4], c[5]])
+}
+
+fn join(f: [f64; 3], w: [f64; 3]) -> [f64; 6] {
+    [f[0], f[1], f[2], w[0], w[1], w[2]]
+}
+
+/// Perceived vehicle motion, the reference of every tick; filters start settled.
+pub fn perceive_vehicle(
+    trace: &VehicleTrace,
+    cfg: &CueingConfig,
+) -> Result<Vec<[f64; 6]>, CueingError> {
+    let mut per = Perception::new(&cfg.vestibular.model(), trace.ts_s)?;
+    let (f0, w0) = split(&vehicle_cue(trace, 0));
+    per.settle(f0, w0);
+    Ok((0..trace.len())
+        .map(|k| {
+            let (f, w) = split(&vehicle_cue(trace, k));
+            let (fh, wh) = per.step(f, w);
+            join(fh, wh)
+        })
+        .collect())
+}
+
+enum Controller {
+    Mpc(Vec<ChannelMpc>),
+    Classical(Box<ClassicalWashout>),
+}
+
+/// Runs the closed loop over the whole trace; `progress(k, n)` is called every tick.
+pub fn run(
+    trace: &VehicleTrace,
+    cfg: &CueingConfig,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RunResult, CueingError> {
+    cfg.validate()?;
+    let ts = trace.ts_s;
+    if (cfg.horizon[0].step_s - ts).abs() > 1e-12 {
+        return Err(CueingError::Config {
+            field: "horizon[0].step_s".into(),
+            problem: format!(
+                "{} s differs from the scenario's sample period {ts} s",
+                cfg.horizon[0].step_s
+            ),
+            fix: "make the first horizon segment's step equal to 1 / sample_rate_hz".into(),
+        });
+    }
+    let reference = perceive_vehicle(trace, cfg)?;
+    let mut plant = IdealPlant::new(cfg.plant_lag_s, ts)?;
+    let mut sim_perception = Perception::new(&cfg.vestibular.model(), ts)?;
+    let mut controller = match cfg.mca {
+        Mca::Mpc => Controller::Mpc(
+            ChannelKind::ALL
+                .iter()
+                .map(|&k| ChannelMpc::new(k, cfg))
+                .collect::<Result<_, _>>()?,
+        ),
+        Mca::Classical => Controller::Classical(Box::new(ClassicalWashout::new(
+            cfg.classical,
+            cfg.tilt_rate_limit_radps(),
+            ts,
+        )?)),
+    };
+    let qp_sizes = match &controller {
+        Controller::Mpc(chs) => chs
+            .iter()
+            .map(|c| QpSize {
+                channel: c.channel.kind,
+                variables: c.n_vars(),
+                rows: c.n_rows(),
+                states: c.n_states(),
+                moves: c.n_moves(),
+            })
+            .collect(),
+        Controller::Classical(_) => Vec::new(),
+    };
+    let n = trace.len();
+    let mut ticks = Vec::with_capacity(n);
+    for k in 0..n {
+        let t = k as f64 * ts;
+        let measured = plant.measure();
+        let veh = vehicle_cue(trace, k);
+        let mut command = [0.0; 8];
+        let mut channels = Vec::new();
+        match &mut controller {
+            Controller::Mpc(chs) => {
+                for mpc in chs.iter_mut() {
+                    let dofs = mpc.channel.dofs.clone();
+                    let pos: Vec<f64> = dofs.iter().map(|d| measured.pos[d.index()]).collect();
+                    let vel: Vec<f64> = dofs.iter().map(|d| measured.vel[d.index()]).collect();
+                    mpc.assemble_state(&pos, &vel, sim_perception.state());
+                    let axes: Vec<CueAxis> = mpc.channel.cues.iter().map(|c| c.axis).collect();
+                    let r = |dt: f64, out: &mut [f64]| {
+                        let i = (k + (dt / ts).round() as usize).min(n - 1);
+                        for (o, a) in out.iter_mut().zip(&axes) {
+                            *o = reference[i][a.index()];
+                        }
+                    };
+                    let out = mpc.solve(t, &r);
+                    for (d, a) in dofs.iter().zip(&out.accel) {
+                        command[d.index()] = *a;
+                    }
+                    channels.push(ChannelTick {
+                        status: out.status,
+                        fallback: out.fallback,
+                        solve_time_s: out.solve_time_s,
+                        iterations: out.iterations,
+                    });
+                }
+            }
+            Controller::Classical(c) => command = c.tick(&veh),
+        }
+        let platform = plant.step(&command);
+        let sim = simulator_cue(&platform);
+        let (f, w) = split(&sim);
+        let (fh, wh) = sim_perception.step(f, w);
+        ticks.push(TickRecord {
+            t_s: t,
+            vehicle_cue: veh,
+            vehicle_perceived: reference[k],
+            sim_cue: sim,
+            sim_perceived: join(fh, wh),
+            platform,
+            command,
+            channels,
+        });
+        progress(k + 1, n);
+    }
+    Ok(RunResult {
+        config: cfg.clone(),
+        ticks,
+        qp_sizes,
+    })
+}
+
+/// Fidelity of one perceived cue axis, simulator against vehicle.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AxisFidelity {
+    pub axis: CueAxis,
+    pub rmse: f64,
+    pub max_abs_error: f64,
+    pub correlation: Option<f64>,
+}
+
+/// Peak use of one DOF against its Table I limits (fractions; > 1 is a breach).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DofUse {
+    pub dof: Dof,
+    pub max_abs_position: f64,
+    pub position_fraction: f64,
+    pub velocity_fraction: f64,
+    pub acceleration_fraction: f64,
+}
+
+/// QP outcome counts, per channel or in total.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct QpCounts {
+    pub solved: usize,
+    pub infeasible: usize,
+    pub iteration_limit: usize,
+    pub numerical_error: usize,
+    pub fallback_shifted_plan: usize,
+    pub fallback_braking: usize,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ChannelSummary {
+    pub channel: ChannelKind,
+    pub qp: QpCounts,
+    pub solve_time_ms: Percentiles,
+}
+
+/// The summary of a run (`summary.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunSummary {
+    pub mca: Mca,
+    pub strategy: Option<crate::Strategy>,
+    pub qp_backend: Option<String>,
+    pub plant_lag_s: f64,
+    pub duration_s: f64,
+    pub ticks: usize,
+    pub fidelity: Vec<AxisFidelity>,
+    pub workspace: Vec<DofUse>,
+    /// Ticks at which any DOF exceeded a Table I limit (relative tolerance 1e-6).
+    pub limit_violation_ticks: usize,
+    pub qp: QpCounts,
+    pub channels: Vec<ChannelSummary>,
+    pub qp_sizes: Vec<QpSize>,
+    /// Sum of the four channels' solve times per tick, ms.
+    pub tick_solve_time_ms: Percentiles,
+    pub tick_budget_ms: f64,
+    pub deadline_misses: usize,
+}
+
+impl RunResult {
+    pub fn summary(&self) -> RunSummary {
+        let cfg = &self.config;
+        let series = |f: &dyn Fn(&TickRecord) -> f64| self.ticks.iter().map(f).collect::<Vec<_>>();
+        let fidelity = CueAxis::ALL
+            .iter()
+            .map(|&axis| {
+                let i = axis.index();
+                let veh = series(&|t| t.vehicle_perceived[i]);
+                let sim = series(&|t| t.sim_perceived[i]);
+                AxisFidelity {
+                    axis,
+                    rmse: rmse(&sim, &veh),
+                    max_abs_error: max_abs_error(&sim, &veh),
+                    correlation: correlation(&sim, &veh),
+                }
+            })
+            .collect();
+        let tol = 1.0 + 1e-6;
+        let mut violation_ticks = 0;
+        let workspace = Dof::ALL
+            .iter()
+            .map(|&dof| {
+                let l = cfg.limits.get(dof);
+                let d = dof.index();
+                let mp = self
+                    .ticks
+                    .iter()
+                    .map(|t| t.platform.pos[d].abs())
+                    .fold(0.0, f64::max);
+                let mv = self
+                    .ticks
+                    .iter()
+                    .map(|t| t.platform.vel[d].abs())
+                    .fold(0.0, f64::max);
+                let ma = self
+                    .ticks
+                    .iter()
+                    .map(|t| t.platform.acc[d].abs())
+                    .fold(0.0, f64::max);
+                DofUse {
+                    dof,
+                    max_abs_position: mp,
+                    position_fraction: mp / l.position,
+                    velocity_fraction: mv / l.velocity,
+                    acceleration_fraction: ma / l.acceleration,
+                }
+            })
+            .collect();
+        for t in &self.ticks {
+            let breach = Dof::ALL.iter().any(|&dof| {
+                let l = cfg.limits.get(dof);
+                let d = dof.index();
+                t.platform.pos[d].abs() > l.position * tol
+                    || t.platform.vel[d].abs() > l.velocity * tol
+                    || t.platform.acc[d].abs() > l.acceleration * tol
+            });
+            violation_ticks += usize::from(breach);
+        }
+        let mut total = QpCounts::default();
+        let mut channels = Vec::new();
+        let n_ch = self.ticks.first().map_or(0, |t| t.channels.len());
+        for c in 0..n_ch {
+            let mut counts = QpCounts::default();
+            let mut times = Vec::with_capacity(self.ticks.len());
+            for t in &self.ticks {
+                let ct = t.channels[c];
+                times.push(ct.solve_time_s * 1e3);
+                for q in [&mut counts, &mut total] {
+                    match ct.status {
+                        QpStatus::Solved => q.solved += 1,
+                        QpStatus::Infeasible => q.infeasible += 1,
+                        QpStatus::IterationLimit => q.iteration_limit += 1,
+                        QpStatus::NumericalError => q.numerical_error += 1,
+                    }
+                    match ct.fallback {
+                        Fallback::None => {}
+                        Fallback::ShiftedPlan => q.fallback_shifted_plan += 1,
+                        Fallback::Braking => q.fallback_braking += 1,
+                    }
+                }
+            }
+            channels.push(ChannelSummary {
+                channel: ChannelKind::ALL[c],
+                qp: counts,
+                solve_time_ms: Percentiles::of(&times),
+            });
+        }
+        let tick_times: Vec<f64> = self
+            .ticks
+            .iter()
+            .map(|t| t.channels.iter().map(|c| c.solve_time_s).sum::<f64>() * 1e3)
+            .collect();
+        let budget_ms = cfg.tick_budget_s * 1e3;
+        let is_mpc = cfg.mca == Mca::Mpc;
+        RunSummary {
+            mca: cfg.mca,
+            strategy: is_mpc.then_some(cfg.strategy),
+            qp_backend: is_mpc.then(|| cfg.qp.name().to_string()),
+            plant_lag_s: cfg.plant_lag_s,
+            duration_s: self.ticks.last().map_or(0.0, |t| t.t_s),
+            ticks: self.ticks.len(),
+            fidelity,
+            workspace,
+            limit_violation_ticks: violation_ticks,
+            qp: total,
+            channels,
+            qp_sizes: self.qp_sizes.clone(),
+            tick_solve_time_ms: Percentiles::of(&tick_times),
+            tick_budget_ms: budget_ms,
+            deadline_misses: tick_times.iter().filter(|&&t| t > budget_ms).count(),
+        }
+    }
+
+    /// Writes `timeseries.csv`: one row per tick, SI units named in every column.
+    pub fn write_timeseries_csv(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        let mut header = vec!["t_s".to_string()];
+        for who in ["vehicle", "sim"] {
+            for kind in ["", "perceived_"] {
+                for a in CueAxis::ALL {
+                    let unit = if a.is_specific_force() {
+                        "mps2"
+                    } else {
+                        "radps"
+                    };
+                    let name = if a == CueAxis::Fz {
+                        "fz_minus_g"
+                    } else {
+                        a.name()
+                    };
+                    header.push(format!("{who}_{kind}{name}_{unit}"));
+                }
+            }
+        }
+        for d in Dof::ALL {
+            let (p, v, a) = if d.unit() == "m" {
+                ("m", "mps", "mps2")
+            } else {
+                ("rad", "radps", "radps2")
+            };
+            header.push(format!("{}_pos_{p}", d.name()));
+            header.push(format!("{}_vel_{v}", d.name()));
+            header.push(format!("{}_acc_{a}", d.name()));
+        }
+        let n_ch = self.ticks.first().map_or(0, |t| t.channels.len());
+        for c in ChannelKind::ALL.iter().take(n_ch) {
+            header.push(format!("{}_solve_ms", c.name()));
+            header.push(format!("{}_status", c.name()));
+            header.push(format!("{}_fallback", c.name()));
+        }
+        writeln!(out, "{}", header.join(","))?;
+        for t in &self.ticks {
+            let mut row = vec![format!("{:.2}", t.t_s)];
+            for c in [
+                &t.vehicle_cue,
+                &t.vehicle_perceived,
+                &t.sim_cue,
+                &t.sim_perceived,
+            ] {
+                row.extend(c.iter().map(|x| format!("{x:.6e}")));
+            }
+            for d in 0..8 {
+                row.push(format!("{:.6e}", t.platform.pos[d]));
+                row.push(format!("{:.6e}", t.platform.vel[d]));
+                row.push(format!("{:.6e}", t.platform.acc[d]));
+            }
+            for c in &t.channels {
+                row.push(format!("{:.4}", c.solve_time_s * 1e3));
+                row.push(c.status.name().to_string());
+                row.push(c.fallback.name().to_string());
+            }
+            writeln!(out, "{}", row.join(","))?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,1 @@
+//! Studies (filled next).
