@@ -69,15 +69,18 @@ pub struct Tuning {
     soft: bool,
     /// Only the first S seconds of the scenario.
     #[arg(long)]
-    duration: Option<f64>,
+    pub duration: Option<f64>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
 enum StrategyArg {
     Normal,
+    #[value(name = "normal_p", alias = "normal-p")]
     NormalP,
+    #[value(name = "zero_terminal", alias = "zero-terminal")]
     ZeroTerminal,
     Invariant,
+    #[value(name = "invariant_p", alias = "invariant-p")]
     InvariantP,
     Braking,
 }
