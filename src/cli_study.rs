@@ -62,10 +62,17 @@ pub struct BenchArgs {
 
 fn load(dir: &Path, name: &str) -> Result<Scenario> {
     let path = dir.join(format!("{name}.toml"));
-    Scenario::load(&path).with_context(|| format!("loading bundled scenario {name}: pass --scenarios DIR if it lives elsewhere"))
+    Scenario::load(&path).with_context(|| {
+        format!("loading bundled scenario {name}: pass --scenarios DIR if it lives elsewhere")
+    })
 }
 
-fn run_one(scen: &Scenario, duration: Option<f64>, cfg: &CueingConfig, pb: &ProgressBar) -> Result<RunSummary> {
+fn run_one(
+    scen: &Scenario,
+    duration: Option<f64>,
+    cfg: &CueingConfig,
+    pb: &ProgressBar,
+) -> Result<RunSummary> {
     let trace = match duration {
         Some(d) => scen.vehicle.window(d),
         None => scen.vehicle.clone(),
@@ -89,11 +96,26 @@ pub fn run_study(cmd: StudyCommand) -> Result<()> {
     match cmd {
         StudyCommand::Feasibility { plant_lag, opts } => {
             let base = CueingConfig::default();
-            let lags = if plant_lag > 0.0 { vec![0.0, plant_lag] } else { vec![0.0] };
+            let lags = if plant_lag > 0.0 {
+                vec![0.0, plant_lag]
+            } else {
+                vec![0.0]
+            };
             let cases = study::feasibility_cases(&base, &lags);
-            let scens: Vec<Scenario> = study::PAPER_SCENARIOS.iter().map(|s| load(&opts.scenarios, s)).collect::<Result<_>>()?;
-            let find = |name: &str| scens.iter().find(|s| s.name == name).expect("paper scenario loaded");
-            let total: u64 = cases.iter().map(|c| ticks(find(&c.scenario), opts.duration)).sum();
+            let scens: Vec<Scenario> = study::PAPER_SCENARIOS
+                .iter()
+                .map(|s| load(&opts.scenarios, s))
+                .collect::<Result<_>>()?;
+            let find = |name: &str| {
+                scens
+                    .iter()
+                    .find(|s| s.name == name)
+                    .expect("paper scenario loaded")
+            };
+            let total: u64 = cases
+                .iter()
+                .map(|c| ticks(find(&c.scenario), opts.duration))
+                .sum();
             let pb = progress_bar(total, "feasibility study");
             let rows: Vec<StudyRow> = cases
                 .par_iter()
@@ -112,10 +134,19 @@ pub fn run_study(cmd: StudyCommand) -> Result<()> {
         StudyCommand::Horizon { opts } => {
             let scen = load(&opts.scenarios, "slalom")?;
             let cases = study::horizon_cases(&CueingConfig::default());
-            let pb = progress_bar(ticks(&scen, opts.duration) * cases.len() as u64, "horizon study");
+            let pb = progress_bar(
+                ticks(&scen, opts.duration) * cases.len() as u64,
+                "horizon study",
+            );
             let rows: Vec<HorizonRow> = cases
                 .par_iter()
-                .map(|(ts2, cfg)| Ok(HorizonRow::from_summary(&format!("t_s2 = {ts2} s"), cfg, &run_one(&scen, opts.duration, cfg, &pb)?)))
+                .map(|(ts2, cfg)| {
+                    Ok(HorizonRow::from_summary(
+                        &format!("t_s2 = {ts2} s"),
+                        cfg,
+                        &run_one(&scen, opts.duration, cfg, &pb)?,
+                    ))
+                })
                 .collect::<Result<_>>()?;
             pb.finish_and_clear();
             print_horizon(&opts, "Prediction step study on slalom (Table II)", &rows)?;
@@ -124,12 +155,29 @@ pub fn run_study(cmd: StudyCommand) -> Result<()> {
             let scen = load(&opts.scenarios, "slalom")?;
             let cases: Vec<(&str, CueingConfig)> = study::move_patterns()
                 .into_iter()
-                .map(|(label, moves)| (label, CueingConfig { moves, ..CueingConfig::default() }))
+                .map(|(label, moves)| {
+                    (
+                        label,
+                        CueingConfig {
+                            moves,
+                            ..CueingConfig::default()
+                        },
+                    )
+                })
                 .collect();
-            let pb = progress_bar(ticks(&scen, opts.duration) * cases.len() as u64, "move-blocking sweep");
+            let pb = progress_bar(
+                ticks(&scen, opts.duration) * cases.len() as u64,
+                "move-blocking sweep",
+            );
             let rows: Vec<HorizonRow> = cases
                 .par_iter()
-                .map(|(label, cfg)| Ok(HorizonRow::from_summary(label, cfg, &run_one(&scen, opts.duration, cfg, &pb)?)))
+                .map(|(label, cfg)| {
+                    Ok(HorizonRow::from_summary(
+                        label,
+                        cfg,
+                        &run_one(&scen, opts.duration, cfg, &pb)?,
+                    ))
+                })
                 .collect::<Result<_>>()?;
             pb.finish_and_clear();
             print_horizon(&opts, "Move-blocking sweep on slalom", &rows)?;
@@ -210,7 +258,14 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
     for r in &out {
         println!(
             "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.2} |",
-            r.scenario, r.channel, r.variables, r.rows, r.median_ms, r.p99_ms, r.max_ms, r.p99_over_budget
+            r.scenario,
+            r.channel,
+            r.variables,
+            r.rows,
+            r.median_ms,
+            r.p99_ms,
+            r.max_ms,
+            r.p99_over_budget
         );
     }
     Ok(())

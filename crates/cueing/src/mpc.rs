@@ -477,38 +477,62 @@ impl ChannelMpc {
         }
     }
 
-    /// The shifted previous plan when it keeps every DOF stoppable inside its limits after this
-    /// tick, else per-DOF braking.
+    /// The shifted previous plan when, simulated from the measured state over what is left of
+    /// it (10 ms sampling, so between-sample excursions count), it keeps every DOF inside its
+    /// limits and ends stoppable; else per-DOF braking with recovery.
     fn fallback(&mut self, now_s: f64) -> (Vec<f64>, Fallback) {
         let ts = self.tick_s;
         let nd = self.nu;
         let pos: Vec<f64> = (0..nd).map(|j| self.x0[2 * j]).collect();
         let vel: Vec<f64> = (0..nd).map(|j| self.x0[2 * j + 1]).collect();
-        let planned = self
-            .plan
-            .iter()
-            .rev()
-            .find(|(t0, _)| *t0 <= now_s + 1e-9)
-            .filter(|_| self.plan.last().is_some_and(|(t_last, _)| *t_last >= now_s))
-            .map(|(_, u)| u.clone());
-        if let Some(u) = planned {
+        let current = self.plan.iter().rposition(|(t0, _)| *t0 <= now_s + 1e-9);
+        if let Some(i0) = current {
+            let tol = 1.0 + 1e-6;
+            let end_s = self.plan.last().map_or(now_s, |(t, _)| {
+                t + self.steps.last().map_or(0.0, |s| s.step_s)
+            });
             let safe = (0..nd).all(|j| {
                 let l = self.limits[j];
-                let v1 = vel[j] + u[j] * ts;
-                let p1 = pos[j] + vel[j] * ts + 0.5 * u[j] * ts * ts;
-                let stop = v1 * v1.abs() / (2.0 * l.acceleration);
-                u[j].abs() <= l.acceleration
-                    && v1.abs() <= l.velocity
-                    && (p1 + stop).abs() <= l.position
+                let (mut p, mut v) = (pos[j], vel[j]);
+                let mut t = now_s;
+                let mut i = i0;
+                while t < end_s - 1e-9 {
+                    while i + 1 < self.plan.len() && self.plan[i + 1].0 <= t + 1e-9 {
+                        i += 1;
+                    }
+                    let u = self.plan[i].1[j];
+                    if u.abs() > l.acceleration * tol {
+                        return false;
+                    }
+                    // the turning point inside the step, if any, is the extreme position
+                    if u != 0.0 && v * (v + u * ts) < 0.0 {
+                        let tp = -v / u;
+                        if (p + v * tp + 0.5 * u * tp * tp).abs() > l.position * tol {
+                            return false;
+                        }
+                    }
+                    p += v * ts + 0.5 * u * ts * ts;
+                    v += u * ts;
+                    if p.abs() > l.position * tol || v.abs() > l.velocity * tol {
+                        return false;
+                    }
+                    t += ts;
+                }
+                (p + v * v.abs() / (2.0 * l.acceleration)).abs() <= l.position * tol
             });
             if safe {
-                return (u, Fallback::ShiftedPlan);
+                return (self.plan[i0].1.clone(), Fallback::ShiftedPlan);
             }
         }
         let u = (0..nd)
             .map(|j| {
-                let a = self.limits[j].acceleration;
-                (-vel[j] / ts).clamp(-a, a)
+                let l = self.limits[j];
+                // stop, then creep back to 98 % of the stroke at 0.5 1/s of the excess, so a
+                // DOF that ended outside its box comes back in and the QP is feasible again
+                let inner = 0.98 * l.position;
+                let excess = pos[j] - pos[j].clamp(-inner, inner);
+                let v_wanted = -0.5 * excess;
+                ((v_wanted - vel[j]) / ts).clamp(-l.acceleration, l.acceleration)
             })
             .collect();
         (u, Fallback::Braking)

@@ -86,11 +86,21 @@ pub fn horizon_cases(base: &CueingConfig) -> Vec<(f64, CueingConfig)> {
         .into_iter()
         .map(|(ts2, count)| {
             let horizon = vec![
-                HorizonSegment { step_s: 0.01, count: 10 },
+                HorizonSegment {
+                    step_s: 0.01,
+                    count: 10,
+                },
                 HorizonSegment { step_s: ts2, count },
             ];
             let moves = moves_on_horizon(base, &horizon);
-            (ts2, CueingConfig { horizon, moves, ..base.clone() })
+            (
+                ts2,
+                CueingConfig {
+                    horizon,
+                    moves,
+                    ..base.clone()
+                },
+            )
         })
         .collect()
 }
@@ -99,9 +109,20 @@ pub fn horizon_cases(base: &CueingConfig) -> Vec<(f64, CueingConfig)> {
 pub fn move_patterns() -> Vec<(&'static str, Vec<usize>)> {
     vec![
         ("5 moves", vec![0, 2, 10, 20, 40]),
-        ("10 moves (default)", vec![0, 1, 2, 4, 10, 14, 20, 28, 40, 55]),
-        ("15 moves", vec![0, 1, 2, 3, 4, 6, 8, 10, 12, 14, 17, 20, 28, 40, 55]),
-        ("20 moves", vec![0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 12, 14, 17, 20, 25, 30, 40, 50, 60]),
+        (
+            "10 moves (default)",
+            vec![0, 1, 2, 4, 10, 14, 20, 28, 40, 55],
+        ),
+        (
+            "15 moves",
+            vec![0, 1, 2, 3, 4, 6, 8, 10, 12, 14, 17, 20, 28, 40, 55],
+        ),
+        (
+            "20 moves",
+            vec![
+                0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 12, 14, 17, 20, 25, 30, 40, 50, 60,
+            ],
+        ),
     ]
 }
 
@@ -177,7 +198,11 @@ pub fn feasibility_markdown(rows: &[StudyRow]) -> String {
     lags.dedup();
     let mut out = String::new();
     for lag in lags {
-        let plant = if lag == 0.0 { "exact plant".to_string() } else { format!("plant with a {lag} s actuator lag") };
+        let plant = if lag == 0.0 {
+            "exact plant".to_string()
+        } else {
+            format!("plant with a {lag} s actuator lag")
+        };
         out += &format!("\n### Infeasible QPs, {plant} (Table III)\n\n| strategy |");
         for s in crate::study::PAPER_SCENARIOS {
             out += &format!(" {s} |");
@@ -195,7 +220,13 @@ pub fn feasibility_markdown(rows: &[StudyRow]) -> String {
                 let cell = rows
                     .iter()
                     .find(|r| r.plant_lag_s == lag && r.strategy == *label && r.scenario == s)
-                    .map_or("-".into(), |r| if r.strategy == "classical" { "n/a".into() } else { r.infeasible.to_string() });
+                    .map_or("-".into(), |r| {
+                        if r.strategy == "classical" {
+                            "n/a".into()
+                        } else {
+                            r.infeasible.to_string()
+                        }
+                    });
                 out += &format!(" {cell} |");
             }
             out += "\n";
@@ -205,8 +236,20 @@ pub fn feasibility_markdown(rows: &[StudyRow]) -> String {
         );
         for r in rows.iter().filter(|r| r.plant_lag_s == lag) {
             let u = &r.peak_position_use;
-            let order = [Dof::X, Dof::Y, Dof::Z, Dof::Roll, Dof::Pitch, Dof::Yaw, Dof::RailX, Dof::RailY];
-            let uses: Vec<String> = order.iter().map(|d| format!("{:.2}", u[d.index()])).collect();
+            let order = [
+                Dof::X,
+                Dof::Y,
+                Dof::Z,
+                Dof::Roll,
+                Dof::Pitch,
+                Dof::Yaw,
+                Dof::RailX,
+                Dof::RailY,
+            ];
+            let uses: Vec<String> = order
+                .iter()
+                .map(|d| format!("{:.2}", u[d.index()]))
+                .collect();
             out += &format!(
                 "| {} | {} | {} | {}/{} | {} | {:.3} | {:.3} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {:.2} / {:.2} / {:.2} |\n",
                 r.strategy,
