@@ -1,0 +1,188 @@
+//! End-to-end tests of the `cuetwin` binary: what a user types, what lands on disk.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn cuetwin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_cuetwin"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cuetwin-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn run_writes_timeseries_and_summary_for_a_bundled_scenario() {
+    let out = tmp("run");
+    let o = cuetwin()
+        .args([
+            "run",
+            "scenarios/step_surge.toml",
+            "--strategy",
+            "braking",
+            "--duration",
+            "3",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("| fx [m/s²]") && stdout.contains("QPs:"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    for col in [
+        "t_s",
+        "vehicle_fx_mps2",
+        "sim_perceived_fy_mps2",
+        "rail_x_pos_m",
+        "pitch_vel_radps",
+        "longitudinal_solve_ms",
+        "yaw_status",
+    ] {
+        assert!(header.contains(&col), "missing column {col}");
+    }
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 301);
+    assert!(rows.iter().all(|r| r.split(',').count() == header.len()));
+    let s = json(&out.join("summary.json"));
+    assert_eq!(s["scenario"], "step_surge");
+    assert_eq!(s["summary"]["strategy"], "braking");
+    assert_eq!(s["summary"]["ticks"], 301);
+    assert_eq!(s["summary"]["fidelity"].as_array().unwrap().len(), 6);
+    assert_eq!(s["summary"]["qp_sizes"].as_array().unwrap().len(), 4);
+}
+
+#[test]
+fn classical_run_has_no_qp_and_reports_workspace() {
+    let out = tmp("classical");
+    let o = cuetwin()
+        .args([
+            "run",
+            "scenarios/emergency_braking.toml",
+            "--mca",
+            "classical",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = json(&out.join("summary.json"));
+    assert_eq!(s["summary"]["mca"], "classical");
+    assert!(s["summary"]["strategy"].is_null());
+    assert_eq!(s["summary"]["workspace"].as_array().unwrap().len(), 8);
+}
+
+#[test]
+fn malformed_scenario_is_a_clear_error_not_a_panic() {
+    let dir = tmp("bad");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "name = \"bad\"\nduration_s = 5\n[vehicle]\n[[vehicle.longitudinal]]\nkind = \"accelerate\"\naccel_mps2 = 2\nduration_s = -3\n").unwrap();
+    let o = cuetwin().arg("run").arg(&bad).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad.toml")
+            && err.contains("vehicle.longitudinal[0].duration_s")
+            && err.contains("fix:"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+
+    let o = cuetwin().args(["run", "no/such.toml"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no/such.toml"));
+
+    std::fs::write(&bad, "name = \"bad\"\nduration_s = 5\n[cueing]\nstrategy = \"magic\"\n[vehicle]\n[[vehicle.longitudinal]]\nkind = \"cruise\"\nduration_s = 5\n").unwrap();
+    let o = cuetwin().arg("run").arg(&bad).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(err.contains("magic") && err.contains("braking"), "{err}");
+}
+
+#[test]
+fn feasibility_study_json_has_every_strategy_scenario_and_plant() {
+    let o = cuetwin()
+        .args(["study", "feasibility", "--duration", "0.3", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = rows.as_array().unwrap();
+    // (6 strategies + classical) × 3 scenarios × (exact, lagged)
+    assert_eq!(rows.len(), 42);
+    for r in rows {
+        for key in [
+            "strategy",
+            "scenario",
+            "infeasible",
+            "rmse_fx",
+            "rmse_fy",
+            "max_abs_x_m",
+            "solve_p99_ms",
+        ] {
+            assert!(!r[key].is_null(), "{key} missing in {r}");
+        }
+    }
+    for s in [
+        "normal",
+        "normal_p",
+        "zero_terminal",
+        "invariant",
+        "invariant_p",
+        "braking",
+        "classical",
+    ] {
+        assert_eq!(rows.iter().filter(|r| r["strategy"] == s).count(), 6, "{s}");
+    }
+}
+
+#[test]
+fn horizon_study_covers_the_four_coarse_steps() {
+    let o = cuetwin()
+        .args(["study", "horizon", "--duration", "0.2", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let np: Vec<u64> = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["prediction_steps"].as_u64().unwrap())
+        .collect();
+    assert_eq!(np, vec![150, 80, 57, 45]);
+}
+
+#[test]
+fn bench_reports_qp_size_and_budget_ratio() {
+    let o = cuetwin()
+        .args(["bench", "--duration", "0.2"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("full 8-DOF tick") && text.contains("p99 / budget"),
+        "{text}"
+    );
+    assert_eq!(
+        text.lines().filter(|l| l.starts_with("| urban |")).count(),
+        5
+    );
+}
