@@ -106,6 +106,7 @@ enum McaArg {
 
 #[derive(Clone, Copy, ValueEnum)]
 enum QpArg {
+    ActiveSet,
     Clarabel,
 }
 
@@ -135,8 +136,11 @@ impl Tuning {
                 McaArg::Classical => Mca::Classical,
             };
         }
-        if let Some(QpArg::Clarabel) = self.qp {
-            cfg.qp = QpBackend::Clarabel;
+        if let Some(q) = self.qp {
+            cfg.qp = match q {
+                QpArg::ActiveSet => QpBackend::ActiveSet,
+                QpArg::Clarabel => QpBackend::Clarabel,
+            };
         }
         if let Some(l) = self.plant_lag {
             cfg.plant_lag_s = l;

@@ -1,5 +1,7 @@
 //! Classical washout baseline: high-passed translation, low-passed tilt coordination under the
 //! tilt-rate limit, high-passed rotation. Open loop, no constraints: what most simulators run.
+//! On this 8-DOF machine the translational high-pass is split in two bands: the hexapod takes
+//! the high band and the X/Y rails the low band.
 
 use nalgebra::DVector;
 use scenario::STANDARD_GRAVITY_MPS2;
@@ -36,6 +38,7 @@ pub struct ClassicalWashout {
     ts_s: f64,
     tilt_rate_radps: f64,
     translation: [Siso; 3],
+    hexapod_share: [Siso; 2],
     tilt_lp: [Siso; 2],
     rotation: [Siso; 3],
     tilt_angle: [f64; 2],
@@ -69,6 +72,10 @@ impl ClassicalWashout {
                 hp(p.hp_omega_radps[1])?,
                 hp(p.hp_omega_radps[2])?,
             ],
+            hexapod_share: [
+                hp(p.hexapod_hp_omega_radps[0])?,
+                hp(p.hexapod_hp_omega_radps[1])?,
+            ],
             tilt_lp: [lp()?, lp()?],
             rotation: [rot()?, rot()?, rot()?],
             tilt_angle: [0.0; 2],
@@ -82,8 +89,16 @@ impl ClassicalWashout {
         let g = STANDARD_GRAVITY_MPS2;
         let k = self.p.gain_specific_force;
         let mut cmd = [0.0; 8];
-        cmd[Dof::X.index()] = self.translation[0].step(k * vehicle_cue[0]);
-        cmd[Dof::Y.index()] = self.translation[1].step(k * vehicle_cue[1]);
+        // x and y: the hexapod takes the high band, the rails the rest of the high-passed cue
+        for (i, (rail, hex)) in [(Dof::RailX, Dof::X), (Dof::RailY, Dof::Y)]
+            .into_iter()
+            .enumerate()
+        {
+            let total = self.translation[i].step(k * vehicle_cue[i]);
+            let high = self.hexapod_share[i].step(k * vehicle_cue[i]);
+            cmd[hex.index()] = high;
+            cmd[rail.index()] = total - high;
+        }
         cmd[Dof::Z.index()] = self.translation[2].step(k * vehicle_cue[2]);
         // tilt that makes −gθ (pitch) and +gφ (roll) the low-passed specific force
         let target = [

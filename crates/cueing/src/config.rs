@@ -219,17 +219,37 @@ pub enum Preview {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum QpBackend {
-    /// Interior point, with infeasibility certificates (clarabel).
+    /// Warm-started dual active set (ours): the real-time default.
     #[default]
+    ActiveSet,
+    /// Interior point with infeasibility certificates (clarabel): the certifying reference.
     Clarabel,
 }
 
 impl QpBackend {
+    pub const ALL: [QpBackend; 2] = [QpBackend::ActiveSet, QpBackend::Clarabel];
+
     pub fn name(self) -> &'static str {
         match self {
+            QpBackend::ActiveSet => "active-set",
             QpBackend::Clarabel => "clarabel",
         }
     }
+}
+
+/// Which rows seed an active-set solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WarmStart {
+    /// The previous tick's active rows, as they are. With move blocking the input blocks sit at
+    /// fixed prediction steps, so the active pattern stays on the same rows: measured on slalom,
+    /// 81 % of longitudinal solves end on their seed (median 1 iteration).
+    #[default]
+    SameRows,
+    /// Each active row moved to the row of the step nearest its time one tick later (the
+    /// receding-horizon shift). Measured on slalom: 1.4 % held, median 20 iterations — the
+    /// blocking does not shift with time, so this seeds the wrong rows.
+    TimeShifted,
 }
 
 /// One segment of the non-uniform prediction window: `count` steps of `step_s` seconds.
@@ -356,8 +376,12 @@ pub struct ClassicalParams {
     pub gain_specific_force: f64,
     /// Gain on angular rate before filtering.
     pub gain_angular_rate: f64,
-    /// Second-order high-pass natural frequencies on x, y, z, rad/s (ζ = 1).
+    /// Second-order high-pass natural frequencies on x, y, z, rad/s (ζ = 1): the whole
+    /// translational cue.
     pub hp_omega_radps: [f64; 3],
+    /// High-pass of the part of x and y the hexapod takes, rad/s; the rails take the band
+    /// between this and `hp_omega_radps` (their stroke is ten times the hexapod's).
+    pub hexapod_hp_omega_radps: [f64; 2],
     /// Third-order break frequency that returns the position to neutral, rad/s.
     pub hp_break_radps: f64,
     /// Tilt-coordination low-pass natural frequency, rad/s, and damping.
@@ -373,6 +397,7 @@ impl Default for ClassicalParams {
             gain_specific_force: 0.6,
             gain_angular_rate: 0.6,
             hp_omega_radps: [0.8, 1.0, 1.0],
+            hexapod_hp_omega_radps: [2.5, 2.5],
             hp_break_radps: 0.2,
             tilt_lp_omega_radps: 2.0,
             tilt_lp_zeta: 1.0,
@@ -403,6 +428,7 @@ pub struct CueingConfig {
     pub invariant: InvariantSet,
     pub classical: ClassicalParams,
     pub qp: QpBackend,
+    pub warm_start: WarmStart,
     /// Unmodelled first-order lag of the ideal plant on commanded accelerations, s (0 = exact).
     pub plant_lag_s: f64,
     /// Real-time budget of one tick's solve, s.
@@ -435,7 +461,8 @@ impl Default for CueingConfig {
             braking: BrakingLaw::default(),
             invariant: InvariantSet::default(),
             classical: ClassicalParams::default(),
-            qp: QpBackend::Clarabel,
+            qp: QpBackend::ActiveSet,
+            warm_start: WarmStart::SameRows,
             plant_lag_s: 0.0,
             tick_budget_s: 0.01,
         }

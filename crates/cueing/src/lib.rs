@@ -34,6 +34,7 @@
 pub mod channel;
 pub mod classical;
 pub mod config;
+pub mod crosscheck;
 pub mod metrics;
 pub mod mpc;
 pub mod plant;
@@ -45,7 +46,7 @@ pub mod study;
 pub use channel::{ChannelKind, CueAxis};
 pub use config::{CueingConfig, Dof, Mca, Preview, QpBackend, Strategy};
 pub use qp::{QpProblem, QpSolution, QpSolver, QpStatus};
-pub use sim::{run, RunResult, RunSummary};
+pub use sim::{run, run_logged, QpLog, QpRecord, RunResult, RunSummary};
 
 /// Errors of the cueing layer.
 #[derive(Debug, thiserror::Error)]

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use vestibular::{zoh, PerceptionState};
 
 use crate::channel::{Channel, ChannelKind, ChannelModel, CueAxis};
-use crate::config::{CueingConfig, Dof, DofLimits, Preview};
+use crate::config::{CueingConfig, Dof, DofLimits, Preview, WarmStart};
 use crate::qp::{build_solver, QpProblem, QpSolution, QpSolver, QpStatus};
 use crate::riccati::solve_dare;
 use crate::CueingError;
@@ -51,6 +51,8 @@ pub struct ChannelOutput {
     pub fallback: Fallback,
     pub solve_time_s: f64,
     pub iterations: u32,
+    /// The solve ended on the working set it was warm-started with.
+    pub warm_start_held: bool,
 }
 
 /// One constraint row over predicted states: `lo ≤ Σ coef · x_step[state] ≤ hi`.
@@ -60,6 +62,10 @@ struct RowSpec {
     lo: f64,
     hi: f64,
     slack: Option<usize>,
+    /// Which constraint this is a step of (same family = same quantity and DOF), and the step:
+    /// together they say which row takes its place one tick later.
+    family: usize,
+    step: usize,
 }
 
 /// The exact discrete augmented model of one prediction step.
@@ -258,6 +264,8 @@ impl ChannelMpc {
         let mut row_lo = DVector::zeros(n_rows);
         let mut row_hi = DVector::zeros(n_rows);
         let mut r_i = 0;
+        // (family, step, side of a soft pair) per QP row, for the warm-start shift
+        let mut tags: Vec<(usize, usize, usize)> = Vec::with_capacity(n_rows);
         for spec in &rows {
             let mut ar = DVector::zeros(n_du);
             let mut mr = DVector::zeros(nx);
@@ -273,7 +281,8 @@ impl ChannelMpc {
                     (f64::NEG_INFINITY, spec.hi, -1.0),
                 ],
             };
-            for &(lo, hi, s_coef) in sides {
+            for (sub, &(lo, hi, s_coef)) in sides.iter().enumerate() {
+                tags.push((spec.family, spec.step, sub));
                 a.view_mut((r_i, 0), (1, n_du)).copy_from(&ar.transpose());
                 if let Some(s) = spec.slack {
                     a[(r_i, n_du + s)] = s_coef;
@@ -285,11 +294,34 @@ impl ChannelMpc {
             }
         }
         for s in 0..n_slack {
+            tags.push((usize::MAX - s, 0, 0));
             a[(r_i, n_du + s)] = 1.0;
             row_lo[r_i] = 0.0;
             row_hi[r_i] = f64::INFINITY;
             r_i += 1;
         }
+        // One tick later, the row of step i is the row of the step nearest to t_i − ts.
+        let start_s: Vec<f64> = std::iter::once(0.0)
+            .chain(step_end_s.iter().copied())
+            .collect();
+        let shifted_step = |i: usize| -> usize {
+            let t = start_s[i] - lengths[0];
+            (0..start_s.len())
+                .min_by(|&a, &b| (start_s[a] - t).abs().total_cmp(&(start_s[b] - t).abs()))
+                .unwrap_or(0)
+        };
+        let index: HashMap<(usize, usize, usize), usize> =
+            tags.iter().enumerate().map(|(r, t)| (*t, r)).collect();
+        let row_shift: Vec<Option<usize>> = tags
+            .iter()
+            .map(|&(fam, step, sub)| {
+                if fam > usize::MAX / 2 {
+                    index.get(&(fam, step, sub)).copied()
+                } else {
+                    index.get(&(fam, shifted_step(step), sub)).copied()
+                }
+            })
+            .collect();
         let mut h = DMatrix::zeros(nz, nz);
         h.view_mut((0, 0), (n_du, n_du)).copy_from(&h_u);
         let mut fx = DMatrix::zeros(nz, nx);
@@ -306,7 +338,10 @@ impl ChannelMpc {
             lower: row_lo.clone(),
             upper: row_hi.clone(),
         };
-        let solver = build_solver(cfg.qp, &problem)?;
+        let mut solver = build_solver(cfg.qp, &problem)?;
+        if cfg.warm_start == WarmStart::TimeShifted {
+            solver.set_row_shift(row_shift);
+        }
         let soft_l1 = cfg.soft.l1;
         let mut f = vec![0.0; nz];
         for s in 0..n_slack {
@@ -351,6 +386,10 @@ impl ChannelMpc {
         self.problem.n_vars()
     }
 
+    pub fn n_inputs(&self) -> usize {
+        self.nu
+    }
+
     pub fn n_rows(&self) -> usize {
         self.problem.n_rows()
     }
@@ -361,6 +400,11 @@ impl ChannelMpc {
 
     pub fn n_moves(&self) -> usize {
         self.moves.len()
+    }
+
+    /// Whether the last solve ended on the working set it was warm-started with.
+    pub fn warm_start_held(&self) -> bool {
+        self.solver.warm_start_held()
     }
 
     /// The last applied input (the u(k−1) part of the state).
@@ -457,6 +501,7 @@ impl ChannelMpc {
             fallback,
             solve_time_s,
             iterations,
+            warm_start_held: self.solver.warm_start_held(),
         }
     }
 
@@ -553,28 +598,36 @@ fn constraint_rows(
     let acc = |j: usize| nx_m + j;
     let soft = cfg.soft.enabled;
     let mut rows = Vec::new();
-    let row = |terms: Vec<(usize, usize, f64)>, lo: f64, hi: f64, slack: Option<usize>| RowSpec {
-        terms,
-        lo,
-        hi,
-        slack,
-    };
+    let row =
+        |family: usize, terms: Vec<(usize, usize, f64)>, lo: f64, hi: f64, slack: Option<usize>| {
+            RowSpec {
+                step: terms.iter().map(|t| t.0).max().unwrap_or(0),
+                terms,
+                lo,
+                hi,
+                slack,
+                family,
+            }
+        };
     // Table I boxes on every predicted step; the state at step i carries u(k+i−1).
     for i in 1..=np {
         for (j, l) in limits.iter().enumerate() {
             rows.push(row(
+                10 * j,
                 vec![(i, pos(j), 1.0)],
                 -l.position,
                 l.position,
                 soft.then_some(2 * j),
             ));
             rows.push(row(
+                10 * j + 1,
                 vec![(i, vel(j), 1.0)],
                 -l.velocity,
                 l.velocity,
                 soft.then_some(2 * j + 1),
             ));
             rows.push(row(
+                10 * j + 2,
                 vec![(i, acc(j), 1.0)],
                 -l.acceleration,
                 l.acceleration,
@@ -588,6 +641,7 @@ fn constraint_rows(
             for i in 0..np {
                 for (j, l) in limits.iter().enumerate() {
                     rows.push(row(
+                        10 * j + 3,
                         vec![
                             (i, pos(j), 1.0),
                             (i, vel(j), b.c_v * b.t_s),
@@ -602,8 +656,8 @@ fn constraint_rows(
         }
         crate::Strategy::ZeroTerminal => {
             for j in 0..nd {
-                rows.push(row(vec![(np, pos(j), 1.0)], 0.0, 0.0, None));
-                rows.push(row(vec![(np, vel(j), 1.0)], 0.0, 0.0, None));
+                rows.push(row(10 * j + 4, vec![(np, pos(j), 1.0)], 0.0, 0.0, None));
+                rows.push(row(10 * j + 5, vec![(np, vel(j), 1.0)], 0.0, 0.0, None));
             }
         }
         s if s.invariant_set() => {
@@ -616,13 +670,20 @@ fn constraint_rows(
                 // chords of p = p_max − v²/(2 a_s) on [0, v_end]: an inner polyhedral set
                 let v_end = l.velocity.min((4.0 * a_s * l.position).sqrt());
                 let n = cfg.invariant.chords.max(1);
-                rows.push(row(vec![(np, vel(j), 1.0)], -v_end, v_end, None));
+                rows.push(row(
+                    10 * j + 6,
+                    vec![(np, vel(j), 1.0)],
+                    -v_end,
+                    v_end,
+                    None,
+                ));
                 for c in 0..n {
                     let va = v_end * c as f64 / n as f64;
                     let vb = v_end * (c + 1) as f64 / n as f64;
                     let slope = (va + vb) / (2.0 * a_s);
                     let offset = va * vb / (2.0 * a_s);
                     rows.push(row(
+                        1000 + 10 * j + c,
                         vec![(np, pos(j), 1.0), (np, vel(j), slope)],
                         -l.position - offset,
                         l.position + offset,

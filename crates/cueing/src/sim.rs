@@ -27,6 +27,7 @@ pub struct ChannelTick {
     pub fallback: Fallback,
     pub solve_time_s: f64,
     pub iterations: u32,
+    pub warm_start_held: bool,
 }
 
 /// Everything recorded at one tick. Cue vectors are `[f_x, f_y, f_z − g, ω_x, ω_y, ω_z]`.
@@ -118,6 +119,16 @@ pub fn run(
     cfg: &CueingConfig,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<RunResult, CueingError> {
+    Ok(run_logged(trace, cfg, 0, progress)?.0)
+}
+
+/// [`run`], also recording every `log_every`-th tick's channel QPs (0: none).
+pub fn run_logged(
+    trace: &VehicleTrace,
+    cfg: &CueingConfig,
+    log_every: usize,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<(RunResult, QpLog), CueingError> {
     cfg.validate()?;
     let ts = trace.ts_s;
     if (cfg.horizon[0].step_s - ts).abs() > 1e-12 {
@@ -159,6 +170,15 @@ pub fn run(
             .collect(),
         Controller::Classical(_) => Vec::new(),
     };
+    let mut log = QpLog::default();
+    if let Controller::Mpc(chs) = &controller {
+        if log_every > 0 {
+            log.problems = chs
+                .iter()
+                .map(|c| (c.channel.kind, c.problem.clone(), c.n_inputs()))
+                .collect();
+        }
+    }
     let n = trace.len();
     let mut ticks = Vec::with_capacity(n);
     for k in 0..n {
@@ -182,6 +202,21 @@ pub fn run(
                         }
                     };
                     let out = mpc.solve(t, &r);
+                    if log_every > 0 && k % log_every == 0 {
+                        let (f, lo, hi) = mpc.last_qp_vectors();
+                        log.records.push(QpRecord {
+                            tick: k,
+                            channel: channels.len(),
+                            f: f.to_vec(),
+                            lower: lo.to_vec(),
+                            upper: hi.to_vec(),
+                            status: out.status,
+                            z: mpc.last_solution.z.clone(),
+                            objective: mpc.last_solution.objective,
+                            active: mpc.last_solution.active.clone(),
+                            iterations: out.iterations,
+                        });
+                    }
                     for (d, a) in dofs.iter().zip(&out.accel) {
                         command[d.index()] = *a;
                     }
@@ -190,6 +225,7 @@ pub fn run(
                         fallback: out.fallback,
                         solve_time_s: out.solve_time_s,
                         iterations: out.iterations,
+                        warm_start_held: out.warm_start_held,
                     });
                 }
             }
@@ -211,11 +247,39 @@ pub fn run(
         });
         progress(k + 1, n);
     }
-    Ok(RunResult {
-        config: cfg.clone(),
-        ticks,
-        qp_sizes,
-    })
+    Ok((
+        RunResult {
+            config: cfg.clone(),
+            ticks,
+            qp_sizes,
+        },
+        log,
+    ))
+}
+
+/// One recorded channel QP: the per-tick data and what the run's backend returned.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct QpRecord {
+    pub tick: usize,
+    /// Index into [`QpLog::problems`].
+    pub channel: usize,
+    pub f: Vec<f64>,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+    pub status: QpStatus,
+    pub z: Vec<f64>,
+    pub objective: f64,
+    /// (row, +1 upper / −1 lower) at the solution.
+    pub active: Vec<(usize, i8)>,
+    pub iterations: u32,
+}
+
+/// The QP sequence of a run: each channel's fixed H and A once, then the recorded ticks.
+#[derive(Debug, Clone, Default)]
+pub struct QpLog {
+    /// (channel, problem, inputs per move: the first move is `z[..inputs]`).
+    pub problems: Vec<(ChannelKind, crate::qp::QpProblem, usize)>,
+    pub records: Vec<QpRecord>,
 }
 
 /// Fidelity of one perceived cue axis, simulator against vehicle.
@@ -253,6 +317,9 @@ pub struct ChannelSummary {
     pub channel: ChannelKind,
     pub qp: QpCounts,
     pub solve_time_ms: Percentiles,
+    pub iterations: Percentiles,
+    /// Share of ticks whose solve ended on its warm-start working set.
+    pub warm_start_held_share: f64,
 }
 
 /// The summary of a run (`summary.json`).
@@ -342,9 +409,13 @@ impl RunResult {
         for c in 0..n_ch {
             let mut counts = QpCounts::default();
             let mut times = Vec::with_capacity(self.ticks.len());
+            let mut iters = Vec::with_capacity(self.ticks.len());
+            let mut held = 0usize;
             for t in &self.ticks {
                 let ct = t.channels[c];
                 times.push(ct.solve_time_s * 1e3);
+                iters.push(ct.iterations as f64);
+                held += usize::from(ct.warm_start_held);
                 for q in [&mut counts, &mut total] {
                     match ct.status {
                         QpStatus::Solved => q.solved += 1,
@@ -363,6 +434,8 @@ impl RunResult {
                 channel: ChannelKind::ALL[c],
                 qp: counts,
                 solve_time_ms: Percentiles::of(&times),
+                iterations: Percentiles::of(&iters),
+                warm_start_held_share: held as f64 / self.ticks.len().max(1) as f64,
             });
         }
         let tick_times: Vec<f64> = self

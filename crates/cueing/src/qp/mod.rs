@@ -14,6 +14,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::QpBackend;
 
+mod active_set;
+
+pub use active_set::{ActiveSetQp, ActiveSetSettings};
+
 /// The fixed part of a QP and its template bounds.
 #[derive(Debug, Clone)]
 pub struct QpProblem {
@@ -62,12 +66,23 @@ pub struct QpSolution {
     pub dual: Vec<f64>,
     pub objective: f64,
     pub iterations: u32,
+    /// Active rows at the solution: (row, +1 upper / −1 lower); empty for interior-point backends.
+    pub active: Vec<(usize, i8)>,
 }
 
 /// A QP solver with fixed H and A.
 pub trait QpSolver {
     fn solve(&mut self, f: &[f64], lower: &[f64], upper: &[f64], out: &mut QpSolution) -> QpStatus;
     fn backend(&self) -> QpBackend;
+
+    /// How rows move from one solve to the next (receding horizon): `shift[old_row]` is the row
+    /// that takes its place, for backends that warm start from the previous active set.
+    fn set_row_shift(&mut self, _shift: Vec<Option<usize>>) {}
+
+    /// Whether the last solve finished on the working set it was warm-started with.
+    fn warm_start_held(&self) -> bool {
+        false
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -83,6 +98,10 @@ pub enum QpError {
 pub fn build_solver(backend: QpBackend, problem: &QpProblem) -> Result<Box<dyn QpSolver>, QpError> {
     match backend {
         QpBackend::Clarabel => Ok(Box::new(ClarabelQp::new(problem)?)),
+        QpBackend::ActiveSet => Ok(Box::new(ActiveSetQp::new(
+            problem,
+            ActiveSetSettings::default(),
+        )?)),
     }
 }
 
@@ -126,7 +145,13 @@ fn csc_from_dense(m: &DMatrix<f64>, upper_triangle_only: bool) -> CscMatrix<f64>
 }
 
 impl ClarabelQp {
+    /// clarabel with its default tolerances (1e-8).
     pub fn new(p: &QpProblem) -> Result<Self, QpError> {
+        Self::with_tolerance(p, 1e-8)
+    }
+
+    /// clarabel with tightened gap and feasibility tolerances, for cross-checks.
+    pub fn with_tolerance(p: &QpProblem, eps: f64) -> Result<Self, QpError> {
         let n = p.n_vars();
         let m = p.n_rows();
         let mut rows = Vec::new();
@@ -158,6 +183,9 @@ impl ClarabelQp {
             .verbose(false)
             .presolve_enable(false)
             .max_iter(200)
+            .tol_gap_abs(eps)
+            .tol_gap_rel(eps)
+            .tol_feas(eps)
             .build()
             .map_err(|e| QpError::Setup {
                 backend: "clarabel",

@@ -1,0 +1,570 @@
+//! A warm-started dual active-set QP solver (the Goldfarb–Idnani / DAQP family).
+//!
+//! # Method
+//!
+//! With the upper Cholesky factor `H = RᵀR` (computed once, by nalgebra's Cholesky, after
+//! checking H is symmetric; it fails loudly if H is not positive definite) and
+//! `u = R z + R⁻ᵀ f`, the QP becomes the least-distance problem
+//! `min ½‖u‖²  s.t.  l ≤ M u − A H⁻¹ f ≤ u`, `M = A R⁻¹`. Each two-sided row is two half-spaces
+//! of which at most one is active. The dual iterate λ ≥ 0 lives on a working set W whose rows of
+//! M are linearly independent; `K = M_W M_Wᵀ = L D Lᵀ` is kept up to date by appending a row and
+//! column when a constraint enters and by a rank-one update of the trailing block when one
+//! leaves, so an iteration costs O(|W|·n + |W|²) plus one pass over A to find the most violated
+//! row. The rows of M are scaled to unit norm at build time, so all tolerances below are absolute
+//! in the u-space (whose squared norm is twice the objective).
+//!
+//! Each iteration either (a) finds the dual minimiser λ* on W dual-feasible, then adds the most
+//! violated half-space (or stops: optimal), or (b) steps from λ towards λ* until a multiplier
+//! reaches zero and drops it. A violated half-space that depends linearly on W moves λ along the
+//! null-space direction; if nothing in W can block that move the dual is unbounded and the
+//! problem is infeasible — the direction is a Farkas certificate `y ≥ 0, Aᵀy = 0, bᵀy < 0`,
+//! returned in [`QpSolution::dual`] (rows that conflict are its non-zeros).
+//!
+//! # Tolerance policy
+//!
+//! * primal: a half-space is violated when its scaled slack is below `−primal_tol` (1e-9);
+//! * dual: λ*ᵢ < `−dual_tol` (1e-12) counts as negative;
+//! * dependence: a row enters as dependent when its pivot `dₖ < dependence_tol · ‖M_j‖²`
+//!   (1e-10, with unit rows), and always once W already holds n rows;
+//! * ties between equally violated rows go to the lowest index (Bland's rule), which together
+//!   with the strict dual increase of every addition prevents cycling; `max_iter` (1000) caps the
+//!   rest with its own status.
+//!
+//! # Warm start
+//!
+//! The working set of the previous solve, mapped through a caller-given row shift (the receding
+//! horizon moves every predicted step one tick closer), seeds the next solve. Rows that became
+//! dependent are skipped and multipliers that came out negative are dropped by (b), so any seed
+//! is safe. No heap allocation happens in `solve`: every buffer is sized at build time.
+
+use nalgebra::DMatrix;
+
+use super::{QpError, QpProblem, QpSolution, QpSolver, QpStatus};
+use crate::config::QpBackend;
+
+/// Solver settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActiveSetSettings {
+    pub primal_tol: f64,
+    pub dual_tol: f64,
+    pub dependence_tol: f64,
+    pub max_iter: u32,
+}
+
+impl Default for ActiveSetSettings {
+    fn default() -> Self {
+        Self {
+            primal_tol: 1e-9,
+            dual_tol: 1e-12,
+            dependence_tol: 1e-10,
+            max_iter: 1000,
+        }
+    }
+}
+
+/// A half-space: row index and side (+1 upper bound, −1 lower bound). Whether the row is an
+/// equality (multiplier of free sign, never dropped) is a property of the row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Half {
+    row: usize,
+    side: i8,
+}
+
+pub struct ActiveSetQp {
+    settings: ActiveSetSettings,
+    n: usize,
+    m: usize,
+    /// R (upper Cholesky factor of H), for z = R⁻¹(u − R⁻ᵀ f).
+    r: DMatrix<f64>,
+    /// M = A R⁻¹ with unit rows, row-major.
+    mrows: Vec<f64>,
+    /// A with rows scaled like M, row-major: the slack pass works on z.
+    arows: Vec<f64>,
+    /// 1/‖A_i R⁻¹‖ per row; 0 for a zero row.
+    scale: Vec<f64>,
+    equality: Vec<bool>,
+    // working set and LDLᵀ of K = M_W M_Wᵀ (dense, capacity n)
+    w: Vec<Half>,
+    l: Vec<f64>,
+    d: Vec<f64>,
+    lambda: Vec<f64>,
+    lambda_star: Vec<f64>,
+    // scratch
+    bw: Vec<f64>,
+    tmp: Vec<f64>,
+    tmp2: Vec<f64>,
+    u: Vec<f64>,
+    v0: Vec<f64>,
+    z: Vec<f64>,
+    az: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    warm: Vec<Half>,
+    warm_next: Vec<Half>,
+    in_w: Vec<i8>,
+    shift: Vec<Option<usize>>,
+    /// Whether the last solve ended on the working set it was seeded with.
+    pub warm_start_held: bool,
+}
+
+impl ActiveSetQp {
+    pub fn new(p: &QpProblem, settings: ActiveSetSettings) -> Result<Self, QpError> {
+        let n = p.n_vars();
+        let m = p.n_rows();
+        let asym = (&p.h - p.h.transpose()).amax();
+        if asym > 1e-9 * p.h.amax().max(1.0) {
+            return Err(QpError::Setup {
+                backend: "active-set",
+                message: format!("H is not symmetric (max |H − Hᵀ| = {asym:e})"),
+            });
+        }
+        let chol = p.h.clone().cholesky().ok_or_else(|| QpError::Setup {
+            backend: "active-set",
+            message: "H is not positive definite".into(),
+        })?;
+        // H = L Lᵀ, so R = Lᵀ.
+        let r = chol.l().transpose();
+        let r_inv = r.clone().try_inverse().ok_or_else(|| QpError::Setup {
+            backend: "active-set",
+            message: "Cholesky factor is singular".into(),
+        })?;
+        let mfull = &p.a * &r_inv;
+        let mut mrows = vec![0.0; m * n];
+        let mut arows = vec![0.0; m * n];
+        let mut scale = vec![0.0; m];
+        for i in 0..m {
+            let norm = mfull.row(i).norm();
+            let s = if norm > 1e-14 { 1.0 / norm } else { 0.0 };
+            scale[i] = s;
+            for j in 0..n {
+                mrows[i * n + j] = mfull[(i, j)] * s;
+                arows[i * n + j] = p.a[(i, j)] * s;
+            }
+        }
+        let equality = (0..m).map(|i| p.lower[i] == p.upper[i]).collect();
+        Ok(Self {
+            settings,
+            n,
+            m,
+            r,
+            mrows,
+            arows,
+            scale,
+            equality,
+            w: Vec::with_capacity(n + 1),
+            l: vec![0.0; (n + 1) * (n + 1)],
+            d: vec![0.0; n + 1],
+            lambda: vec![0.0; n + 1],
+            lambda_star: vec![0.0; n + 1],
+            bw: vec![0.0; n + 1],
+            tmp: vec![0.0; n + 1],
+            tmp2: vec![0.0; n + 1],
+            u: vec![0.0; n],
+            v0: vec![0.0; n],
+            z: vec![0.0; n],
+            az: vec![0.0; m],
+            lo: vec![0.0; m],
+            hi: vec![0.0; m],
+            warm: Vec::with_capacity(n + 1),
+            warm_next: Vec::with_capacity(n + 1),
+            in_w: vec![0; m],
+            shift: Vec::new(),
+            warm_start_held: false,
+        })
+    }
+
+    fn mrow(&self, i: usize) -> &[f64] {
+        &self.mrows[i * self.n..(i + 1) * self.n]
+    }
+
+    /// Scaled bound of a half-space in u-space: side·M_i u ≤ bound.
+    fn bound(&self, h: Half) -> f64 {
+        let s = self.scale[h.row];
+        let mv0: f64 = dot(self.mrow(h.row), &self.v0);
+        if h.side < 0 {
+            -(self.lo[h.row] * s + mv0)
+        } else {
+            self.hi[h.row] * s + mv0
+        }
+    }
+
+    fn sign(h: Half) -> f64 {
+        if h.side < 0 {
+            -1.0
+        } else {
+            1.0
+        }
+    }
+
+    /// Tries to append half-space `h` to W. Returns false if it depends linearly on W; then
+    /// `tmp[..k]` holds c with M_h = Σ c_i M_{W_i} (in signed rows).
+    fn append(&mut self, h: Half) -> bool {
+        let k = self.w.len();
+        let n = self.n;
+        let sh = Self::sign(h);
+        // b_i = (σ_i M_{W_i}) · (σ_h M_h)
+        for (i, wi) in self.w.iter().enumerate() {
+            self.bw[i] = Self::sign(*wi)
+                * sh
+                * dot(
+                    &self.mrows[wi.row * n..(wi.row + 1) * n],
+                    &self.mrows[h.row * n..(h.row + 1) * n],
+                );
+        }
+        // y = L⁻¹ b (unit lower triangular), row k of L = D⁻¹ y
+        let cap = n + 1;
+        for i in 0..k {
+            let mut s = self.bw[i];
+            for j in 0..i {
+                s -= self.l[i * cap + j] * self.tmp[j];
+            }
+            self.tmp[i] = s;
+        }
+        let mut dk = 1.0; // unit rows: ‖M_h‖² = 1
+        for i in 0..k {
+            dk -= self.tmp[i] * self.tmp[i] / self.d[i];
+        }
+        // n independent rows already span u-space: a further row is dependent whatever its pivot
+        if dk < self.settings.dependence_tol || k >= n {
+            // c = L⁻ᵀ D⁻¹ y
+            for i in 0..k {
+                self.tmp[i] /= self.d[i];
+            }
+            for i in (0..k).rev() {
+                let mut s = self.tmp[i];
+                for j in i + 1..k {
+                    s -= self.l[j * cap + i] * self.tmp[j];
+                }
+                self.tmp[i] = s;
+            }
+            return false;
+        }
+        for i in 0..k {
+            self.l[k * cap + i] = self.tmp[i] / self.d[i];
+        }
+        self.l[k * cap + k] = 1.0;
+        self.d[k] = dk;
+        self.w.push(h);
+        self.lambda[k] = 0.0;
+        self.in_w[h.row] = h.side;
+        true
+    }
+
+    /// Removes W[r] and restores L D Lᵀ of the remaining rows by a rank-one update.
+    fn remove(&mut self, r: usize) {
+        let k = self.w.len();
+        let cap = self.n + 1;
+        let removed = self.w.remove(r);
+        self.in_w[removed.row] = 0;
+        // w = column r below the diagonal, α = d_r: trailing block gets + α w wᵀ
+        let mut alpha = self.d[r];
+        for i in r + 1..k {
+            self.tmp2[i] = self.l[i * cap + r];
+        }
+        for i in r..k - 1 {
+            self.lambda[i] = self.lambda[i + 1];
+        }
+        // shift rows/cols > r up-left by one
+        for i in r + 1..k {
+            for j in 0..r {
+                self.l[(i - 1) * cap + j] = self.l[i * cap + j];
+            }
+            for j in r + 1..i {
+                self.l[(i - 1) * cap + (j - 1)] = self.l[i * cap + j];
+            }
+            self.l[(i - 1) * cap + (i - 1)] = 1.0;
+            self.d[i - 1] = self.d[i];
+            self.tmp2[i - 1] = self.tmp2[i];
+        }
+        // rank-one update of the trailing block (Gill, Golub, Murray & Saunders, method C1)
+        for j in r..k - 1 {
+            let p = self.tmp2[j];
+            let dn = self.d[j] + alpha * p * p;
+            let beta = p * alpha / dn;
+            alpha *= self.d[j] / dn;
+            self.d[j] = dn;
+            for i in j + 1..k - 1 {
+                self.tmp2[i] -= p * self.l[i * cap + j];
+                self.l[i * cap + j] += beta * self.tmp2[i];
+            }
+        }
+    }
+
+    /// λ* = −K⁻¹ b_W.
+    fn solve_lambda_star(&mut self) {
+        let k = self.w.len();
+        let cap = self.n + 1;
+        for i in 0..k {
+            self.bw[i] = -self.bound(self.w[i]);
+        }
+        for i in 0..k {
+            let mut s = self.bw[i];
+            for j in 0..i {
+                s -= self.l[i * cap + j] * self.lambda_star[j];
+            }
+            self.lambda_star[i] = s;
+        }
+        for i in 0..k {
+            self.lambda_star[i] /= self.d[i];
+        }
+        for i in (0..k).rev() {
+            let mut s = self.lambda_star[i];
+            for j in i + 1..k {
+                s -= self.l[j * cap + i] * self.lambda_star[j];
+            }
+            self.lambda_star[i] = s;
+        }
+    }
+
+    /// u = −Σ λ_i σ_i M_{W_i}, then z = R⁻¹(u − v0) and the scaled A z.
+    fn primal(&mut self) {
+        let n = self.n;
+        self.u.iter_mut().for_each(|x| *x = 0.0);
+        for (i, h) in self.w.iter().enumerate() {
+            let c = -self.lambda[i] * Self::sign(*h);
+            let row = &self.mrows[h.row * n..(h.row + 1) * n];
+            for j in 0..n {
+                self.u[j] += c * row[j];
+            }
+        }
+        for j in 0..n {
+            self.z[j] = self.u[j] - self.v0[j];
+        }
+        back_substitute(&self.r, &mut self.z);
+        for i in 0..self.m {
+            self.az[i] = dot(&self.arows[i * n..(i + 1) * n], &self.z);
+        }
+    }
+
+    /// The most violated half-space outside W (lowest index on ties), if any.
+    fn most_violated(&self) -> Option<(Half, f64)> {
+        let mut best: Option<(Half, f64)> = None;
+        for i in 0..self.m {
+            if self.in_w[i] != 0 {
+                continue;
+            }
+            let s = self.scale[i];
+            let (over, under) = if s == 0.0 {
+                // a zero row: its bounds must contain 0
+                ((-self.hi[i]).max(0.0), self.lo[i].max(0.0))
+            } else {
+                (self.az[i] - self.hi[i] * s, self.lo[i] * s - self.az[i])
+            };
+            let (viol, side) = if over >= under {
+                (over, 1)
+            } else {
+                (under, -1)
+            };
+            let tol = self.settings.primal_tol;
+            if viol > tol && best.is_none_or(|(_, b)| viol > b) {
+                best = Some((Half { row: i, side }, viol));
+            }
+        }
+        best
+    }
+
+    fn write_out(&self, out: &mut QpSolution, status: QpStatus, iterations: u32) {
+        out.z.clear();
+        out.z.extend_from_slice(&self.z);
+        out.dual.clear();
+        out.dual.resize(self.m, 0.0);
+        if status == QpStatus::Solved {
+            for (i, h) in self.w.iter().enumerate() {
+                out.dual[h.row] += Self::sign(*h) * self.lambda[i] * self.scale[h.row];
+            }
+            out.objective = 0.5 * dot(&self.u, &self.u) - 0.5 * dot(&self.v0, &self.v0);
+        } else {
+            out.objective = f64::NAN;
+        }
+        out.iterations = iterations;
+        out.active.clear();
+        for h in &self.w {
+            out.active.push((h.row, h.side));
+        }
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// x ← R⁻¹ x for upper triangular R.
+fn back_substitute(r: &DMatrix<f64>, x: &mut [f64]) {
+    let n = x.len();
+    for i in (0..n).rev() {
+        let mut s = x[i];
+        for j in i + 1..n {
+            s -= r[(i, j)] * x[j];
+        }
+        x[i] = s / r[(i, i)];
+    }
+}
+
+/// x ← R⁻ᵀ x for upper triangular R.
+fn forward_substitute_transpose(r: &DMatrix<f64>, x: &mut [f64]) {
+    let n = x.len();
+    for i in 0..n {
+        let mut s = x[i];
+        for j in 0..i {
+            s -= r[(j, i)] * x[j];
+        }
+        x[i] = s / r[(i, i)];
+    }
+}
+
+impl QpSolver for ActiveSetQp {
+    fn solve(&mut self, f: &[f64], lower: &[f64], upper: &[f64], out: &mut QpSolution) -> QpStatus {
+        self.lo.copy_from_slice(lower);
+        self.hi.copy_from_slice(upper);
+        self.v0.copy_from_slice(f);
+        forward_substitute_transpose(&self.r, &mut self.v0);
+
+        // Seed: equalities, then the previous working set shifted by the caller's map.
+        self.warm.clear();
+        for h in &self.warm_next {
+            let row = if self.shift.is_empty() {
+                Some(h.row)
+            } else {
+                self.shift[h.row]
+            };
+            if let Some(row) = row {
+                if !self.warm.iter().any(|x| x.row == row) {
+                    self.warm.push(Half { row, side: h.side });
+                }
+            }
+        }
+        for h in &self.w {
+            self.in_w[h.row] = 0;
+        }
+        self.w.clear();
+        for i in 0..self.m {
+            // a dependent equality stays out; the primal check then tests its consistency
+            if self.equality[i] && self.scale[i] != 0.0 {
+                self.append(Half { row: i, side: 1 });
+            }
+        }
+        for idx in 0..self.warm.len() {
+            let h = self.warm[idx];
+            if self.in_w[h.row] == 0 && !self.equality[h.row] {
+                self.append(h);
+            }
+        }
+        let seeded = self.w.len();
+        let mut changed = false;
+        let mut iterations = 0u32;
+        let status = loop {
+            if iterations >= self.settings.max_iter {
+                break QpStatus::IterationLimit;
+            }
+            iterations += 1;
+            self.solve_lambda_star();
+            let k = self.w.len();
+            // (b) dual step when an inequality multiplier of λ* is negative
+            let mut blocking: Option<(usize, f64)> = None;
+            for i in 0..k {
+                if !self.equality[self.w[i].row] && self.lambda_star[i] < -self.settings.dual_tol {
+                    let p = self.lambda_star[i] - self.lambda[i];
+                    let alpha = if p < 0.0 { -self.lambda[i] / p } else { 0.0 };
+                    if blocking.is_none_or(|(_, a)| alpha < a) {
+                        blocking = Some((i, alpha));
+                    }
+                }
+            }
+            if let Some((r, alpha)) = blocking {
+                let alpha = alpha.clamp(0.0, 1.0);
+                for i in 0..k {
+                    self.lambda[i] += alpha * (self.lambda_star[i] - self.lambda[i]);
+                }
+                self.remove(r);
+                changed = true;
+                continue;
+            }
+            self.lambda[..k].copy_from_slice(&self.lambda_star[..k]);
+            // (a) primal check
+            self.primal();
+            let Some((h, _)) = self.most_violated() else {
+                break QpStatus::Solved;
+            };
+            if self.scale[h.row] == 0.0 {
+                // a zero row whose bounds exclude 0 is its own certificate
+                out.dual.clear();
+                out.dual.resize(self.m, 0.0);
+                out.dual[h.row] = Self::sign(h);
+                break QpStatus::Infeasible;
+            }
+            changed = true;
+            if self.append(h) {
+                continue;
+            }
+            // dependent: move along y = e_h − Σ c_i e_{W_i}; W members with c_i > 0 can block
+            let mut block: Option<(usize, f64)> = None;
+            for i in 0..k {
+                if !self.equality[self.w[i].row] && self.tmp[i] > self.settings.dual_tol {
+                    let t = self.lambda[i] / self.tmp[i];
+                    if block.is_none_or(|(_, b)| t < b) {
+                        block = Some((i, t));
+                    }
+                }
+            }
+            match block {
+                None => {
+                    // Farkas certificate in original row terms
+                    out.dual.clear();
+                    out.dual.resize(self.m, 0.0);
+                    out.dual[h.row] += Self::sign(h) * self.scale[h.row];
+                    for i in 0..k {
+                        let wi = self.w[i];
+                        out.dual[wi.row] -= self.tmp[i] * Self::sign(wi) * self.scale[wi.row];
+                    }
+                    break QpStatus::Infeasible;
+                }
+                Some((r, t)) => {
+                    for i in 0..k {
+                        self.lambda[i] -= t * self.tmp[i];
+                    }
+                    self.lambda[r] = 0.0;
+                    self.remove(r);
+                    let appended = self.append(h);
+                    debug_assert!(
+                        appended,
+                        "removing a blocking row makes the new row independent"
+                    );
+                    let last = self.w.len() - 1;
+                    self.lambda[last] = t;
+                }
+            }
+        };
+        self.warm_start_held = status == QpStatus::Solved && !changed && seeded == self.w.len();
+        if status == QpStatus::Infeasible {
+            out.z.clear();
+            out.z.extend_from_slice(&self.z);
+            out.objective = f64::NAN;
+            out.iterations = iterations;
+            out.active.clear();
+            // restart cold next time: the infeasible set says nothing about the next tick
+            self.warm_next.clear();
+            return status;
+        }
+        self.write_out(out, status, iterations);
+        self.warm_next.clear();
+        for i in 0..self.w.len() {
+            let h = self.w[i];
+            if !self.equality[h.row] {
+                self.warm_next.push(h);
+            }
+        }
+        status
+    }
+
+    fn backend(&self) -> QpBackend {
+        QpBackend::ActiveSet
+    }
+
+    fn set_row_shift(&mut self, shift: Vec<Option<usize>>) {
+        self.shift = shift;
+    }
+
+    fn warm_start_held(&self) -> bool {
+        self.warm_start_held
+    }
+}

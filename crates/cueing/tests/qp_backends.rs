@@ -1,0 +1,274 @@
+//! The active-set backend against clarabel and closed forms: degenerate cases, random QPs
+//! (proptest), and the MPC's own QP sequences.
+
+use cueing::crosscheck::{crosscheck, FIRST_MOVE_TOL, OBJECTIVE_REL_TOL};
+use cueing::qp::{ActiveSetQp, ActiveSetSettings, ClarabelQp};
+use cueing::{run_logged, CueingConfig, QpProblem, QpSolution, QpSolver, QpStatus, Strategy};
+use nalgebra::{DMatrix, DVector};
+use proptest::prelude::*;
+
+fn problem(h: DMatrix<f64>, a: DMatrix<f64>, lower: Vec<f64>, upper: Vec<f64>) -> QpProblem {
+    QpProblem {
+        h,
+        a,
+        lower: DVector::from_vec(lower),
+        upper: DVector::from_vec(upper),
+    }
+}
+
+fn solve_both(p: &QpProblem, f: &[f64]) -> ((QpStatus, QpSolution), (QpStatus, QpSolution)) {
+    let mut a = ActiveSetQp::new(p, ActiveSetSettings::default()).unwrap();
+    let mut c = ClarabelQp::with_tolerance(p, 1e-10).unwrap();
+    let (mut sa, mut sc) = (QpSolution::default(), QpSolution::default());
+    let l: Vec<f64> = p.lower.iter().copied().collect();
+    let u: Vec<f64> = p.upper.iter().copied().collect();
+    let st_a = a.solve(f, &l, &u, &mut sa);
+    let st_c = c.solve(f, &l, &u, &mut sc);
+    ((st_a, sa), (st_c, sc))
+}
+
+/// Stationarity, primal feasibility and complementarity, each relative to the problem's scale.
+fn kkt(p: &QpProblem, f: &[f64], s: &QpSolution) -> f64 {
+    let z = DVector::from_column_slice(&s.z);
+    let lam = DVector::from_column_slice(&s.dual);
+    let hz = &p.h * &z;
+    let atl = p.a.transpose() * &lam;
+    let grad = &hz + DVector::from_column_slice(f) + &atl;
+    // relative to the terms that cancel, as solvers state their own residuals
+    let scale = 1.0
+        + DVector::from_column_slice(f)
+            .amax()
+            .max(hz.amax())
+            .max(atl.amax());
+    let mut worst = grad.amax() / scale;
+    let az = &p.a * &z;
+    for i in 0..p.a.nrows() {
+        let (l, u) = (p.lower[i], p.upper[i]);
+        worst = worst.max((l - az[i]).max(az[i] - u).max(0.0));
+        if l == u {
+            continue; // an equality's multiplier has no complementarity condition
+        }
+        let gap = if lam[i] > 0.0 {
+            u - az[i]
+        } else if lam[i] < 0.0 {
+            az[i] - l
+        } else {
+            0.0
+        };
+        worst = worst.max(lam[i].abs() * gap.abs() / scale);
+    }
+    worst
+}
+
+#[test]
+fn unconstrained_problem_gives_the_newton_step() {
+    let h = DMatrix::from_row_slice(2, 2, &[4.0, 1.0, 1.0, 3.0]);
+    let p = problem(h.clone(), DMatrix::zeros(0, 2), vec![], vec![]);
+    let f = [1.0, -2.0];
+    let ((st, s), _) = solve_both(&p, &f);
+    assert_eq!(st, QpStatus::Solved);
+    let truth = -h.lu().solve(&DVector::from_column_slice(&f)).unwrap();
+    assert!((DVector::from_column_slice(&s.z) - truth).amax() < 1e-12);
+}
+
+#[test]
+fn an_active_box_matches_the_closed_form() {
+    // min ½(z − 3)² s.t. z ≤ 1 → z = 1, multiplier 2
+    let p = problem(
+        DMatrix::from_element(1, 1, 1.0),
+        DMatrix::from_element(1, 1, 1.0),
+        vec![-10.0],
+        vec![1.0],
+    );
+    let ((st, s), _) = solve_both(&p, &[-3.0]);
+    assert_eq!(st, QpStatus::Solved);
+    assert!((s.z[0] - 1.0).abs() < 1e-12);
+    assert!((s.dual[0] - 2.0).abs() < 1e-12);
+    assert!((s.objective - (0.5 - 3.0)).abs() < 1e-12);
+}
+
+#[test]
+fn redundant_duplicated_and_equality_rows_agree_with_clarabel() {
+    let h = DMatrix::from_row_slice(3, 3, &[2.0, 0.5, 0.0, 0.5, 1.0, 0.1, 0.0, 0.1, 3.0]);
+    let a = DMatrix::from_row_slice(
+        5,
+        3,
+        &[
+            1.0, 1.0, 1.0, // equality: z0 + z1 + z2 = 1
+            1.0, 0.0, 0.0, // z0 ≤ 0.2
+            1.0, 0.0, 0.0, // the same row again
+            2.0, 0.0, 0.0, // the same half-space, scaled
+            0.0, 1.0, -1.0, // inactive
+        ],
+    );
+    let p = problem(
+        h,
+        a,
+        vec![1.0, -5.0, -5.0, -10.0, -9.0],
+        vec![1.0, 0.2, 0.2, 0.4, 9.0],
+    );
+    let f = [-3.0, 1.0, 0.5];
+    let ((sa, a), (sc, c)) = solve_both(&p, &f);
+    assert_eq!((sa, sc), (QpStatus::Solved, QpStatus::Solved));
+    for i in 0..3 {
+        assert!((a.z[i] - c.z[i]).abs() < 1e-7, "{:?} vs {:?}", a.z, c.z);
+    }
+    assert!((a.z[0] - 0.2).abs() < 1e-12);
+    assert!(kkt(&p, &f, &a) < 1e-9);
+}
+
+#[test]
+fn a_single_conflicting_pair_is_infeasible_with_that_pair_as_certificate() {
+    // z0 ≥ 1 and z0 + 0·z1 ≤ 0, plus an unrelated row
+    let a = DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 1.0, 1.0, 0.0]);
+    let p = problem(
+        DMatrix::identity(2, 2),
+        a,
+        vec![1.0, -1.0, f64::NEG_INFINITY],
+        vec![f64::INFINITY, 1.0, 0.0],
+    );
+    let ((sa, s), (sc, _)) = solve_both(&p, &[0.0, 0.0]);
+    assert_eq!(sa, QpStatus::Infeasible);
+    assert_eq!(sc, QpStatus::Infeasible);
+    // y: −1 on row 0's lower side, +1 on row 2's upper side; Aᵀy = 0 and the bounds conflict
+    assert!(
+        s.dual[1].abs() < 1e-12,
+        "the unrelated row is not part of the conflict"
+    );
+    assert!(s.dual[0] < 0.0 && s.dual[2] > 0.0, "{:?}", s.dual);
+    let aty = p.a.transpose() * DVector::from_column_slice(&s.dual);
+    assert!(aty.amax() < 1e-12);
+}
+
+#[test]
+fn equality_rows_outside_the_working_set_stay_consistent() {
+    // two copies of an equality with different right-hand sides: infeasible
+    let a = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 1.0, 1.0]);
+    let p = problem(DMatrix::identity(2, 2), a, vec![1.0, 2.0], vec![1.0, 2.0]);
+    let ((sa, _), (sc, _)) = solve_both(&p, &[0.0, 0.0]);
+    assert_eq!((sa, sc), (QpStatus::Infeasible, QpStatus::Infeasible));
+}
+
+fn random_qp(n: usize, m: usize, seed: &[f64], feasible: bool) -> (QpProblem, Vec<f64>) {
+    let mut it = seed.iter().cycle().copied();
+    let mut next = move || it.next().unwrap();
+    let l = DMatrix::from_fn(n, n, |_, _| next());
+    let h = &l * l.transpose() + DMatrix::identity(n, n) * 0.1;
+    let a = DMatrix::from_fn(m, n, |_, _| next());
+    let z0 = DVector::from_fn(n, |_, _| next());
+    let az0 = &a * &z0;
+    let mut lower = Vec::new();
+    let mut upper = Vec::new();
+    for i in 0..m {
+        let w1 = next().abs();
+        let w2 = next().abs();
+        if feasible {
+            // z0 satisfies every row; some rows are one-sided
+            lower.push(if next() > 0.6 {
+                f64::NEG_INFINITY
+            } else {
+                az0[i] - w1
+            });
+            upper.push(az0[i] + w2);
+        } else {
+            // random boxes that may or may not intersect
+            let c = next() * 2.0;
+            lower.push(c - w1 * 0.3);
+            upper.push(c + w2 * 0.3);
+        }
+    }
+    let f: Vec<f64> = (0..n).map(|_| next() * 5.0).collect();
+    (problem(h, a, lower, upper), f)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(1000))]
+
+    #[test]
+    fn random_feasible_qps_agree_with_clarabel_and_satisfy_kkt(
+        n in 1usize..8, m in 0usize..24, seed in proptest::collection::vec(-1.0f64..1.0, 64..200)
+    ) {
+        let (p, f) = random_qp(n, m, &seed, true);
+        let ((sa, a), (sc, c)) = solve_both(&p, &f);
+        prop_assert_eq!(sa, QpStatus::Solved);
+        prop_assert_eq!(sc, QpStatus::Solved);
+        let scale = 1.0 + c.objective.abs();
+        prop_assert!((a.objective - c.objective).abs() / scale < 1e-7, "objective {} vs {}", a.objective, c.objective);
+        for i in 0..n {
+            // a sanity bound: KKT below is the exact test, clarabel's z is itself approximate
+            prop_assert!((a.z[i] - c.z[i]).abs() < 1e-3 * (1.0 + c.z[i].abs()), "z {:?} vs {:?}", a.z, c.z);
+        }
+        prop_assert!(kkt(&p, &f, &a) < 1e-8, "KKT {}", kkt(&p, &f, &a));
+    }
+
+    #[test]
+    fn random_possibly_infeasible_qps_agree_on_status(
+        n in 1usize..5, m in 1usize..16, seed in proptest::collection::vec(-1.0f64..1.0, 64..200)
+    ) {
+        let (p, f) = random_qp(n, m, &seed, false);
+        let ((sa, a), (sc, c)) = solve_both(&p, &f);
+        // clarabel at 1e-10 can call a nearly-empty set either way; skip its near-ties
+        prop_assume!(matches!(sc, QpStatus::Solved | QpStatus::Infeasible));
+        prop_assert_eq!(sa, sc);
+        if sa == QpStatus::Solved {
+            prop_assert!((a.objective - c.objective).abs() / (1.0 + c.objective.abs()) < 1e-6);
+            prop_assert!(kkt(&p, &f, &a) < 1e-8);
+        } else {
+            // the certificate: y with Aᵀy = 0 whose bounds contradict
+            let y = DVector::from_column_slice(&a.dual);
+            let aty = p.a.transpose() * &y;
+            prop_assert!(aty.amax() < 1e-8 * (1.0 + y.amax()), "Aᵀy = {}", aty.amax());
+            let mut bound = 0.0;
+            for i in 0..m {
+                bound += if y[i] > 0.0 { y[i] * p.upper[i] } else if y[i] < 0.0 { y[i] * p.lower[i] } else { 0.0 };
+            }
+            prop_assert!(bound < 0.0, "uᵀy⁺ − lᵀy⁻ = {bound} must be negative");
+        }
+    }
+}
+
+#[test]
+fn mpc_qps_of_the_paper_scenarios_agree_with_clarabel() {
+    // a decimated subset; `cuetwin bench --crosscheck` checks every QP
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let mut total = cueing::crosscheck::CrosscheckReport::default();
+    for name in ["urban", "highway", "slalom"] {
+        let scen = scenario::Scenario::load(dir.join(format!("{name}.toml"))).unwrap();
+        for strategy in Strategy::ALL {
+            for lag in [0.0, 0.1] {
+                let cfg = CueingConfig {
+                    strategy,
+                    plant_lag_s: lag,
+                    ..CueingConfig::default()
+                };
+                let (_, log) = run_logged(&scen.vehicle, &cfg, 250, &mut |_, _| {}).unwrap();
+                total.merge(crosscheck(&log).unwrap());
+            }
+        }
+    }
+    assert!(total.qps >= 3 * 6 * 2 * 20 * 4, "{} QPs", total.qps);
+    assert!(
+        total.infeasible_both > 0,
+        "the lagged runs exercise infeasible QPs"
+    );
+    let hard: Vec<_> = total
+        .disagreements
+        .iter()
+        .filter(|d| !d.borderline)
+        .collect();
+    assert!(
+        hard.is_empty(),
+        "{} of {} QPs disagree (objective tol {OBJECTIVE_REL_TOL}, first move tol {FIRST_MOVE_TOL}): {:#?}",
+        hard.len(),
+        total.qps,
+        &hard[..hard.len().min(10)]
+    );
+    assert!(total.max_objective_rel_error <= OBJECTIVE_REL_TOL);
+    // borderline first-move differences stay rare
+    assert!(
+        total.disagreements.len() * 20 < total.qps,
+        "{} borderline of {}",
+        total.disagreements.len(),
+        total.qps
+    );
+}
