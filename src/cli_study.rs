@@ -56,6 +56,22 @@ pub struct BenchArgs {
     /// JSON on stdout instead of Markdown.
     #[arg(long)]
     json: bool,
+    /// Backends to time (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "active-set,clarabel")]
+    backends: Vec<String>,
+    /// Instead of timing: solve every QP of the 3 paper scenarios × 6 strategies (exact and
+    /// lagged plant) with both backends and compare status, objective and first move.
+    #[arg(long)]
+    crosscheck: bool,
+    /// With --crosscheck: only every K-th tick.
+    #[arg(long, default_value_t = 1)]
+    every: usize,
+    /// Instead of timing: write the run's tick-by-tick QP sequence to DIR/qps.json.
+    #[arg(long, value_name = "DIR")]
+    export_qps: Option<PathBuf>,
+    /// The scenario whose QPs --export-qps writes.
+    #[arg(long, default_value = "scenarios/slalom.toml")]
+    scenario: PathBuf,
     #[command(flatten)]
     tuning: Tuning,
 }
@@ -196,77 +212,290 @@ fn print_horizon(opts: &StudyOptions, title: &str, rows: &[HorizonRow]) -> Resul
 }
 
 #[derive(serde::Serialize)]
-struct BenchRow {
+struct ChannelBench {
     scenario: String,
     channel: String,
-    variables: usize,
+    backend: String,
+    n: usize,
     rows: usize,
+    median_us: f64,
+    p99_us: f64,
+    max_us: f64,
+    iterations_median: f64,
+    iterations_max: f64,
+    warm_start_held_share: f64,
+}
+
+#[derive(serde::Serialize)]
+struct TickBench {
+    scenario: String,
+    backend: String,
     median_ms: f64,
     p99_ms: f64,
     max_ms: f64,
     p99_over_budget: f64,
 }
 
+fn backend_named(name: &str) -> Result<cueing::QpBackend> {
+    cueing::QpBackend::ALL
+        .into_iter()
+        .find(|b| b.name() == name)
+        .with_context(|| {
+            format!("--backends: unknown backend `{name}`; use active-set or clarabel")
+        })
+}
+
 /// Sequential on purpose: solve times are measured one run at a time.
 pub fn run_bench(args: BenchArgs) -> Result<()> {
-    let mut out = Vec::new();
-    let mut cfg = CueingConfig::default();
-    args.tuning.apply(&mut cfg);
-    cfg.validate()?;
+    if args.crosscheck {
+        return run_crosscheck(&args);
+    }
+    if let Some(dir) = &args.export_qps {
+        return export_qps(&args, dir);
+    }
+    let mut channels = Vec::new();
+    let mut ticks_out = Vec::new();
+    let mut tick_p99 = serde_json::Map::new();
     let duration = args.tuning.duration;
-    for name in study::PAPER_SCENARIOS {
-        let scen = load(&args.scenarios, name)?;
-        let pb = progress_bar(ticks(&scen, duration), name);
-        let s = run_one(&scen, duration, &cfg, &pb)?;
-        pb.finish_and_clear();
-        let budget = s.tick_budget_ms;
-        for (c, size) in s.channels.iter().zip(&s.qp_sizes) {
-            out.push(BenchRow {
-                scenario: name.into(),
-                channel: c.channel.name().into(),
-                variables: size.variables,
-                rows: size.rows,
-                median_ms: c.solve_time_ms.median,
-                p99_ms: c.solve_time_ms.p99,
-                max_ms: c.solve_time_ms.max,
-                p99_over_budget: c.solve_time_ms.p99 / budget,
+    let scens: Vec<Scenario> = study::PAPER_SCENARIOS
+        .iter()
+        .map(|s| load(&args.scenarios, s))
+        .collect::<Result<_>>()?;
+    for name in &args.backends {
+        let backend = backend_named(name)?;
+        let mut cfg = CueingConfig::default();
+        args.tuning.apply(&mut cfg);
+        cfg.qp = backend;
+        cfg.validate()?;
+        let mut worst_p99: f64 = 0.0;
+        for scen in &scens {
+            let pb = progress_bar(
+                ticks(scen, duration),
+                &format!("{} {}", scen.name, backend.name()),
+            );
+            let s = run_one(scen, duration, &cfg, &pb)?;
+            pb.finish_and_clear();
+            for (c, size) in s.channels.iter().zip(&s.qp_sizes) {
+                channels.push(ChannelBench {
+                    scenario: scen.name.clone(),
+                    channel: c.channel.name().into(),
+                    backend: backend.name().into(),
+                    n: size.variables,
+                    rows: size.rows,
+                    median_us: c.solve_time_ms.median * 1e3,
+                    p99_us: c.solve_time_ms.p99 * 1e3,
+                    max_us: c.solve_time_ms.max * 1e3,
+                    iterations_median: c.iterations.median,
+                    iterations_max: c.iterations.max,
+                    warm_start_held_share: c.warm_start_held_share,
+                });
+            }
+            worst_p99 = worst_p99.max(s.tick_solve_time_ms.p99);
+            ticks_out.push(TickBench {
+                scenario: scen.name.clone(),
+                backend: backend.name().into(),
+                median_ms: s.tick_solve_time_ms.median,
+                p99_ms: s.tick_solve_time_ms.p99,
+                max_ms: s.tick_solve_time_ms.max,
+                p99_over_budget: s.tick_solve_time_ms.p99 / s.tick_budget_ms,
             });
         }
-        out.push(BenchRow {
-            scenario: name.into(),
-            channel: "full 8-DOF tick".into(),
-            variables: s.qp_sizes.iter().map(|q| q.variables).sum(),
-            rows: s.qp_sizes.iter().map(|q| q.rows).sum(),
-            median_ms: s.tick_solve_time_ms.median,
-            p99_ms: s.tick_solve_time_ms.p99,
-            max_ms: s.tick_solve_time_ms.max,
-            p99_over_budget: s.tick_solve_time_ms.p99 / budget,
-        });
+        tick_p99.insert(backend.name().into(), worst_p99.into());
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        let doc = serde_json::json!({ "channels": channels, "ticks": ticks_out, "tick_p99_ms": tick_p99 });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(());
     }
+    let cfg = CueingConfig::default();
     println!(
-        "QP solve time per tick, backend {}, strategy {}, budget {} ms (p99/budget > 1 misses real time)\n",
-        cfg.qp.name(),
+        "QP solve time per channel and tick, strategy {}, budget {} ms; {}\n",
         cfg.strategy.name(),
-        cfg.tick_budget_s * 1e3
+        cfg.tick_budget_s * 1e3,
+        duration.map_or("full scenarios".to_string(), |d| format!(
+            "first {d} s of each scenario"
+        ))
     );
-    println!("| scenario | channel | variables | rows | median [ms] | p99 [ms] | max [ms] | p99 / budget |");
-    println!("|---|---|---|---|---|---|---|---|");
-    for r in &out {
+    println!("| scenario | channel | backend | variables | rows | median [µs] | p99 [µs] | max [µs] | iterations median / max | warm start held |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for r in &channels {
         println!(
-            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.2} |",
+            "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {} / {} | {:.0} % |",
             r.scenario,
             r.channel,
-            r.variables,
+            r.backend,
+            r.n,
             r.rows,
-            r.median_ms,
-            r.p99_ms,
-            r.max_ms,
-            r.p99_over_budget
+            r.median_us,
+            r.p99_us,
+            r.max_us,
+            r.iterations_median,
+            r.iterations_max,
+            r.warm_start_held_share * 100.0
         );
     }
+    println!("\n| scenario | backend | full 8-DOF tick median [ms] | p99 [ms] | max [ms] | p99 / budget |");
+    println!("|---|---|---|---|---|---|");
+    for t in &ticks_out {
+        println!(
+            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.4} |",
+            t.scenario, t.backend, t.median_ms, t.p99_ms, t.max_ms, t.p99_over_budget
+        );
+    }
+    if let (Some(a), Some(c)) = (
+        tick_p99.get("active-set").and_then(|v| v.as_f64()),
+        tick_p99.get("clarabel").and_then(|v| v.as_f64()),
+    ) {
+        println!("\nworst tick p99: active-set {a:.3} ms, clarabel {c:.3} ms (clarabel / active-set = {:.0}×, same run)", c / a);
+    }
+    Ok(())
+}
+
+fn run_crosscheck(args: &BenchArgs) -> Result<()> {
+    let scens: Vec<Scenario> = study::PAPER_SCENARIOS
+        .iter()
+        .map(|s| load(&args.scenarios, s))
+        .collect::<Result<_>>()?;
+    let mut jobs = Vec::new();
+    for scen in &scens {
+        for strategy in cueing::Strategy::ALL {
+            for lag in [0.0, 0.1] {
+                let mut cfg = CueingConfig {
+                    strategy,
+                    plant_lag_s: lag,
+                    ..CueingConfig::default()
+                };
+                cfg.qp = cueing::QpBackend::ActiveSet;
+                jobs.push((scen, cfg));
+            }
+        }
+    }
+    let every = args.every.max(1);
+    let total: u64 = jobs
+        .iter()
+        .map(|(s, _)| ticks(s, args.tuning.duration))
+        .sum();
+    let pb = progress_bar(total, "cross-check");
+    let reports: Vec<cueing::crosscheck::CrosscheckReport> = jobs
+        .par_iter()
+        .map(|(scen, cfg)| {
+            let trace = args.tuning.trace(scen)?;
+            let (_, log) = cueing::run_logged(&trace, cfg, every, &mut |_, _| {})?;
+            let r = cueing::crosscheck::crosscheck(&log)?;
+            pb.inc(trace.len() as u64);
+            Ok(r)
+        })
+        .collect::<Result<_>>()?;
+    pb.finish_and_clear();
+    let mut total = cueing::crosscheck::CrosscheckReport::default();
+    for r in reports {
+        total.merge(r);
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&total)?);
+        return Ok(());
+    }
+    let hard = total.disagreements.iter().filter(|d| !d.borderline).count();
+    println!(
+        "{} QPs (every {every}. tick of 3 scenarios × 6 strategies × 2 plants), {} infeasible for both; max objective error {:.1e} (tol {:.0e}), max first-move error {:.1e} (tol {:.0e}); {} resolved by polishing clarabel; {} borderline (ours feasible and no worse); {hard} disagreements",
+        total.qps,
+        total.infeasible_both,
+        total.max_objective_rel_error,
+        cueing::crosscheck::OBJECTIVE_REL_TOL,
+        total.max_first_move_error,
+        cueing::crosscheck::FIRST_MOVE_TOL,
+        total.resolved_by_polish,
+        total.disagreements.len() - hard,
+    );
+    for d in total.disagreements.iter().take(20) {
+        println!(
+            "  tick {} {}: {} vs clarabel {}, objective {:.10e} vs {:.10e}, first move off by {:.2e}{}, violations {:.1e} / {:.1e}{}",
+            d.tick,
+            d.channel,
+            d.status.name(),
+            d.reference_status.name(),
+            d.objective,
+            d.reference_objective,
+            d.first_move_error,
+            d.polished_first_move_error.map_or(String::new(), |e| format!(" ({e:.1e} from polished)")),
+            d.primal_violation,
+            d.reference_primal_violation,
+            if d.borderline { " — borderline" } else { "" }
+        );
+    }
+    if hard > 0 {
+        anyhow::bail!("{hard} QPs disagree between the backends");
+    }
+    Ok(())
+}
+
+fn finite_or_null(v: &[f64]) -> Vec<Option<f64>> {
+    v.iter().map(|x| x.is_finite().then_some(*x)).collect()
+}
+
+fn matrix_rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| m.row(i).iter().copied().collect())
+        .collect()
+}
+
+/// `DIR/qps.json`, format `cuetwin-qp-sequence/1`: see the README.
+fn export_qps(args: &BenchArgs, dir: &Path) -> Result<()> {
+    let scen = Scenario::load(&args.scenario)?;
+    let cfg = args.tuning.config_for(&scen)?;
+    let trace = args.tuning.trace(&scen)?;
+    let (_, log) = cueing::run_logged(&trace, &cfg, 1, &mut |_, _| {})?;
+    let problems: Vec<serde_json::Value> = log
+        .problems
+        .iter()
+        .map(|(kind, p, nu)| {
+            serde_json::json!({
+                "channel": kind.name(),
+                "n": p.n_vars(),
+                "m": p.n_rows(),
+                "inputs_per_move": nu,
+                "H": matrix_rows(&p.h),
+                "A": matrix_rows(&p.a),
+            })
+        })
+        .collect();
+    let records: Vec<serde_json::Value> = log
+        .records
+        .iter()
+        .map(|r| {
+            serde_json::json!({
+                "tick": r.tick,
+                "channel": log.problems[r.channel].0.name(),
+                "f": r.f,
+                "lower": finite_or_null(&r.lower),
+                "upper": finite_or_null(&r.upper),
+                "status": r.status.name(),
+                "z": r.z,
+                "objective": r.objective.is_finite().then_some(r.objective),
+                "active": r.active,
+                "iterations": r.iterations,
+            })
+        })
+        .collect();
+    let doc = serde_json::json!({
+        "format": "cuetwin-qp-sequence/1",
+        "problem": "min ½ zᵀHz + fᵀz  s.t.  lower ≤ A z ≤ upper (null = unbounded; lower = upper is an equality)",
+        "scenario": scen.name,
+        "strategy": cfg.strategy.name(),
+        "backend": cfg.qp.name(),
+        "problems": problems,
+        "ticks": records,
+    });
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let path = dir.join("qps.json");
+    std::fs::write(&path, serde_json::to_string(&doc)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!(
+        "wrote {} QPs of {} ({} channels) to {}",
+        log.records.len(),
+        scen.name,
+        log.problems.len(),
+        path.display()
+    );
     Ok(())
 }

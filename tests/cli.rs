@@ -170,19 +170,87 @@ fn horizon_study_covers_the_four_coarse_steps() {
 }
 
 #[test]
-fn bench_reports_qp_size_and_budget_ratio() {
+fn bench_reports_both_backends_with_sizes_iterations_and_budget_ratio() {
     let o = cuetwin()
-        .args(["bench", "--duration", "0.2"])
+        .args(["bench", "--duration", "0.2", "--json"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let channels = doc["channels"].as_array().unwrap();
+    // 3 scenarios × 4 channels × 2 backends
+    assert_eq!(channels.len(), 24);
+    for c in channels {
+        for key in [
+            "channel",
+            "backend",
+            "n",
+            "rows",
+            "median_us",
+            "p99_us",
+            "max_us",
+        ] {
+            assert!(!c[key].is_null(), "{key} missing in {c}");
+        }
+    }
+    assert!(doc["tick_p99_ms"]["active-set"].as_f64().unwrap() > 0.0);
+    assert!(doc["tick_p99_ms"]["clarabel"].as_f64().unwrap() > 0.0);
+    let o = cuetwin()
+        .args(["bench", "--duration", "0.2", "--backends", "active-set"])
+        .output()
+        .unwrap();
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
-        text.contains("full 8-DOF tick") && text.contains("p99 / budget"),
+        text.contains("| urban | longitudinal | active-set | 30 | 960 |")
+            && text.contains("p99 / budget"),
         "{text}"
     );
-    assert_eq!(
-        text.lines().filter(|l| l.starts_with("| urban |")).count(),
-        5
+}
+
+#[test]
+fn export_qps_writes_a_self_describing_sequence() {
+    let out = tmp("export");
+    let o = cuetwin()
+        .args(["bench", "--export-qps"])
+        .arg(&out)
+        .args(["--duration", "0.1"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc = json(&out.join("qps.json"));
+    assert_eq!(doc["format"], "cuetwin-qp-sequence/1");
+    let problems = doc["problems"].as_array().unwrap();
+    assert_eq!(problems.len(), 4);
+    let n = problems[0]["n"].as_u64().unwrap() as usize;
+    let m = problems[0]["m"].as_u64().unwrap() as usize;
+    assert_eq!(problems[0]["H"].as_array().unwrap().len(), n);
+    assert_eq!(problems[0]["A"].as_array().unwrap().len(), m);
+    let ticks = doc["ticks"].as_array().unwrap();
+    assert_eq!(ticks.len(), 11 * 4);
+    assert_eq!(ticks[0]["f"].as_array().unwrap().len(), n);
+    assert_eq!(ticks[0]["lower"].as_array().unwrap().len(), m);
+    assert_eq!(ticks[0]["status"], "solved");
+}
+
+#[test]
+fn crosscheck_command_agrees_on_a_short_window() {
+    let o = cuetwin()
+        .args([
+            "bench",
+            "--crosscheck",
+            "--duration",
+            "0.5",
+            "--every",
+            "10",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
     );
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("0 disagreements"), "{text}");
 }

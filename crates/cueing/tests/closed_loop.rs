@@ -17,10 +17,6 @@ fn scenario(name: &str) -> Scenario {
     Scenario::load(p).unwrap()
 }
 
-/// Full 50 s runs live in `cuetwin study feasibility`; the test suite takes the first seconds,
-/// where each paper scenario already has its first manoeuvre.
-const WINDOW_S: f64 = 12.0;
-
 #[test]
 fn braking_law_is_always_feasible_and_the_platform_never_leaves_table_i() {
     let cfg = CueingConfig {
@@ -28,7 +24,8 @@ fn braking_law_is_always_feasible_and_the_platform_never_leaves_table_i() {
         ..CueingConfig::default()
     };
     for name in ["urban", "highway", "slalom"] {
-        let trace = scenario(name).vehicle.window(WINDOW_S);
+        // the whole 50 s of each paper scenario, every tick
+        let trace = scenario(name).vehicle;
         let result = run(&trace, &cfg, &mut |_, _| {}).unwrap();
         for t in &result.ticks {
             for c in &t.channels {

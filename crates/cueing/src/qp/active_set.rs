@@ -496,16 +496,24 @@ impl QpSolver for ActiveSetQp {
             if self.append(h) {
                 continue;
             }
-            // dependent: move along y = e_h − Σ c_i e_{W_i}; W members with c_i > 0 can block
-            let mut block: Option<(usize, f64)> = None;
+            // dependent: move along y = e_h − Σ c_i e_{W_i}; W members with c_i > 0 can block.
+            // Among (near-)equal ratios the largest c_i blocks, so that h is independent of what
+            // remains once it leaves.
+            let mut block: Option<(usize, f64, f64)> = None;
             for i in 0..k {
-                if !self.equality[self.w[i].row] && self.tmp[i] > self.settings.dual_tol {
-                    let t = self.lambda[i] / self.tmp[i];
-                    if block.is_none_or(|(_, b)| t < b) {
-                        block = Some((i, t));
+                let c = self.tmp[i];
+                if !self.equality[self.w[i].row] && c > self.settings.dual_tol {
+                    let t = self.lambda[i] / c;
+                    let better = match block {
+                        None => true,
+                        Some((_, bt, bc)) => t < bt - 1e-12 * bt.abs().max(1.0) || (t <= bt + 1e-12 * bt.abs().max(1.0) && c > bc),
+                    };
+                    if better {
+                        block = Some((i, t, c));
                     }
                 }
             }
+            let block = block.map(|(i, t, _)| (i, t));
             match block {
                 None => {
                     // Farkas certificate in original row terms
@@ -524,13 +532,12 @@ impl QpSolver for ActiveSetQp {
                     }
                     self.lambda[r] = 0.0;
                     self.remove(r);
-                    let appended = self.append(h);
-                    debug_assert!(
-                        appended,
-                        "removing a blocking row makes the new row independent"
-                    );
-                    let last = self.w.len() - 1;
-                    self.lambda[last] = t;
+                    if self.append(h) {
+                        let last = self.w.len() - 1;
+                        self.lambda[last] = t;
+                    }
+                    // else h is still (numerically) dependent on what is left: λ stays dual
+                    // feasible and the next iteration treats h afresh
                 }
             }
         };
