@@ -41,7 +41,7 @@ pub enum StudyCommand {
         #[command(flatten)]
         opts: StudyOptions,
     },
-    /// The move-blocking sweep behind the default control horizon, on slalom.
+    /// The move-blocking sweep behind the default control horizon, on the paper scenarios.
     Moves {
         #[command(flatten)]
         opts: StudyOptions,
@@ -168,35 +168,37 @@ pub fn run_study(cmd: StudyCommand) -> Result<()> {
             print_horizon(&opts, "Prediction step study on slalom (Table II)", &rows)?;
         }
         StudyCommand::Moves { opts } => {
-            let scen = load(&opts.scenarios, "slalom")?;
-            let cases: Vec<(&str, CueingConfig)> = study::move_patterns()
-                .into_iter()
-                .map(|(label, moves)| {
-                    (
-                        label,
+            let scens: Vec<Scenario> = study::PAPER_SCENARIOS
+                .iter()
+                .map(|s| load(&opts.scenarios, s))
+                .collect::<Result<_>>()?;
+            let mut cases = Vec::new();
+            for scen in &scens {
+                for (label, moves) in study::move_patterns() {
+                    cases.push((
+                        format!("{label}, {}", scen.name),
+                        scen,
                         CueingConfig {
                             moves,
                             ..CueingConfig::default()
                         },
-                    )
-                })
-                .collect();
-            let pb = progress_bar(
-                ticks(&scen, opts.duration) * cases.len() as u64,
-                "move-blocking sweep",
-            );
+                    ));
+                }
+            }
+            let total: u64 = cases.iter().map(|(_, s, _)| ticks(s, opts.duration)).sum();
+            let pb = progress_bar(total, "move-blocking sweep");
             let rows: Vec<HorizonRow> = cases
                 .par_iter()
-                .map(|(label, cfg)| {
+                .map(|(label, scen, cfg)| {
                     Ok(HorizonRow::from_summary(
                         label,
                         cfg,
-                        &run_one(&scen, opts.duration, cfg, &pb)?,
+                        &run_one(scen, opts.duration, cfg, &pb)?,
                     ))
                 })
                 .collect::<Result<_>>()?;
             pb.finish_and_clear();
-            print_horizon(&opts, "Move-blocking sweep on slalom", &rows)?;
+            print_horizon(&opts, "Move-blocking sweep on the paper scenarios", &rows)?;
         }
     }
     Ok(())

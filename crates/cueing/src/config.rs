@@ -452,7 +452,11 @@ impl Default for CueingConfig {
                     count: 70,
                 },
             ],
-            moves: vec![0, 1, 2, 4, 10, 14, 20, 28, 40, 55],
+            // `cuetwin study moves` (braking law, all three paper scenarios): RMSE of f̂x and f̂y
+            // rises monotonically from 3 to 20 moves — extra freedom lets the MPC chase the
+            // constant-reference assumption (16) harder than the real, changing reference
+            // rewards — and 3 moves beat 2 on two scenarios of three; it is also the smallest QP
+            moves: vec![0, 10, 30],
             preview: Preview::Constant,
             weights: Weights::default(),
             limits: Limits::default(),

@@ -39,10 +39,10 @@ pub struct Disagreement {
     /// First-move distance to clarabel's solution polished on its own active rows (an exact
     /// KKT solve), when the polish succeeds.
     pub polished_first_move_error: Option<f64>,
-    /// Same status, objectives within tolerance, and the backend's point is feasible (to 1e-9)
-    /// with an objective no higher than clarabel's (to 1e-9 relative): the first moves differ
-    /// along a direction the objective barely sees (cond(H) ≈ 1e6–1e7), and it is clarabel's
-    /// point that is further from the optimum.
+    /// Same status, and the backend's point is feasible (to 1e-9) with an objective no higher
+    /// than clarabel's (to 1e-9 relative): for a convex QP it is then clarabel's point that is
+    /// further from the optimum (its first move wanders along directions the objective barely
+    /// sees, cond(H) ≈ 1e6–1e7).
     pub borderline: bool,
 }
 
@@ -209,7 +209,6 @@ pub fn crosscheck(log: &QpLog) -> Result<CrosscheckReport, CueingError> {
                 reference_primal_violation: violation(problem, &sol.z, &r.lower, &r.upper),
                 polished_first_move_error: polished_err,
                 borderline: status == r.status
-                    && obj_err <= OBJECTIVE_REL_TOL
                     && violation(problem, &r.z, &r.lower, &r.upper) <= 1e-9
                     && r.objective <= sol.objective + 1e-9 * sol.objective.abs().max(1.0),
             });

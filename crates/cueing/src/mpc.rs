@@ -53,6 +53,31 @@ pub struct ChannelOutput {
     pub iterations: u32,
     /// The solve ended on the working set it was warm-started with.
     pub warm_start_held: bool,
+    /// For an infeasible QP: the constraints in the backend's infeasibility certificate, as
+    /// `dof.quantity` names (e.g. `rail_x.position`, `pitch.braking`).
+    pub conflicts: Vec<String>,
+}
+
+/// Names a constraint family of [`constraint_rows`].
+fn family_name(dofs: &[Dof], family: usize) -> String {
+    if family > usize::MAX / 2 {
+        return "slack".into();
+    }
+    let (j, q) = if family >= 1000 {
+        ((family - 1000) / 10, "invariant_chord")
+    } else {
+        let q = match family % 10 {
+            0 => "position",
+            1 => "velocity",
+            2 => "acceleration",
+            3 => "braking",
+            4 => "terminal_position",
+            5 => "terminal_velocity",
+            _ => "invariant_velocity",
+        };
+        (family / 10, q)
+    };
+    format!("{}.{q}", dofs.get(j).map_or("?", |d| d.name()))
 }
 
 /// One constraint row over predicted states: `lo ≤ Σ coef · x_step[state] ≤ hi`.
@@ -96,6 +121,8 @@ pub struct ChannelMpc {
     /// Offsets of the prediction steps' ends from now, s.
     pub step_end_s: Vec<f64>,
     moves: Vec<usize>,
+    /// (family, step, side of a soft pair) per QP row.
+    row_tags: Vec<(usize, usize, usize)>,
     fx: DMatrix<f64>,
     fr: DMatrix<f64>,
     row_m: DMatrix<f64>,
@@ -360,6 +387,7 @@ impl ChannelMpc {
             gamma,
             step_end_s,
             moves,
+            row_tags: tags,
             fx,
             fr,
             row_m,
@@ -502,7 +530,27 @@ impl ChannelMpc {
             solve_time_s,
             iterations,
             warm_start_held: self.solver.warm_start_held(),
+            conflicts: if status == QpStatus::Infeasible {
+                self.conflicts()
+            } else {
+                Vec::new()
+            },
         }
+    }
+
+    /// The constraint families with weight in the last infeasibility certificate.
+    fn conflicts(&self) -> Vec<String> {
+        let y = &self.last_solution.dual;
+        let big = y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let mut names: Vec<String> = y
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| big > 0.0 && v.abs() > 1e-9 * big)
+            .map(|(i, _)| family_name(&self.channel.dofs, self.row_tags[i].0))
+            .collect();
+        names.sort();
+        names.dedup();
+        names
     }
 
     fn store_plan(&mut self, now_s: f64) {

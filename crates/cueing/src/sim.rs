@@ -21,13 +21,15 @@ use crate::qp::QpStatus;
 use crate::CueingError;
 
 /// One channel's solver outcome at one tick.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ChannelTick {
     pub status: QpStatus,
     pub fallback: Fallback,
     pub solve_time_s: f64,
     pub iterations: u32,
     pub warm_start_held: bool,
+    /// Constraints of the infeasibility certificate (empty when solved).
+    pub conflicts: Vec<String>,
 }
 
 /// Everything recorded at one tick. Cue vectors are `[f_x, f_y, f_z − g, ω_x, ω_y, ω_z]`.
@@ -226,6 +228,7 @@ pub fn run_logged(
                         solve_time_s: out.solve_time_s,
                         iterations: out.iterations,
                         warm_start_held: out.warm_start_held,
+                        conflicts: out.conflicts,
                     });
                 }
             }
@@ -320,6 +323,8 @@ pub struct ChannelSummary {
     pub iterations: Percentiles,
     /// Share of ticks whose solve ended on its warm-start working set.
     pub warm_start_held_share: f64,
+    /// How many infeasible QPs each constraint took part in (from the certificates).
+    pub conflicts: std::collections::BTreeMap<String, usize>,
 }
 
 /// The summary of a run (`summary.json`).
@@ -411,8 +416,12 @@ impl RunResult {
             let mut times = Vec::with_capacity(self.ticks.len());
             let mut iters = Vec::with_capacity(self.ticks.len());
             let mut held = 0usize;
+            let mut conflicts = std::collections::BTreeMap::new();
             for t in &self.ticks {
-                let ct = t.channels[c];
+                let ct = &t.channels[c];
+                for name in &ct.conflicts {
+                    *conflicts.entry(name.clone()).or_insert(0) += 1;
+                }
                 times.push(ct.solve_time_s * 1e3);
                 iters.push(ct.iterations as f64);
                 held += usize::from(ct.warm_start_held);
@@ -436,6 +445,7 @@ impl RunResult {
                 solve_time_ms: Percentiles::of(&times),
                 iterations: Percentiles::of(&iters),
                 warm_start_held_share: held as f64 / self.ticks.len().max(1) as f64,
+                conflicts,
             });
         }
         let tick_times: Vec<f64> = self

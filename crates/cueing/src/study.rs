@@ -108,11 +108,12 @@ pub fn horizon_cases(base: &CueingConfig) -> Vec<(f64, CueingConfig)> {
 /// Candidate move-blocking patterns for the sweep that chose the default.
 pub fn move_patterns() -> Vec<(&'static str, Vec<usize>)> {
     vec![
+        ("2 moves", vec![0, 10]),
+        ("3 moves (default)", vec![0, 10, 30]),
         ("5 moves", vec![0, 2, 10, 20, 40]),
-        (
-            "10 moves (default)",
-            vec![0, 1, 2, 4, 10, 14, 20, 28, 40, 55],
-        ),
+        ("7 moves", vec![0, 1, 3, 10, 20, 40, 60]),
+        ("9 moves", vec![0, 1, 2, 5, 10, 20, 30, 45, 60]),
+        ("10 moves", vec![0, 1, 2, 4, 10, 14, 20, 28, 40, 55]),
         (
             "15 moves",
             vec![0, 1, 2, 3, 4, 6, 8, 10, 12, 14, 17, 20, 28, 40, 55],

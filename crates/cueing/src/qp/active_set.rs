@@ -506,7 +506,10 @@ impl QpSolver for ActiveSetQp {
                     let t = self.lambda[i] / c;
                     let better = match block {
                         None => true,
-                        Some((_, bt, bc)) => t < bt - 1e-12 * bt.abs().max(1.0) || (t <= bt + 1e-12 * bt.abs().max(1.0) && c > bc),
+                        Some((_, bt, bc)) => {
+                            t < bt - 1e-12 * bt.abs().max(1.0)
+                                || (t <= bt + 1e-12 * bt.abs().max(1.0) && c > bc)
+                        }
                     };
                     if better {
                         block = Some((i, t, c));
