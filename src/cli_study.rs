@@ -23,6 +23,15 @@ pub struct StudyOptions {
     /// JSON on stdout instead of Markdown.
     #[arg(long)]
     json: bool,
+    /// QP backend of every run (clarabel takes milliseconds per QP: minutes per study).
+    #[arg(long, default_value = "active-set")]
+    qp: String,
+}
+
+impl StudyOptions {
+    fn base(&self) -> Result<CueingConfig> {
+        Ok(CueingConfig { qp: backend_named(&self.qp)?, ..CueingConfig::default() })
+    }
 }
 
 #[derive(Subcommand)]
@@ -111,7 +120,7 @@ fn ticks(scen: &Scenario, duration: Option<f64>) -> u64 {
 pub fn run_study(cmd: StudyCommand) -> Result<()> {
     match cmd {
         StudyCommand::Feasibility { plant_lag, opts } => {
-            let base = CueingConfig::default();
+            let base = opts.base()?;
             let lags = if plant_lag > 0.0 {
                 vec![0.0, plant_lag]
             } else {
@@ -149,7 +158,7 @@ pub fn run_study(cmd: StudyCommand) -> Result<()> {
         }
         StudyCommand::Horizon { opts } => {
             let scen = load(&opts.scenarios, "slalom")?;
-            let cases = study::horizon_cases(&CueingConfig::default());
+            let cases = study::horizon_cases(&opts.base()?);
             let pb = progress_bar(
                 ticks(&scen, opts.duration) * cases.len() as u64,
                 "horizon study",
