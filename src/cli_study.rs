@@ -30,7 +30,10 @@ pub struct StudyOptions {
 
 impl StudyOptions {
     fn base(&self) -> Result<CueingConfig> {
-        Ok(CueingConfig { qp: backend_named(&self.qp)?, ..CueingConfig::default() })
+        Ok(CueingConfig {
+            qp: backend_named(&self.qp)?,
+            ..CueingConfig::default()
+        })
     }
 }
 
