@@ -1,5 +1,6 @@
 //! `cuetwin`: the command line. Parsing and wiring only; the work lives in the crates.
 
+mod cli_mechanism;
 mod cli_study;
 
 use std::io::IsTerminal;
@@ -33,6 +34,13 @@ enum Command {
         /// Output folder for timeseries.csv and summary.json.
         #[arg(long, default_value = "out/run")]
         out: PathBuf,
+        /// Check every tick's commanded 8-DOF pose against the mechanism (leg strokes, joint
+        /// angles, rails) and count the unreachable ticks in summary.json.
+        #[arg(long)]
+        check_reach: bool,
+        /// The mechanism for --check-reach.
+        #[arg(long, default_value = cli_mechanism::DEFAULT_URDF)]
+        urdf: PathBuf,
     },
     /// Reproduce the paper's studies.
     Study {
@@ -41,6 +49,9 @@ enum Command {
     },
     /// Per-tick solve time of each channel and of the full 8-DOF tick.
     Bench(cli_study::BenchArgs),
+    /// The mechanism from its URDF: joints, single-DOF ranges, reachable share of Table I; or
+    /// one pose's legs and violated limits.
+    Mechanism(cli_mechanism::MechanismArgs),
 }
 
 /// Overrides on top of the scenario's `[cueing]` table.
@@ -193,9 +204,17 @@ fn main() {
             scenario,
             tuning,
             out,
-        } => cmd_run(&scenario, &tuning, &out),
+            check_reach,
+            urdf,
+        } => cmd_run(
+            &scenario,
+            &tuning,
+            &out,
+            check_reach.then_some(urdf.as_path()),
+        ),
         Command::Study { study } => cli_study::run_study(study),
         Command::Bench(args) => cli_study::run_bench(args),
+        Command::Mechanism(args) => cli_mechanism::run(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -203,8 +222,9 @@ fn main() {
     }
 }
 
-fn cmd_run(path: &Path, tuning: &Tuning, out: &Path) -> Result<()> {
+fn cmd_run(path: &Path, tuning: &Tuning, out: &Path, reach_urdf: Option<&Path>) -> Result<()> {
     let scen = Scenario::load(path)?;
+    let mech = reach_urdf.map(cli_mechanism::load).transpose()?;
     let cfg = tuning.config_for(&scen)?;
     let trace = tuning.trace(&scen)?;
     let pb = progress_bar(trace.len() as u64, &scen.name);
@@ -223,14 +243,28 @@ fn cmd_run(path: &Path, tuning: &Tuning, out: &Path) -> Result<()> {
     result.write_timeseries_csv(&mut csv)?;
     let summary = result.summary();
     let json_path = out.join("summary.json");
+    let reach = mech
+        .as_ref()
+        .map(|m| cli_mechanism::check_reach(m, &result));
     let doc = serde_json::json!({
         "scenario": scen.name,
         "scenario_file": scen.path,
         "summary": summary,
+        "reach": reach,
     });
     std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?)
         .with_context(|| format!("writing {}", json_path.display()))?;
     print_summary(&scen.name, &summary);
+    if let Some(r) = &reach {
+        println!(
+            "reach ({}): {} of {} ticks commanded an unreachable pose {:?}, worst leg overshoot {:.4} m",
+            r.urdf.display(),
+            r.unreachable_ticks,
+            r.ticks,
+            r.ticks_by_kind,
+            r.worst_leg_overshoot_m
+        );
+    }
     println!("wrote {} and {}", csv_path.display(), json_path.display());
     Ok(())
 }

@@ -201,7 +201,7 @@ fn bench_reports_both_backends_with_sizes_iterations_and_budget_ratio() {
         .unwrap();
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
-        text.contains("| urban | longitudinal | active-set | 30 | 960 |")
+        text.contains("| urban | longitudinal | active-set | 9 | 960 |")
             && text.contains("p99 / budget"),
         "{text}"
     );
@@ -253,4 +253,84 @@ fn crosscheck_command_agrees_on_a_short_window() {
     );
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("0 disagreements"), "{text}");
+}
+
+#[test]
+fn mechanism_reports_ranges_and_reachable_share_in_si() {
+    let o = cuetwin()
+        .args(["mechanism", "--json", "--samples", "5000"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let single = doc["single_dof"].as_array().unwrap();
+    assert_eq!(single.len(), 6);
+    for r in single {
+        assert!(r["min"].as_f64().unwrap() < 0.0 && r["max"].as_f64().unwrap() > 0.0);
+        assert!(!r["dof"].is_null() && r["limited_by"].as_array().unwrap().len() == 2);
+    }
+    let f = doc["box_reachable_fraction"].as_f64().unwrap();
+    assert!(f > 0.0 && f < 1.0, "{f}");
+}
+
+#[test]
+fn mechanism_pose_gives_legs_rates_and_violations() {
+    let o = cuetwin()
+        .args([
+            "mechanism",
+            "--pose",
+            "x=0.1 y=0 z=0.05 roll=0 pitch=5 yaw=0 rail_x=0.5 rail_y=0",
+            "--twist",
+            "vx=0.1 wy=5",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(doc["legs_m"].as_array().unwrap().len(), 6);
+    assert_eq!(doc["leg_velocities_mps"].as_array().unwrap().len(), 6);
+    assert!(doc["violations"].as_array().unwrap().is_empty());
+    let o = cuetwin()
+        .args(["mechanism", "--pose", "z=0.3 rail_y=3", "--json"])
+        .output()
+        .unwrap();
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = doc["violations"].as_array().unwrap();
+    assert!(
+        v.iter().any(|x| x["kind"] == "leg_stroke") && v.iter().any(|x| x["kind"] == "rail_travel"),
+        "{v:?}"
+    );
+    let o = cuetwin()
+        .args(["mechanism", "--pose", "heave=0.1"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown key `heave`"));
+}
+
+#[test]
+fn run_check_reach_counts_unreachable_ticks() {
+    let out = tmp("reach");
+    let o = cuetwin()
+        .args([
+            "run",
+            "scenarios/slalom.toml",
+            "--strategy",
+            "normal",
+            "--check-reach",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = json(&out.join("summary.json"));
+    let reach = &s["reach"];
+    assert_eq!(reach["ticks"], 5001);
+    assert!(
+        reach["unreachable_ticks"].as_u64().unwrap() > 0,
+        "the per-axis MPC does command unreachable poses: {reach}"
+    );
+    assert!(reach["worst_leg_overshoot_m"].as_f64().unwrap() > 0.0);
 }

@@ -159,25 +159,24 @@ impl Mechanism {
         }
 
         let joint = |name: &str| robot.joints.iter().find(|j| j.name == name);
-        let need_joint = |name: &str,
-                          kind: urdf_rs::JointType|
-         -> Result<&urdf_rs::Joint, MechanismError> {
-            let j = joint(name).ok_or_else(|| {
-                err(
+        let need_joint =
+            |name: &str, kind: urdf_rs::JointType| -> Result<&urdf_rs::Joint, MechanismError> {
+                let j = joint(name).ok_or_else(|| {
+                    err(
                     format!("joint `{name}`"),
                     "is missing".into(),
                     "declare it as in assets/urdf/ultimate8.urdf (see the mechanism crate docs)",
                 )
-            })?;
-            if j.joint_type != kind {
-                return Err(err(
-                    format!("joint `{name}`"),
-                    format!("has type {:?}, expected {kind:?}", j.joint_type),
-                    "change its type attribute",
-                ));
-            }
-            Ok(j)
-        };
+                })?;
+                if j.joint_type != kind {
+                    return Err(err(
+                        format!("joint `{name}`"),
+                        format!("has type {:?}, expected {kind:?}", j.joint_type),
+                        "change its type attribute",
+                    ));
+                }
+                Ok(j)
+            };
         // urdf-rs fills a missing <limit> with zeros: look at the XML itself.
         let need_limit = |name: &str| -> Result<(), MechanismError> {
             let node = element_of("joint", name).expect("joint exists");
