@@ -303,3 +303,74 @@ fn urdf_passes_check_urdf() {
         Err(e) => panic!("check_urdf must run in CI: {e}"),
     }
 }
+
+#[test]
+fn leg_speed_and_force_limits_allow_table_i_motion_with_the_cabin_mass() {
+    // Table I velocities and accelerations, one DOF at a time at neutral, with the platform's
+    // mass and inertia from the URDF against gravity: leg rates from the Jacobian, leg forces
+    // from the statics f = J⁻ᵀ W.
+    let m = mech();
+    let platform = m.robot.links.iter().find(|l| l.name == "platform").unwrap();
+    let mass = platform.inertial.mass.value;
+    let com = nalgebra::Vector3::new(
+        platform.inertial.origin.xyz[0],
+        platform.inertial.origin.xyz[1],
+        platform.inertial.origin.xyz[2],
+    );
+    let i = &platform.inertial.inertia;
+    let inertia = nalgebra::Matrix3::new(
+        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+    );
+    assert!(mass >= 1400.0, "platform + cabin ≈ 1.5 t, got {mass}");
+    let vel = [
+        0.7,
+        0.7,
+        0.4,
+        40f64.to_radians(),
+        40f64.to_radians(),
+        60f64.to_radians(),
+    ];
+    let acc = [
+        7.5,
+        7.5,
+        5.0,
+        300f64.to_radians(),
+        300f64.to_radians(),
+        600f64.to_radians(),
+    ];
+    let j = m.jacobian(&Pose6::default());
+    let jt_inv = j.transpose().try_inverse().unwrap();
+    for d in 0..6 {
+        let mut tw = [0.0; 6];
+        tw[d] = vel[d];
+        let rates = j * Vector6::from_column_slice(&tw);
+        for (k, leg) in m.legs.iter().enumerate() {
+            assert!(
+                rates[k].abs() <= leg.velocity_limit_mps,
+                "dof {d}: leg {k} at {:.3} m/s",
+                rates[k]
+            );
+        }
+        for sign in [-1.0, 1.0] {
+            let mut lin = nalgebra::Vector3::new(0.0, 0.0, 9.80665);
+            let mut ang = nalgebra::Vector3::zeros();
+            if d < 3 {
+                lin[d] += sign * acc[d];
+            } else {
+                ang[d - 3] = sign * acc[d];
+            }
+            // wrench about the platform origin that the legs must supply
+            let force = lin * mass + (ang.cross(&com)) * mass;
+            let moment = com.cross(&force) + inertia * ang;
+            let w = Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
+            let legs = jt_inv * w;
+            for (k, leg) in m.legs.iter().enumerate() {
+                assert!(
+                    legs[k].abs() <= leg.force_limit_n,
+                    "dof {d} {sign}: leg {k} needs {:.0} N",
+                    legs[k]
+                );
+            }
+        }
+    }
+}
