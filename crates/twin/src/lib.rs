@@ -1,0 +1,31 @@
+//! Physics-in-the-loop twin: the URDF mechanism simulated in Rapier, legs and rails driven by
+//! servo models, measured where the driver sits.
+//!
+//! # Model
+//!
+//! One rigid body per moving link group (links joined by fixed joints are merged), with the
+//! URDF's mass and inertia: the X carriage, the Y carriage with the hexapod base, per leg the
+//! U-joint cross, the lower and the upper leg, and the platform with cabin, seat and head. Joints
+//! are Rapier impulse joints: prismatic rails, two revolutes per universal joint, a prismatic
+//! actuator per leg, and the six loop-closing spherical joints at the platform. Gravity is on.
+//!
+//! # Servos
+//!
+//! Every leg actuator and rail is a Rapier force-based motor — an implicit PD on position and
+//! velocity with its force capped at the URDF effort — whose targets come from the command
+//! (inverse kinematics of the `mechanism` crate for the legs): the position target moves towards
+//! the command no faster than the URDF velocity limit, the velocity target is the command's
+//! velocity clamped to that limit, and a slow integral term on the position error removes the
+//! static sag under the cabin's weight. Stroke limits are the joints' hard limits (end stops).
+//!
+//! # Measurement
+//!
+//! Frames and signs as everywhere in cuetwin (x forward, y left, z up, SI). The head point's
+//! velocity is read from the platform body each physics step; its acceleration over a cueing
+//! tick is the velocity change over the tick divided by its length (the mean acceleration, the
+//! same zero-order-hold sense as the MPC's model), and the specific force in the head frame is
+//! `f = Rᵀ(a − g_vec)` with the exact platform rotation R.
+
+mod world;
+
+pub use world::{ServoGains, Twin, TwinConfig, TwinError, TwinMeasurement};

@@ -1,0 +1,542 @@
+//! Building the Rapier world from the mechanism and stepping it.
+
+use mechanism::{Mechanism, Pose6, Pose8};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+
+const G_MPS2: f64 = 9.806_65;
+
+/// Servo gains (SI): stiffness N/m, damping N·s/m, integral 1/s on the position error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServoGains {
+    pub stiffness: f64,
+    pub damping: f64,
+    pub integral_per_s: f64,
+}
+
+/// Twin settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwinConfig {
+    /// Physics step, s (default 1 ms: ten substeps per 10 ms cueing tick).
+    pub physics_dt_s: f64,
+    /// Rapier solver iterations per step.
+    pub solver_iterations: usize,
+    pub leg_servo: ServoGains,
+    pub rail_servo: ServoGains,
+}
+
+impl Default for TwinConfig {
+    fn default() -> Self {
+        Self {
+            physics_dt_s: 1e-3,
+            solver_iterations: 8,
+            // ≈ 25 Hz with ζ ≈ 0.7 on a quarter of the platform's mass per leg pair
+            leg_servo: ServoGains {
+                stiffness: 6.0e6,
+                damping: 6.0e4,
+                integral_per_s: 20.0,
+            },
+            // ≈ 3 Hz on the moving mass of the rails
+            rail_servo: ServoGains {
+                stiffness: 2.0e6,
+                damping: 2.0e5,
+                integral_per_s: 2.0,
+            },
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TwinError {
+    #[error("twin: the URDF has no link `{0}` with an <inertial>; fix: give every moving link a mass and inertia")]
+    MissingInertia(String),
+    #[error("twin: pose command is not finite ({0})")]
+    NonFinite(String),
+}
+
+/// What the twin measures at the end of a tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwinMeasurement {
+    /// Measured 8-DOF pose (platform relative to the hexapod base, rails from their carriages).
+    pub pose: Pose8,
+    /// Rates of the 8 DOFs: rails m/s; platform linear m/s in the base frame; roll/pitch/yaw
+    /// rates (Euler-angle rates), rad/s.
+    pub rates: [f64; 8],
+    /// Specific force at the head, head frame, m/s² (mean over the last tick).
+    pub head_specific_force_mps2: Vector3<f64>,
+    /// Angular velocity of the head frame in the head frame, rad/s.
+    pub head_angular_velocity_radps: Vector3<f64>,
+    /// Leg lengths between joint centres, m.
+    pub leg_lengths_m: [f64; 6],
+    /// Largest gap between the two halves of a loop-closing spherical joint, m.
+    pub loop_gap_m: f64,
+}
+
+struct Servo {
+    joint: ImpulseJointHandle,
+    target_m: f64,
+    integral_m: f64,
+    gains: ServoGains,
+    velocity_limit: f64,
+    effort_limit: f64,
+    lower: f64,
+    upper: f64,
+}
+
+/// The running twin.
+pub struct Twin {
+    pub mechanism: Mechanism,
+    pub config: TwinConfig,
+    world: PhysicsWorld,
+    rail_x: RigidBodyHandle,
+    base: RigidBodyHandle,
+    platform: RigidBodyHandle,
+    uppers: Vec<RigidBodyHandle>,
+    rail_x_origin: Vector3<f64>,
+    base_origin: Vector3<f64>,
+    servos: Vec<Servo>,
+    time_s: f64,
+    head_velocity: Vector3<f64>,
+    head_specific_force: Vector3<f64>,
+}
+
+fn v(a: &Vector3<f64>) -> Vec3 {
+    Vec3::new(a.x as f32, a.y as f32, a.z as f32)
+}
+
+fn nv(a: Vec3) -> Vector3<f64> {
+    Vector3::new(a.x as f64, a.y as f64, a.z as f64)
+}
+
+fn quat(r: &Rotation3<f64>) -> Rotation {
+    let q = UnitQuaternion::from_rotation_matrix(r);
+    Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize()
+}
+
+fn nrot(q: &Rotation) -> Rotation3<f64> {
+    let uq = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        q.w as f64, q.x as f64, q.y as f64, q.z as f64,
+    ));
+    uq.to_rotation_matrix()
+}
+
+fn pose(t: &Vector3<f64>, r: &Rotation3<f64>) -> Pose {
+    Pose::from_parts(v(t), quat(r))
+}
+
+/// Mass properties of a URDF link in the link frame.
+fn link_mass(m: &Mechanism, name: &str) -> Result<MassProperties, TwinError> {
+    let link = m
+        .robot
+        .links
+        .iter()
+        .find(|l| l.name == name)
+        .ok_or_else(|| TwinError::MissingInertia(name.into()))?;
+    let i = &link.inertial;
+    if i.mass.value <= 0.0 {
+        return Err(TwinError::MissingInertia(name.into()));
+    }
+    let t = &i.inertia;
+    let inertia = Matrix3::new(
+        t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
+    );
+    let o = &i.origin;
+    let rot = Rotation3::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]);
+    // inertia about the COM expressed in the link frame
+    let inertia_link = rot.matrix() * inertia * rot.matrix().transpose();
+    let mat = rapier3d::math::Matrix::from_cols(
+        v(&inertia_link.column(0).into_owned()),
+        v(&inertia_link.column(1).into_owned()),
+        v(&inertia_link.column(2).into_owned()),
+    );
+    Ok(MassProperties::with_inertia_matrix(
+        Vec3::new(o.xyz[0] as f32, o.xyz[1] as f32, o.xyz[2] as f32),
+        i.mass.value as f32,
+        mat,
+    ))
+}
+
+fn joint_origin(m: &Mechanism, name: &str) -> (Vector3<f64>, Rotation3<f64>) {
+    let j = m
+        .robot
+        .joints
+        .iter()
+        .find(|j| j.name == name)
+        .expect("validated by the mechanism crate");
+    let o = &j.origin;
+    (
+        Vector3::new(o.xyz[0], o.xyz[1], o.xyz[2]),
+        Rotation3::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]),
+    )
+}
+
+impl Twin {
+    /// Builds the world at the neutral pose and lets it settle under gravity for `settle_s`.
+    pub fn new(mechanism: &Mechanism, config: TwinConfig) -> Result<Self, TwinError> {
+        let m = mechanism.clone();
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vec3::new(0.0, 0.0, -G_MPS2 as f32);
+        world.integration_parameters.dt = config.physics_dt_s as f32;
+        world.integration_parameters.num_solver_iterations = config.solver_iterations;
+        let ground = world.bodies.insert(RigidBodyBuilder::fixed().build());
+
+        // World poses at neutral, from the joint origins.
+        let (rx_o, _) = joint_origin(&m, "rail_x");
+        let (ry_o, _) = joint_origin(&m, "rail_y");
+        let (mount_o, _) = joint_origin(&m, "hexapod_mount");
+        let rail_x_origin = rx_o;
+        let base_origin = rx_o + ry_o + mount_o;
+        let eye = Rotation3::identity();
+
+        let dynamic = |p: Pose, mp: MassProperties| {
+            RigidBodyBuilder::dynamic()
+                .pose(p)
+                .additional_mass_properties(mp)
+                .can_sleep(false)
+                .build()
+        };
+        let rail_x = world.bodies.insert(dynamic(
+            pose(&rail_x_origin, &eye),
+            link_mass(&m, "rail_x_carriage")?,
+        ));
+        // Y carriage and hexapod base are one body, in the base's frame.
+        let carriage_y =
+            link_mass(&m, "rail_y_carriage")?.transform_by(&Pose::from_translation(v(&(-mount_o))));
+        let base = world.bodies.insert(dynamic(
+            pose(&base_origin, &eye),
+            carriage_y + link_mass(&m, "hexapod_base")?,
+        ));
+        let platform_origin = base_origin + m.platform_neutral_m;
+        let platform = world.bodies.insert(dynamic(
+            pose(&platform_origin, &eye),
+            link_mass(&m, "platform")?,
+        ));
+
+        let rail = |axis: Vec3,
+                    anchor1: Vector3<f64>,
+                    anchor2: Vector3<f64>,
+                    lim: mechanism::RailLimits| {
+            PrismaticJointBuilder::new(axis)
+                .local_anchor1(v(&anchor1))
+                .local_anchor2(v(&anchor2))
+                .limits([lim.lower_m as f32, lim.upper_m as f32])
+                .motor_model(MotorModel::ForceBased)
+                .motor_max_force(lim.effort_n as f32)
+                .contacts_enabled(false)
+                .build()
+        };
+        let jx = world.impulse_joints.insert(
+            ground,
+            rail_x,
+            rail(Vec3::X, rail_x_origin, Vector3::zeros(), m.rail_x),
+            true,
+        );
+        let jy = world.impulse_joints.insert(
+            rail_x,
+            base,
+            rail(Vec3::Y, ry_o, -mount_o, m.rail_y),
+            true,
+        );
+        let mut servos = vec![
+            Servo {
+                joint: jx,
+                target_m: 0.0,
+                integral_m: 0.0,
+                gains: config.rail_servo,
+                velocity_limit: m.rail_x.velocity_mps,
+                effort_limit: m.rail_x.effort_n,
+                lower: m.rail_x.lower_m,
+                upper: m.rail_x.upper_m,
+            },
+            Servo {
+                joint: jy,
+                target_m: 0.0,
+                integral_m: 0.0,
+                gains: config.rail_servo,
+                velocity_limit: m.rail_y.velocity_mps,
+                effort_limit: m.rail_y.effort_n,
+                lower: m.rail_y.lower_m,
+                upper: m.rail_y.upper_m,
+            },
+        ];
+
+        let neutral = m.inverse(&Pose6::default());
+        let to_y = Rotation3::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
+        let to_z = Rotation3::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2);
+        let mut uppers = Vec::new();
+        for (i, leg) in m.legs.iter().enumerate() {
+            let n = i + 1;
+            let frame = leg.ujoint_frame;
+            let at = base_origin + leg.base_point_m;
+            let q0 = neutral.actuator_m[i];
+            let cross = world.bodies.insert(dynamic(
+                pose(&at, &frame),
+                link_mass(&m, &format!("leg{n}_cross"))?,
+            ));
+            let lower = world.bodies.insert(dynamic(
+                pose(&at, &frame),
+                link_mass(&m, &format!("leg{n}_lower"))?,
+            ));
+            let upper_at = at + frame * Vector3::new(0.0, 0.0, q0);
+            let upper = world.bodies.insert(dynamic(
+                pose(&upper_at, &frame),
+                link_mass(&m, &format!("leg{n}_upper"))?,
+            ));
+            let [(ax_lo, ax_hi), (ay_lo, ay_hi)] = leg.ujoint_limits_rad;
+            // revolute about the U-frame's x (joint X axis = frame x)
+            let ux = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                .local_frame1(pose(&leg.base_point_m, &frame))
+                .local_frame2(Pose::identity())
+                .limits(JointAxis::AngX, [ax_lo as f32, ax_hi as f32])
+                .contacts_enabled(false)
+                .build();
+            world.impulse_joints.insert(base, cross, ux, true);
+            // revolute about the cross's y
+            let uy = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                .local_frame1(pose(&Vector3::zeros(), &to_y))
+                .local_frame2(pose(&Vector3::zeros(), &to_y))
+                .limits(JointAxis::AngX, [ay_lo as f32, ay_hi as f32])
+                .contacts_enabled(false)
+                .build();
+            world.impulse_joints.insert(cross, lower, uy, true);
+            // actuator along the leg (joint X = leg z); joint coordinate = q
+            let (s_lo, s_hi) = leg.stroke_m;
+            let act = GenericJointBuilder::new(JointAxesMask::LOCKED_PRISMATIC_AXES)
+                .local_frame1(pose(&Vector3::zeros(), &to_z))
+                .local_frame2(pose(&Vector3::zeros(), &to_z))
+                .limits(JointAxis::LinX, [s_lo as f32, s_hi as f32])
+                .motor_model(JointAxis::LinX, MotorModel::ForceBased)
+                .motor_max_force(JointAxis::LinX, leg.force_limit_n as f32)
+                .contacts_enabled(false)
+                .build();
+            let ja = world.impulse_joints.insert(lower, upper, act, true);
+            servos.push(Servo {
+                joint: ja,
+                target_m: q0,
+                integral_m: 0.0,
+                gains: config.leg_servo,
+                velocity_limit: leg.velocity_limit_mps,
+                effort_limit: leg.force_limit_n,
+                lower: s_lo,
+                upper: s_hi,
+            });
+            // loop closure: spherical from the rod's tip to the platform point
+            let lp = m
+                .loops
+                .iter()
+                .find(|l| l.name == format!("leg{n}_spherical"))
+                .expect("validated");
+            let sph = SphericalJointBuilder::new()
+                .local_anchor1(v(&lp.parent_xyz_m))
+                .local_anchor2(v(&lp.child_xyz_m))
+                .contacts_enabled(false)
+                .build();
+            world.impulse_joints.insert(upper, platform, sph, true);
+            uppers.push(upper);
+        }
+        let twin = Self {
+            mechanism: m,
+            config,
+            world,
+            rail_x,
+            base,
+            platform,
+            uppers,
+            rail_x_origin,
+            base_origin,
+            servos,
+            time_s: 0.0,
+            head_velocity: Vector3::zeros(),
+            head_specific_force: Vector3::new(0.0, 0.0, G_MPS2),
+        };
+        Ok(twin)
+    }
+
+    pub fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    /// Drives the servos towards an 8-DOF pose (with its DOF rates as velocity feed-forward)
+    /// for `duration_s`, in physics steps; returns the measurement at the end.
+    pub fn run_command(
+        &mut self,
+        pose: &Pose8,
+        rates: &[f64; 8],
+        duration_s: f64,
+    ) -> Result<TwinMeasurement, TwinError> {
+        let h = pose.hexapod;
+        let all = [
+            pose.rail_x,
+            pose.rail_y,
+            h.x,
+            h.y,
+            h.z,
+            h.roll,
+            h.pitch,
+            h.yaw,
+        ];
+        if let Some(k) = all.iter().chain(rates.iter()).position(|x| !x.is_finite()) {
+            return Err(TwinError::NonFinite(format!("component {k}")));
+        }
+        let dt = self.config.physics_dt_s;
+        let steps = (duration_s / dt).round().max(1.0) as usize;
+        let legs = self.mechanism.inverse(&h);
+        let twist = mechanism::Twist {
+            linear: [rates[2], rates[3], rates[4]],
+            angular: euler_rates_to_omega(&h, [rates[5], rates[6], rates[7]]),
+        };
+        let leg_rates = self.mechanism.leg_velocities(&h, &twist);
+        let mut targets = [0.0; 8];
+        let mut target_rates = [0.0; 8];
+        targets[0] = pose.rail_x;
+        targets[1] = pose.rail_y;
+        target_rates[0] = rates[0];
+        target_rates[1] = rates[1];
+        for i in 0..6 {
+            targets[2 + i] = legs.actuator_m[i];
+            target_rates[2 + i] = leg_rates[i];
+        }
+        let v_start = self.head_velocity_now();
+        for _ in 0..steps {
+            self.servo_step(&targets, &target_rates, dt);
+            self.world.step();
+            self.time_s += dt;
+        }
+        let v_end = self.head_velocity_now();
+        let a_world = (v_end - v_start) / (steps as f64 * dt);
+        self.head_velocity = v_end;
+        let r = nrot(self.world.bodies[self.platform].rotation());
+        self.head_specific_force = r.inverse() * (a_world + Vector3::new(0.0, 0.0, G_MPS2));
+        Ok(self.measure())
+    }
+
+    fn head_velocity_now(&self) -> Vector3<f64> {
+        let body = &self.world.bodies[self.platform];
+        let head_world = body
+            .position()
+            .transform_point(v(&self.mechanism.head_in_platform_m));
+        nv(body.velocity_at_point(head_world))
+    }
+
+    fn joint_position(&self, s: &Servo) -> f64 {
+        let j = self
+            .world
+            .impulse_joints
+            .get(s.joint)
+            .expect("servo joint exists");
+        let b1 = &self.world.bodies[j.body1()];
+        let b2 = &self.world.bodies[j.body2()];
+        let f1 = b1.position() * j.data.local_frame1;
+        let f2 = b2.position() * j.data.local_frame2;
+        let d = nv(f2.translation - f1.translation);
+        let axis = nv(f1.rotation * Vec3::X);
+        d.dot(&axis)
+    }
+
+    /// One physics step of every servo: rate-limited position target with integral correction,
+    /// velocity feed-forward clamped to the joint's speed limit, force capped at its effort.
+    fn servo_step(&mut self, targets: &[f64; 8], rates: &[f64; 8], dt: f64) {
+        for k in 0..self.servos.len() {
+            let q = self.joint_position(&self.servos[k]);
+            let s = &mut self.servos[k];
+            let step =
+                (targets[k] - s.target_m).clamp(-s.velocity_limit * dt, s.velocity_limit * dt);
+            s.target_m = (s.target_m + step).clamp(s.lower, s.upper);
+            s.integral_m =
+                (s.integral_m + s.gains.integral_per_s * (s.target_m - q) * dt).clamp(-1e-3, 1e-3);
+            let vel = rates[k].clamp(-s.velocity_limit, s.velocity_limit);
+            let (joint, pos, g, eff) =
+                (s.joint, s.target_m + s.integral_m, s.gains, s.effort_limit);
+            if let Some(j) = self.world.impulse_joints.get_mut(joint, false) {
+                j.data.set_motor(
+                    JointAxis::LinX,
+                    pos as f32,
+                    vel as f32,
+                    g.stiffness as f32,
+                    g.damping as f32,
+                );
+                j.data.set_motor_max_force(JointAxis::LinX, eff as f32);
+            }
+        }
+    }
+
+    /// The measured state now.
+    pub fn measure(&self) -> TwinMeasurement {
+        let bodies = &self.world.bodies;
+        let base = &bodies[self.base];
+        let plat = &bodies[self.platform];
+        let rail_x = nv(bodies[self.rail_x].translation()).x - self.rail_x_origin.x;
+        let rail_y = nv(base.translation()).y - self.base_origin.y;
+        let rb = nrot(base.rotation());
+        let rp = nrot(plat.rotation());
+        let rel_t = rb.inverse() * (nv(plat.translation()) - nv(base.translation()))
+            - self.mechanism.platform_neutral_m;
+        let rel_r = rb.inverse() * rp;
+        let (roll, pitch, yaw) = rel_r.euler_angles();
+        let hex = Pose6 {
+            x: rel_t.x,
+            y: rel_t.y,
+            z: rel_t.z,
+            roll,
+            pitch,
+            yaw,
+        };
+        let v_rel = rb.inverse() * (nv(plat.linvel()) - nv(base.linvel()));
+        let w_rel = rb.inverse() * (nv(plat.angvel()) - nv(base.angvel()));
+        let euler_rates = omega_to_euler_rates(&hex, &w_rel);
+        let rates = [
+            nv(bodies[self.rail_x].linvel()).x,
+            nv(base.linvel()).y,
+            v_rel.x,
+            v_rel.y,
+            v_rel.z,
+            euler_rates[0],
+            euler_rates[1],
+            euler_rates[2],
+        ];
+        let mut leg_lengths = [0.0; 6];
+        for i in 0..6 {
+            leg_lengths[i] =
+                self.mechanism.legs[i].fixed_length_m + self.joint_position(&self.servos[2 + i]);
+        }
+        // loop gap: distance between the rod tip and the platform point of every leg
+        let mut gap: f64 = 0.0;
+        for (i, lp) in self.mechanism.loops.iter().enumerate() {
+            let tip = bodies[self.uppers[i]]
+                .position()
+                .transform_point(v(&lp.parent_xyz_m));
+            let pp = plat.position().transform_point(v(&lp.child_xyz_m));
+            gap = gap.max(nv(tip - pp).norm());
+        }
+        TwinMeasurement {
+            pose: Pose8 {
+                rail_x,
+                rail_y,
+                hexapod: hex,
+            },
+            rates,
+            head_specific_force_mps2: self.head_specific_force,
+            head_angular_velocity_radps: rp.inverse() * nv(plat.angvel()),
+            leg_lengths_m: leg_lengths,
+            loop_gap_m: gap,
+        }
+    }
+}
+
+/// ω (base frame) from ZYX Euler-angle rates.
+fn euler_rates_to_omega(p: &Pose6, rates: [f64; 3]) -> [f64; 3] {
+    let e = euler_map(p);
+    let w = e * Vector3::new(rates[0], rates[1], rates[2]);
+    [w.x, w.y, w.z]
+}
+
+fn omega_to_euler_rates(p: &Pose6, w: &Vector3<f64>) -> [f64; 3] {
+    let r = euler_map(p).lu().solve(w).unwrap_or_else(Vector3::zeros);
+    [r.x, r.y, r.z]
+}
+
+fn euler_map(p: &Pose6) -> Matrix3<f64> {
+    let (sy, cy) = p.yaw.sin_cos();
+    let (sp, cp) = p.pitch.sin_cos();
+    Matrix3::new(cp * cy, -sy, 0.0, cp * sy, cy, 0.0, -sp, 0.0, 1.0)
+}
