@@ -38,9 +38,12 @@ enum Command {
         /// angles, rails) and count the unreachable ticks in summary.json.
         #[arg(long)]
         check_reach: bool,
-        /// The mechanism for --check-reach.
+        /// The mechanism for --check-reach and --plant twin.
         #[arg(long, default_value = cli_mechanism::DEFAULT_URDF)]
         urdf: PathBuf,
+        /// The plant: the ideal double integrators, or the URDF mechanism in Rapier.
+        #[arg(long, value_enum, default_value = "ideal")]
+        plant: PlantArg,
     },
     /// Reproduce the paper's studies.
     Study {
@@ -107,6 +110,12 @@ impl From<StrategyArg> for Strategy {
             StrategyArg::Braking => Strategy::Braking,
         }
     }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PlantArg {
+    Ideal,
+    Twin,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -206,12 +215,8 @@ fn main() {
             out,
             check_reach,
             urdf,
-        } => cmd_run(
-            &scenario,
-            &tuning,
-            &out,
-            check_reach.then_some(urdf.as_path()),
-        ),
+            plant,
+        } => cmd_run(&scenario, &tuning, &out, &urdf, check_reach, plant),
         Command::Study { study } => cli_study::run_study(study),
         Command::Bench(args) => cli_study::run_bench(args),
         Command::Mechanism(args) => cli_mechanism::run(args),
@@ -222,17 +227,36 @@ fn main() {
     }
 }
 
-fn cmd_run(path: &Path, tuning: &Tuning, out: &Path, reach_urdf: Option<&Path>) -> Result<()> {
+fn cmd_run(
+    path: &Path,
+    tuning: &Tuning,
+    out: &Path,
+    urdf: &Path,
+    check_reach: bool,
+    plant: PlantArg,
+) -> Result<()> {
     let scen = Scenario::load(path)?;
-    let mech = reach_urdf.map(cli_mechanism::load).transpose()?;
+    let mech = (check_reach || plant == PlantArg::Twin)
+        .then(|| cli_mechanism::load(urdf))
+        .transpose()?;
     let cfg = tuning.config_for(&scen)?;
     let trace = tuning.trace(&scen)?;
     let pb = progress_bar(trace.len() as u64, &scen.name);
-    let result = cueing::run(&trace, &cfg, &mut |k, _| {
+    let mut progress = |k: usize, _| {
         if k % 20 == 0 {
             pb.set_position(k as u64)
         }
-    })?;
+    };
+    let mut loop_gap = None;
+    let result = match (plant, &mech) {
+        (PlantArg::Twin, Some(m)) => {
+            let mut twin = twin::TwinPlant::new(m, twin::TwinConfig::default(), trace.ts_s)?;
+            let r = cueing::run_on(&trace, &cfg, &mut twin, 0, &mut progress)?.0;
+            loop_gap = Some(twin.max_loop_gap_m);
+            r
+        }
+        _ => cueing::run(&trace, &cfg, &mut progress)?,
+    };
     pb.finish_and_clear();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let csv_path = out.join("timeseries.csv");
@@ -251,6 +275,7 @@ fn cmd_run(path: &Path, tuning: &Tuning, out: &Path, reach_urdf: Option<&Path>) 
         "scenario_file": scen.path,
         "summary": summary,
         "reach": reach,
+        "twin_max_loop_gap_m": loop_gap,
     });
     std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?)
         .with_context(|| format!("writing {}", json_path.display()))?;

@@ -334,3 +334,28 @@ fn run_check_reach_counts_unreachable_ticks() {
     );
     assert!(reach["worst_leg_overshoot_m"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn run_on_the_twin_closes_the_loop_without_breaching_table_i() {
+    let out = tmp("twin");
+    let o = cuetwin()
+        .args([
+            "run",
+            "scenarios/step_surge.toml",
+            "--plant",
+            "twin",
+            "--duration",
+            "4",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = json(&out.join("summary.json"));
+    assert_eq!(s["summary"]["plant"], "twin");
+    assert_eq!(s["summary"]["limit_violation_ticks"], 0);
+    assert!(s["twin_max_loop_gap_m"].as_f64().unwrap() < 1e-4);
+    let fx = &s["summary"]["fidelity"][0];
+    assert!(fx["correlation"].as_f64().unwrap() > 0.3, "{fx}");
+}

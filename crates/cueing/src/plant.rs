@@ -15,6 +15,44 @@ pub struct PlatformState {
     pub acc: [f64; 8],
 }
 
+/// What a plant reports for one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantTick {
+    /// DOF positions and velocities, and the acceleration over the tick.
+    pub state: PlatformState,
+    /// Simulator cue `[f_x, f_y, f_z − g, ω_x, ω_y, ω_z]` at the driver's head over the tick.
+    pub cue: [f64; 6],
+}
+
+/// A platform the closed loop can drive: the ideal double integrators or the physical twin.
+pub trait Plant {
+    /// Positions and velocities now, in DOF coordinates (what the MPC reads back).
+    fn measure(&self) -> PlatformState;
+    /// Applies one tick of the 8-DOF acceleration command.
+    fn step(&mut self, cmd: &[f64; 8]) -> Result<PlantTick, CueingError>;
+    /// A short name for reports ("ideal", "twin").
+    fn name(&self) -> &'static str;
+}
+
+impl Plant for IdealPlant {
+    fn measure(&self) -> PlatformState {
+        IdealPlant::measure(self)
+    }
+
+    /// The cue through the MPC's own small-angle channel maps: this plant *is* the model.
+    fn step(&mut self, cmd: &[f64; 8]) -> Result<PlantTick, CueingError> {
+        let state = IdealPlant::step(self, cmd);
+        Ok(PlantTick {
+            state,
+            cue: crate::sim::simulator_cue(&state),
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "ideal"
+    }
+}
+
 /// Double integrators `p̈ = a`, with `a = u` (exact plant) or `τ ȧ + a = u` (lagged plant),
 /// discretised exactly for a zero-order-held command.
 #[derive(Debug, Clone)]

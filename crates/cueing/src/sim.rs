@@ -16,7 +16,7 @@ use crate::classical::ClassicalWashout;
 use crate::config::{CueingConfig, Dof, Mca};
 use crate::metrics::{correlation, max_abs_error, rmse, Percentiles};
 use crate::mpc::{ChannelMpc, Fallback};
-use crate::plant::{IdealPlant, PlatformState};
+use crate::plant::{IdealPlant, Plant, PlantTick, PlatformState};
 use crate::qp::QpStatus;
 use crate::CueingError;
 
@@ -60,6 +60,8 @@ pub struct QpSize {
 #[derive(Debug, Clone)]
 pub struct RunResult {
     pub config: CueingConfig,
+    /// "ideal" or "twin".
+    pub plant: &'static str,
     pub ticks: Vec<TickRecord>,
     pub qp_sizes: Vec<QpSize>,
 }
@@ -131,6 +133,18 @@ pub fn run_logged(
     log_every: usize,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(RunResult, QpLog), CueingError> {
+    let mut plant = IdealPlant::new(cfg.plant_lag_s, trace.ts_s)?;
+    run_on(trace, cfg, &mut plant, log_every, progress)
+}
+
+/// The closed loop on any [`Plant`] (the ideal platform or the twin).
+pub fn run_on(
+    trace: &VehicleTrace,
+    cfg: &CueingConfig,
+    plant: &mut dyn Plant,
+    log_every: usize,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<(RunResult, QpLog), CueingError> {
     cfg.validate()?;
     let ts = trace.ts_s;
     if (cfg.horizon[0].step_s - ts).abs() > 1e-12 {
@@ -144,7 +158,6 @@ pub fn run_logged(
         });
     }
     let reference = perceive_vehicle(trace, cfg)?;
-    let mut plant = IdealPlant::new(cfg.plant_lag_s, ts)?;
     let mut sim_perception = Perception::new(&cfg.vestibular.model(), ts)?;
     let mut controller = match cfg.mca {
         Mca::Mpc => Controller::Mpc(
@@ -234,8 +247,10 @@ pub fn run_logged(
             }
             Controller::Classical(c) => command = c.tick(&veh),
         }
-        let platform = plant.step(&command);
-        let sim = simulator_cue(&platform);
+        let PlantTick {
+            state: platform,
+            cue: sim,
+        } = plant.step(&command)?;
         let (f, w) = split(&sim);
         let (fh, wh) = sim_perception.step(f, w);
         ticks.push(TickRecord {
@@ -253,6 +268,7 @@ pub fn run_logged(
     Ok((
         RunResult {
             config: cfg.clone(),
+            plant: plant.name(),
             ticks,
             qp_sizes,
         },
@@ -330,6 +346,7 @@ pub struct ChannelSummary {
 /// The summary of a run (`summary.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RunSummary {
+    pub plant: String,
     pub mca: Mca,
     pub strategy: Option<crate::Strategy>,
     pub qp_backend: Option<String>,
@@ -456,6 +473,7 @@ impl RunResult {
         let budget_ms = cfg.tick_budget_s * 1e3;
         let is_mpc = cfg.mca == Mca::Mpc;
         RunSummary {
+            plant: self.plant.to_string(),
             mca: cfg.mca,
             strategy: is_mpc.then_some(cfg.strategy),
             qp_backend: is_mpc.then(|| cfg.qp.name().to_string()),

@@ -26,6 +26,8 @@
 //! same zero-order-hold sense as the MPC's model), and the specific force in the head frame is
 //! `f = Rᵀ(a − g_vec)` with the exact platform rotation R.
 
+mod plant;
 mod world;
 
+pub use plant::TwinPlant;
 pub use world::{ServoGains, Twin, TwinConfig, TwinError, TwinMeasurement};

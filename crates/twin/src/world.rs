@@ -30,10 +30,11 @@ impl Default for TwinConfig {
         Self {
             physics_dt_s: 1e-3,
             solver_iterations: 8,
-            // ≈ 25 Hz with ζ ≈ 0.7 on a quarter of the platform's mass per leg pair
+            // ≈ 45 Hz on ~250 kg per leg, ζ ≈ 0.85. At 6e6 N/m (≈ 25 Hz) the MPC's measured-
+            // state feedback through the servo lag went unstable at urban's first braking.
             leg_servo: ServoGains {
-                stiffness: 6.0e6,
-                damping: 6.0e4,
+                stiffness: 2.0e7,
+                damping: 1.2e5,
                 integral_per_s: 20.0,
             },
             // ≈ 3 Hz on the moving mass of the rails
@@ -481,7 +482,10 @@ impl Twin {
             pitch,
             yaw,
         };
-        let v_rel = rb.inverse() * (nv(plat.linvel()) - nv(base.linvel()));
+        // linvel() is the centre of mass's velocity: take the velocity of the frame origins
+        let v_plat = nv(plat.velocity_at_point(plat.translation()));
+        let v_base = nv(base.velocity_at_point(base.translation()));
+        let v_rel = rb.inverse() * (v_plat - v_base);
         let w_rel = rb.inverse() * (nv(plat.angvel()) - nv(base.angvel()));
         let euler_rates = omega_to_euler_rates(&hex, &w_rel);
         let rates = [

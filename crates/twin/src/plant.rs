@@ -1,0 +1,111 @@
+//! The twin as a [`cueing::Plant`]: the 8-DOF acceleration command is integrated into a pose
+//! and velocity setpoint (a motion system's setpoint generator), the servos track it for one
+//! cueing tick, and the measured state and head cue come back. The setpoint is not re-anchored
+//! on the measurement: doing so removes the servos' position feedback (measured here: the
+//! platform then sags under its own weight without bound).
+
+use cueing::{CueingError, Plant, PlantTick, PlatformState};
+use mechanism::{Mechanism, Pose6, Pose8};
+
+use crate::{Twin, TwinConfig, TwinError, TwinMeasurement};
+
+const G_MPS2: f64 = 9.806_65;
+
+pub struct TwinPlant {
+    pub twin: Twin,
+    tick_s: f64,
+    setpoint_pos: [f64; 8],
+    setpoint_vel: [f64; 8],
+    last: TwinMeasurement,
+    /// Largest loop-closure gap seen, m.
+    pub max_loop_gap_m: f64,
+}
+
+fn dofs(m: &TwinMeasurement) -> [f64; 8] {
+    let h = m.pose.hexapod;
+    [
+        m.pose.rail_x,
+        m.pose.rail_y,
+        h.x,
+        h.y,
+        h.z,
+        h.roll,
+        h.pitch,
+        h.yaw,
+    ]
+}
+
+impl TwinPlant {
+    pub fn new(mechanism: &Mechanism, config: TwinConfig, tick_s: f64) -> Result<Self, TwinError> {
+        let mut twin = Twin::new(mechanism, config)?;
+        // settle under gravity at neutral before the run starts
+        let mut last = twin.measure();
+        for _ in 0..(1.0 / tick_s).round() as usize {
+            last = twin.run_command(&Pose8::default(), &[0.0; 8], tick_s)?;
+        }
+        Ok(Self {
+            twin,
+            tick_s,
+            setpoint_pos: [0.0; 8],
+            setpoint_vel: [0.0; 8],
+            max_loop_gap_m: last.loop_gap_m,
+            last,
+        })
+    }
+}
+
+impl Plant for TwinPlant {
+    fn measure(&self) -> PlatformState {
+        PlatformState {
+            pos: dofs(&self.last),
+            vel: self.last.rates,
+            acc: [0.0; 8],
+        }
+    }
+
+    fn step(&mut self, cmd: &[f64; 8]) -> Result<PlantTick, CueingError> {
+        let ts = self.tick_s;
+        for d in 0..8 {
+            self.setpoint_pos[d] += self.setpoint_vel[d] * ts + 0.5 * cmd[d] * ts * ts;
+            self.setpoint_vel[d] += cmd[d] * ts;
+        }
+        let p = &self.setpoint_pos;
+        let pose = Pose8 {
+            rail_x: p[0],
+            rail_y: p[1],
+            hexapod: Pose6 {
+                x: p[2],
+                y: p[3],
+                z: p[4],
+                roll: p[5],
+                pitch: p[6],
+                yaw: p[7],
+            },
+        };
+        let before = self.last.rates;
+        let m = self
+            .twin
+            .run_command(&pose, &self.setpoint_vel, ts)
+            .map_err(|e| CueingError::Model(e.to_string()))?;
+        self.max_loop_gap_m = self.max_loop_gap_m.max(m.loop_gap_m);
+        let mut acc = [0.0; 8];
+        for d in 0..8 {
+            acc[d] = (m.rates[d] - before[d]) / ts;
+        }
+        let f = m.head_specific_force_mps2;
+        let w = m.head_angular_velocity_radps;
+        self.last = m;
+        Ok(PlantTick {
+            state: PlatformState {
+                pos: dofs(&m),
+                vel: m.rates,
+                acc,
+            },
+            cue: [f.x, f.y, f.z - G_MPS2, w.x, w.y, w.z],
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "twin"
+    }
+}
