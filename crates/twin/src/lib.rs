@@ -26,8 +26,10 @@
 //! same zero-order-hold sense as the MPC's model), and the specific force in the head frame is
 //! `f = Rᵀ(a − g_vec)` with the exact platform rotation R.
 
+mod monitor;
 mod plant;
 mod world;
 
+pub use monitor::{BreachKind, Event, Monitor};
 pub use plant::TwinPlant;
-pub use world::{ServoGains, Twin, TwinConfig, TwinError, TwinMeasurement};
+pub use world::{Fault, ServoGains, Twin, TwinConfig, TwinError, TwinMeasurement};

@@ -7,7 +7,7 @@
 use cueing::{CueingError, Plant, PlantTick, PlatformState};
 use mechanism::{Mechanism, Pose6, Pose8};
 
-use crate::{Twin, TwinConfig, TwinError, TwinMeasurement};
+use crate::{Fault, Twin, TwinConfig, TwinError, TwinMeasurement};
 
 const G_MPS2: f64 = 9.806_65;
 
@@ -17,8 +17,11 @@ pub struct TwinPlant {
     setpoint_pos: [f64; 8],
     setpoint_vel: [f64; 8],
     last: TwinMeasurement,
+    last_cmd: [f64; 8],
     /// Largest loop-closure gap seen, m.
     pub max_loop_gap_m: f64,
+    /// Largest tracking error of a translation DOF (setpoint − measured), m.
+    pub max_tracking_error_m: f64,
 }
 
 fn dofs(m: &TwinMeasurement) -> [f64; 8] {
@@ -49,7 +52,9 @@ impl TwinPlant {
             setpoint_pos: [0.0; 8],
             setpoint_vel: [0.0; 8],
             max_loop_gap_m: last.loop_gap_m,
+            max_tracking_error_m: 0.0,
             last,
+            last_cmd: [0.0; 8],
         })
     }
 }
@@ -65,9 +70,20 @@ impl Plant for TwinPlant {
 
     fn step(&mut self, cmd: &[f64; 8]) -> Result<PlantTick, CueingError> {
         let ts = self.tick_s;
+        // a frozen cueing output: the setpoint generator keeps integrating its last command
+        let frozen = self.twin.fault_active(Fault::CommandFreeze);
+        let used = if frozen { self.last_cmd } else { *cmd };
+        // the watchdog compares what the MCA sent with what the setpoint generator took
+        self.twin.stale_command = (used != *cmd).then(|| {
+            used.iter()
+                .zip(cmd)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        });
+        self.last_cmd = used;
         for d in 0..8 {
-            self.setpoint_pos[d] += self.setpoint_vel[d] * ts + 0.5 * cmd[d] * ts * ts;
-            self.setpoint_vel[d] += cmd[d] * ts;
+            self.setpoint_pos[d] += self.setpoint_vel[d] * ts + 0.5 * used[d] * ts * ts;
+            self.setpoint_vel[d] += used[d] * ts;
         }
         let p = &self.setpoint_pos;
         let pose = Pose8 {
@@ -88,6 +104,12 @@ impl Plant for TwinPlant {
             .run_command(&pose, &self.setpoint_vel, ts)
             .map_err(|e| CueingError::Model(e.to_string()))?;
         self.max_loop_gap_m = self.max_loop_gap_m.max(m.loop_gap_m);
+        let meas = dofs(&m);
+        for d in 0..5 {
+            self.max_tracking_error_m = self
+                .max_tracking_error_m
+                .max((self.setpoint_pos[d] - meas[d]).abs());
+        }
         let mut acc = [0.0; 8];
         for d in 0..8 {
             acc[d] = (m.rates[d] - before[d]) / ts;

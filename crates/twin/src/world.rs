@@ -1,6 +1,8 @@
 //! Building the Rapier world from the mechanism and stepping it.
 
-use mechanism::{Mechanism, Pose6, Pose8};
+use mechanism::{Mechanism, Pose6, Pose8, ViolationKind};
+
+use crate::monitor::{BreachKind, Monitor};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
@@ -23,6 +25,24 @@ pub struct TwinConfig {
     pub solver_iterations: usize,
     pub leg_servo: ServoGains,
     pub rail_servo: ServoGains,
+    /// Tracking-error thresholds of the monitor: translations m, rotations rad.
+    pub tracking_limit_m: f64,
+    pub tracking_limit_rad: f64,
+    /// Hexapod DOF boxes (x, y, z, roll, pitch, yaw) the monitor checks (Table I), if any.
+    pub dof_limits: Option<[f64; 6]>,
+}
+
+/// An injected fault, from `start_s` on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Fault {
+    /// Leg `n` (1-based) loses its actuator force.
+    LegStall(usize),
+    /// Leg `n`'s servo drives to its upper end stop at full speed.
+    LegRunaway(usize),
+    /// The cueing output is held (the setpoint generator stops taking commands).
+    CommandFreeze,
+    /// Rail 0 (X) or 1 (Y) is clamped by its brake.
+    RailBrake(usize),
 }
 
 impl Default for TwinConfig {
@@ -43,6 +63,9 @@ impl Default for TwinConfig {
                 damping: 2.0e5,
                 integral_per_s: 2.0,
             },
+            tracking_limit_m: 5e-3,
+            tracking_limit_rad: 0.5f64.to_radians(),
+            dof_limits: None,
         }
     }
 }
@@ -75,6 +98,8 @@ pub struct TwinMeasurement {
 
 struct Servo {
     joint: ImpulseJointHandle,
+    /// NaN while the drive is stalled (its force cap forced to zero by a fault), else 0.
+    commanded_force_n: f64,
     target_m: f64,
     integral_m: f64,
     gains: ServoGains,
@@ -97,6 +122,11 @@ pub struct Twin {
     base_origin: Vector3<f64>,
     servos: Vec<Servo>,
     time_s: f64,
+    pub monitor: Monitor,
+    faults: Vec<(Fault, f64)>,
+    /// Set by the setpoint generator while it holds a command other than the MCA's (the
+    /// largest difference, m/s² or rad/s²).
+    pub(crate) stale_command: Option<f64>,
     head_velocity: Vector3<f64>,
     head_specific_force: Vector3<f64>,
 }
@@ -240,6 +270,7 @@ impl Twin {
         );
         let mut servos = vec![
             Servo {
+                commanded_force_n: 0.0,
                 joint: jx,
                 target_m: 0.0,
                 integral_m: 0.0,
@@ -250,6 +281,7 @@ impl Twin {
                 upper: m.rail_x.upper_m,
             },
             Servo {
+                commanded_force_n: 0.0,
                 joint: jy,
                 target_m: 0.0,
                 integral_m: 0.0,
@@ -312,6 +344,7 @@ impl Twin {
                 .build();
             let ja = world.impulse_joints.insert(lower, upper, act, true);
             servos.push(Servo {
+                commanded_force_n: 0.0,
                 joint: ja,
                 target_m: q0,
                 integral_m: 0.0,
@@ -347,6 +380,9 @@ impl Twin {
             base_origin,
             servos,
             time_s: 0.0,
+            monitor: Monitor::default(),
+            faults: Vec::new(),
+            stale_command: None,
             head_velocity: Vector3::zeros(),
             head_specific_force: Vector3::new(0.0, 0.0, G_MPS2),
         };
@@ -355,6 +391,37 @@ impl Twin {
 
     pub fn time_s(&self) -> f64 {
         self.time_s
+    }
+
+    /// Schedules a fault at `start_s` (twin time).
+    pub fn inject(&mut self, fault: Fault, start_s: f64) {
+        self.faults.push((fault, start_s));
+    }
+
+    /// Force along each servo's axis over the last physics step (rails then legs), N.
+    pub fn actuator_forces_n(&self) -> Vec<f64> {
+        let dt = self.config.physics_dt_s;
+        self.servos
+            .iter()
+            .map(|s| self.axis_force_n(s.joint, dt))
+            .collect()
+    }
+
+    /// Motor plus end-stop force along a joint's free axis, N. Rapier runs each step as
+    /// `num_solver_iterations` substeps and keeps the last substep's impulses.
+    fn axis_force_n(&self, joint: ImpulseJointHandle, dt: f64) -> f64 {
+        let substep = dt / self.config.solver_iterations.max(1) as f64;
+        self.world.impulse_joints.get(joint).map_or(0.0, |j| {
+            let motor = j.data.motor(JointAxis::LinX).map_or(0.0, |m| m.impulse);
+            let stop = j.data.limits(JointAxis::LinX).map_or(0.0, |l| l.impulse);
+            (motor + stop) as f64 / substep
+        })
+    }
+
+    pub(crate) fn fault_active(&self, f: Fault) -> bool {
+        self.faults
+            .iter()
+            .any(|(x, t)| *x == f && self.time_s >= *t)
     }
 
     /// Drives the servos towards an 8-DOF pose (with its DOF rates as velocity feed-forward)
@@ -402,6 +469,7 @@ impl Twin {
             self.servo_step(&targets, &target_rates, dt);
             self.world.step();
             self.time_s += dt;
+            self.watch(pose, dt);
         }
         let v_end = self.head_velocity_now();
         let a_world = (v_end - v_start) / (steps as f64 * dt);
@@ -409,6 +477,121 @@ impl Twin {
         let r = nrot(self.world.bodies[self.platform].rotation());
         self.head_specific_force = r.inverse() * (a_world + Vector3::new(0.0, 0.0, G_MPS2));
         Ok(self.measure())
+    }
+
+    /// The monitor's checks after one physics step.
+    fn watch(&mut self, setpoint: &Pose8, dt: f64) {
+        let t = self.time_s;
+        let m = self.measure();
+        let mut checks: Vec<(BreachKind, String, f64, f64)> = Vec::new();
+        // drive level: each leg's servo target against the inverse kinematics of the setpoint
+        // (a runaway drive leaves it at full speed; normal rate limiting stays within a step)
+        let ik = self.mechanism.inverse(&setpoint.hexapod);
+        for i in 0..6 {
+            let s = &self.servos[2 + i];
+            let want = ik.actuator_m[i].clamp(s.lower, s.upper);
+            let err = s.target_m - want;
+            if err.abs() > self.config.tracking_limit_m.min(2e-3)
+                && (s.target_m - want).abs() > s.velocity_limit * dt * 1.5
+            {
+                checks.push((
+                    BreachKind::TrackingError,
+                    format!("{}_actuator", self.mechanism.legs[i].name),
+                    err,
+                    self.config.tracking_limit_m.min(2e-3),
+                ));
+            }
+        }
+        for k in 0..self.servos.len() {
+            let s = &self.servos[k];
+            let q = self.joint_position(s);
+            let force = self.axis_force_n(s.joint, dt);
+            let speed = m.rates_joint(k, &self.mechanism);
+            let (name, stroke, speed_kind, force_kind) = if k < 2 {
+                (
+                    if k == 0 {
+                        "rail_x".to_string()
+                    } else {
+                        "rail_y".to_string()
+                    },
+                    BreachKind::RailTravel,
+                    BreachKind::RailSpeed,
+                    BreachKind::RailForce,
+                )
+            } else {
+                (
+                    format!("{}_actuator", self.mechanism.legs[k - 2].name),
+                    BreachKind::LegStroke,
+                    BreachKind::LegSpeed,
+                    BreachKind::LegForce,
+                )
+            };
+            // at an end stop: within 0.5 mm of either end
+            let end = if q > 0.5 * (s.lower + s.upper) {
+                s.upper
+            } else {
+                s.lower
+            };
+            if (q - end).abs() < 5e-4 {
+                checks.push((stroke, name.clone(), q, end));
+            }
+            if speed.abs() > s.velocity_limit * 1.05 {
+                checks.push((speed_kind, name.clone(), speed, s.velocity_limit));
+            }
+            if force.abs() > s.effort_limit * 1.02 {
+                checks.push((force_kind, name.clone(), force, s.effort_limit));
+            }
+            // a drive that delivers nothing while enabled is a stall: its cap is gone
+            if s.commanded_force_n.is_nan() {
+                checks.push((BreachKind::ActuatorFault, name.clone(), force, 0.0));
+            }
+        }
+        for v in self.mechanism.violations(&m.pose) {
+            let kind = match v.kind {
+                ViolationKind::UniversalJoint => BreachKind::UniversalJoint,
+                ViolationKind::SphericalJoint => BreachKind::SphericalJoint,
+                ViolationKind::LegStroke => BreachKind::LegStroke,
+                ViolationKind::RailTravel => BreachKind::RailTravel,
+            };
+            checks.push((kind, v.element.clone(), v.value, v.limit));
+        }
+        if let Some(diff) = self.stale_command {
+            checks.push((
+                BreachKind::CommandStale,
+                "setpoint_generator".into(),
+                diff,
+                0.0,
+            ));
+        }
+        let meas = dof_vector(&m.pose);
+        let want = dof_vector(setpoint);
+        const NAMES: [&str; 8] = ["rail_x", "rail_y", "x", "y", "z", "roll", "pitch", "yaw"];
+        for d in 0..8 {
+            let limit = if (5..8).contains(&d) {
+                self.config.tracking_limit_rad
+            } else {
+                self.config.tracking_limit_m
+            };
+            let err = meas[d] - want[d];
+            if err.abs() > limit {
+                checks.push((BreachKind::TrackingError, NAMES[d].to_string(), err, limit));
+            }
+            if let (Some(box6), true) = (self.config.dof_limits, d >= 2) {
+                if meas[d].abs() > box6[d - 2] {
+                    checks.push((
+                        BreachKind::DofLimit,
+                        NAMES[d].to_string(),
+                        meas[d],
+                        box6[d - 2],
+                    ));
+                }
+            }
+        }
+        self.monitor.begin_step();
+        for (kind, el, value, limit) in checks {
+            self.monitor.flag(t, kind, &el, value, limit);
+        }
+        self.monitor.end_step(t);
     }
 
     fn head_velocity_now(&self) -> Vector3<f64> {
@@ -439,15 +622,35 @@ impl Twin {
     fn servo_step(&mut self, targets: &[f64; 8], rates: &[f64; 8], dt: f64) {
         for k in 0..self.servos.len() {
             let q = self.joint_position(&self.servos[k]);
+            let runaway = k >= 2 && self.fault_active(Fault::LegRunaway(k - 1));
+            let stalled = k >= 2 && self.fault_active(Fault::LegStall(k - 1));
+            let braked = k < 2 && self.fault_active(Fault::RailBrake(k));
             let s = &mut self.servos[k];
-            let step =
-                (targets[k] - s.target_m).clamp(-s.velocity_limit * dt, s.velocity_limit * dt);
+            if braked {
+                // the brake clamps the carriage where it is, far beyond the drive's force
+                let joint = s.joint;
+                let clamp_force = 20.0 * s.effort_limit;
+                s.target_m = q;
+                if let Some(j) = self.world.impulse_joints.get_mut(joint, false) {
+                    j.data.set_motor(JointAxis::LinX, q as f32, 0.0, 1e9, 1e8);
+                    j.data
+                        .set_motor_max_force(JointAxis::LinX, clamp_force as f32);
+                }
+                continue;
+            }
+            let wanted = if runaway { s.upper } else { targets[k] };
+            let step = (wanted - s.target_m).clamp(-s.velocity_limit * dt, s.velocity_limit * dt);
             s.target_m = (s.target_m + step).clamp(s.lower, s.upper);
             s.integral_m =
                 (s.integral_m + s.gains.integral_per_s * (s.target_m - q) * dt).clamp(-1e-3, 1e-3);
-            let vel = rates[k].clamp(-s.velocity_limit, s.velocity_limit);
-            let (joint, pos, g, eff) =
-                (s.joint, s.target_m + s.integral_m, s.gains, s.effort_limit);
+            let vel = if runaway {
+                s.velocity_limit
+            } else {
+                rates[k].clamp(-s.velocity_limit, s.velocity_limit)
+            };
+            let (joint, pos, g) = (s.joint, s.target_m + s.integral_m, s.gains);
+            let eff = if stalled { 0.0 } else { s.effort_limit };
+            s.commanded_force_n = if stalled { f64::NAN } else { 0.0 };
             if let Some(j) = self.world.impulse_joints.get_mut(joint, false) {
                 j.data.set_motor(
                     JointAxis::LinX,
@@ -524,6 +727,27 @@ impl Twin {
             leg_lengths_m: leg_lengths,
             loop_gap_m: gap,
         }
+    }
+}
+
+fn dof_vector(p: &Pose8) -> [f64; 8] {
+    let h = p.hexapod;
+    [p.rail_x, p.rail_y, h.x, h.y, h.z, h.roll, h.pitch, h.yaw]
+}
+
+impl TwinMeasurement {
+    /// Speed of servo `k`'s joint: rails from their rates, legs from the platform twist.
+    fn rates_joint(&self, k: usize, m: &Mechanism) -> f64 {
+        if k < 2 {
+            return self.rates[k];
+        }
+        let h = self.pose.hexapod;
+        let w = euler_rates_to_omega(&h, [self.rates[5], self.rates[6], self.rates[7]]);
+        let tw = mechanism::Twist {
+            linear: [self.rates[2], self.rates[3], self.rates[4]],
+            angular: w,
+        };
+        m.leg_velocities(&h, &tw)[k - 2]
     }
 }
 

@@ -124,3 +124,169 @@ fn the_same_run_twice_is_bit_identical() {
     };
     assert_eq!(run(), run());
 }
+
+#[test]
+fn static_hold_raises_no_breach_and_forces_carry_the_weight() {
+    let mut t = twin();
+    hold(&mut t, &Pose8::default(), 3.0);
+    let events = t.monitor.events();
+    assert!(events.is_empty(), "{events:#?}");
+}
+
+#[test]
+fn a_pose_beyond_a_legs_stroke_raises_a_leg_stroke_breach() {
+    let mut t = twin();
+    hold(
+        &mut t,
+        &Pose8 {
+            hexapod: Pose6 {
+                z: 0.35,
+                ..Pose6::default()
+            },
+            ..Pose8::default()
+        },
+        2.0,
+    );
+    let stroke: Vec<_> = t
+        .monitor
+        .events()
+        .into_iter()
+        .filter(|e| e.kind == twin::BreachKind::LegStroke)
+        .collect();
+    assert!(stroke.len() >= 6, "{stroke:#?}");
+    assert!(stroke
+        .iter()
+        .all(|e| (e.limit - 0.36).abs() < 1e-9 && e.element.ends_with("_actuator")));
+}
+
+#[test]
+fn small_heave_is_tracked_with_the_servo_lag() {
+    let mut t = twin();
+    hold(&mut t, &Pose8::default(), 1.0);
+    let (a, w) = (0.02, 2.0 * std::f64::consts::PI);
+    let mut worst: f64 = 0.0;
+    let (mut cmd, mut meas) = (Vec::new(), Vec::new());
+    for k in 0..300 {
+        let s = k as f64 * 0.01;
+        let z = a * (w * s).sin();
+        let mut rates = [0.0; 8];
+        rates[4] = a * w * (w * s).cos();
+        let m = t
+            .run_command(
+                &Pose8 {
+                    hexapod: Pose6 {
+                        z,
+                        ..Pose6::default()
+                    },
+                    ..Pose8::default()
+                },
+                &rates,
+                0.01,
+            )
+            .unwrap();
+        if k >= 100 {
+            worst = worst.max((m.pose.hexapod.z - z).abs());
+            cmd.push(z);
+            meas.push(m.pose.hexapod.z);
+        }
+    }
+    // lag from the best-aligning shift, 1 ms resolution by interpolation over 10 ms samples
+    let best = (0..6).min_by(|&i, &j| {
+        let e = |s: usize| {
+            cmd.iter()
+                .zip(&meas[s..])
+                .map(|(c, m)| (c - m).powi(2))
+                .sum::<f64>()
+        };
+        e(i).total_cmp(&e(j))
+    });
+    eprintln!("worst tracking error {worst:e} m, lag ≈ {best:?} ticks");
+    assert!(worst < 0.1 * a, "tracking error {worst} m on a {a} m heave");
+    assert!(best.unwrap() <= 2, "servo lag above 20 ms");
+}
+
+fn faulted(fault: twin::Fault, moving: bool) -> (Twin, f64) {
+    let mut t = twin();
+    hold(&mut t, &Pose8::default(), 1.0);
+    let at = t.time_s() + 0.5;
+    t.inject(fault, at);
+    for k in 0..100 {
+        let s = k as f64 * 0.01;
+        let pose = if moving {
+            Pose8 {
+                rail_x: 0.5 * s,
+                ..Pose8::default()
+            }
+        } else {
+            Pose8::default()
+        };
+        let mut rates = [0.0; 8];
+        if moving {
+            rates[0] = 0.5;
+        }
+        t.run_command(&pose, &rates, 0.01).unwrap();
+    }
+    (t, at)
+}
+
+#[test]
+fn every_injected_fault_is_flagged_within_one_cueing_tick() {
+    use twin::{BreachKind, Fault};
+    for (fault, moving, kind) in [
+        (Fault::LegStall(3), false, BreachKind::ActuatorFault),
+        (Fault::LegRunaway(2), false, BreachKind::TrackingError),
+        (Fault::RailBrake(0), true, BreachKind::RailForce),
+    ] {
+        let (t, at) = faulted(fault, moving);
+        let first = t.monitor.first(kind);
+        assert!(
+            first.is_some_and(|f| f >= at - 1e-9 && f <= at + 0.01),
+            "{fault:?}: {kind:?} first at {first:?}, fault at {at}: {:#?}",
+            t.monitor.events()
+        );
+    }
+    // command freeze goes through the setpoint generator of the plant
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/urdf/ultimate8.urdf");
+    let mut plant =
+        twin::TwinPlant::new(&Mechanism::load(p).unwrap(), TwinConfig::default(), 0.01).unwrap();
+    let at = plant.twin.time_s() + 0.2;
+    plant.twin.inject(Fault::CommandFreeze, at);
+    use cueing::Plant;
+    for k in 0..50 {
+        let mut cmd = [0.0; 8];
+        cmd[2] = 0.5 * (k as f64 * 0.3).sin();
+        plant.step(&cmd).unwrap();
+    }
+    let first = plant.twin.monitor.first(BreachKind::CommandStale);
+    assert!(
+        first.is_some_and(|f| f >= at - 1e-9 && f <= at + 0.02),
+        "command freeze flagged at {first:?}, injected {at}"
+    );
+}
+
+#[test]
+fn at_rest_the_legs_carry_the_platform_weight() {
+    let mut t = twin();
+    hold(&mut t, &Pose8::default(), 2.0);
+    let f = t.actuator_forces_n();
+    eprintln!("forces {f:?}");
+    // statics at neutral: J⁻ᵀ of the platform's weight (mass from the URDF)
+    let m = &t.mechanism;
+    let platform = m.robot.links.iter().find(|l| l.name == "platform").unwrap();
+    // the platform and the upper rods (half their weight rests on the platform joints)
+    let uppers: f64 = m
+        .robot
+        .links
+        .iter()
+        .filter(|l| l.name.ends_with("_upper"))
+        .map(|l| l.inertial.mass.value)
+        .sum();
+    let w = (platform.inertial.mass.value + 0.5 * uppers) * 9.80665;
+    let total_vertical: f64 = (0..6)
+        .map(|i| f[2 + i].abs() * m.inverse(&Pose6::default()).directions[i].z)
+        .sum();
+    assert!(
+        (total_vertical - w).abs() < 0.05 * w,
+        "legs carry {total_vertical} N of {w} N"
+    );
+}

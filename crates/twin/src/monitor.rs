@@ -1,0 +1,144 @@
+//! The workspace and actuator monitor: limit crossings become events with start, end, worst
+//! value and limit.
+
+use serde::Serialize;
+
+/// What was crossed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BreachKind {
+    /// A leg at (within 0.5 mm of) an end of its stroke.
+    LegStroke,
+    LegSpeed,
+    LegForce,
+    UniversalJoint,
+    SphericalJoint,
+    RailTravel,
+    RailSpeed,
+    RailForce,
+    /// A hexapod DOF outside its Table I box.
+    DofLimit,
+    /// Measured pose away from the commanded setpoint.
+    TrackingError,
+    /// An actuator delivering a force far from what its servo commands (stall, lost drive).
+    ActuatorFault,
+    /// The setpoint generator did not take the MCA's latest command.
+    CommandStale,
+}
+
+impl BreachKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            BreachKind::LegStroke => "leg_stroke",
+            BreachKind::LegSpeed => "leg_speed",
+            BreachKind::LegForce => "leg_force",
+            BreachKind::UniversalJoint => "universal_joint",
+            BreachKind::SphericalJoint => "spherical_joint",
+            BreachKind::RailTravel => "rail_travel",
+            BreachKind::RailSpeed => "rail_speed",
+            BreachKind::RailForce => "rail_force",
+            BreachKind::DofLimit => "dof_limit",
+            BreachKind::TrackingError => "tracking_error",
+            BreachKind::ActuatorFault => "actuator_fault",
+            BreachKind::CommandStale => "command_stale",
+        }
+    }
+}
+
+/// One crossing, from the physics step it began to the one it ended (`end_s` = `None` while
+/// still active at the end of the run). `worst` and `limit` are in the quantity's SI unit.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Event {
+    pub kind: BreachKind,
+    pub element: String,
+    pub start_s: f64,
+    pub end_s: Option<f64>,
+    pub worst: f64,
+    pub limit: f64,
+}
+
+/// Open events keyed by (kind, element); closed ones in order of their start.
+#[derive(Debug, Default, Clone)]
+pub struct Monitor {
+    open: Vec<Event>,
+    closed: Vec<Event>,
+    seen: Vec<(BreachKind, String)>,
+    flagged_this_step: Vec<usize>,
+}
+
+impl Monitor {
+    /// Starts a new physics step: checks made during it refresh the open events.
+    pub fn begin_step(&mut self) {
+        self.flagged_this_step.clear();
+    }
+
+    /// Records that `element` is past `limit` at `value` during this step.
+    pub fn flag(&mut self, t_s: f64, kind: BreachKind, element: &str, value: f64, limit: f64) {
+        if let Some(i) = self
+            .open
+            .iter()
+            .position(|e| e.kind == kind && e.element == element)
+        {
+            let e = &mut self.open[i];
+            if value.abs() > e.worst.abs() {
+                e.worst = value;
+            }
+            self.flagged_this_step.push(i);
+        } else {
+            self.open.push(Event {
+                kind,
+                element: element.to_string(),
+                start_s: t_s,
+                end_s: None,
+                worst: value,
+                limit,
+            });
+            self.flagged_this_step.push(self.open.len() - 1);
+            if !self.seen.iter().any(|(k, el)| *k == kind && el == element) {
+                self.seen.push((kind, element.to_string()));
+            }
+        }
+    }
+
+    /// Ends the step: open events not refreshed in it close at `t_s`.
+    pub fn end_step(&mut self, t_s: f64) {
+        let mut i = 0;
+        while i < self.open.len() {
+            if self.flagged_this_step.contains(&i) {
+                i += 1;
+                continue;
+            }
+            let mut e = self.open.remove(i);
+            e.end_s = Some(t_s);
+            self.closed.push(e);
+            // indices after i moved down by one
+            for f in self.flagged_this_step.iter_mut() {
+                if *f > i {
+                    *f -= 1;
+                }
+            }
+        }
+    }
+
+    /// Every event so far, closed ones first, then the open ones.
+    pub fn events(&self) -> Vec<Event> {
+        let mut all = self.closed.clone();
+        all.extend(self.open.iter().cloned());
+        all.sort_by(|a, b| a.start_s.total_cmp(&b.start_s));
+        all
+    }
+
+    pub fn has(&self, kind: BreachKind) -> bool {
+        self.open.iter().chain(&self.closed).any(|e| e.kind == kind)
+    }
+
+    /// The first time an event of `kind` began, if any.
+    pub fn first(&self, kind: BreachKind) -> Option<f64> {
+        self.open
+            .iter()
+            .chain(&self.closed)
+            .filter(|e| e.kind == kind)
+            .map(|e| e.start_s)
+            .reduce(f64::min)
+    }
+}
