@@ -2,6 +2,7 @@
 
 mod cli_mechanism;
 mod cli_study;
+mod cli_twin;
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -44,6 +45,10 @@ enum Command {
         /// The plant: the ideal double integrators, or the URDF mechanism in Rapier.
         #[arg(long, value_enum, default_value = "ideal")]
         plant: PlantArg,
+        /// Inject a fault into the twin: KIND@TIME with KIND leg_stall:N, leg_runaway:N,
+        /// command_freeze or rail_brake:x|y (repeatable).
+        #[arg(long = "fault", value_name = "KIND@TIME")]
+        faults: Vec<String>,
     },
     /// Reproduce the paper's studies.
     Study {
@@ -116,6 +121,8 @@ impl From<StrategyArg> for Strategy {
 enum PlantArg {
     Ideal,
     Twin,
+    /// The twin in the loop and the ideal plant fed the same commands beside it.
+    Both,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -216,7 +223,8 @@ fn main() {
             check_reach,
             urdf,
             plant,
-        } => cmd_run(&scenario, &tuning, &out, &urdf, check_reach, plant),
+            faults,
+        } => cmd_run(&scenario, &tuning, &out, &urdf, check_reach, plant, &faults),
         Command::Study { study } => cli_study::run_study(study),
         Command::Bench(args) => cli_study::run_bench(args),
         Command::Mechanism(args) => cli_mechanism::run(args),
@@ -234,9 +242,17 @@ fn cmd_run(
     urdf: &Path,
     check_reach: bool,
     plant: PlantArg,
+    fault_args: &[String],
 ) -> Result<()> {
     let scen = Scenario::load(path)?;
-    let mech = (check_reach || plant == PlantArg::Twin)
+    let faults: Vec<_> = fault_args
+        .iter()
+        .map(|f| cli_twin::parse_fault(f))
+        .collect::<Result<_>>()?;
+    if !faults.is_empty() && plant == PlantArg::Ideal {
+        bail!("--fault needs the twin: add --plant twin or --plant both");
+    }
+    let mech = (check_reach || plant != PlantArg::Ideal)
         .then(|| cli_mechanism::load(urdf))
         .transpose()?;
     let cfg = tuning.config_for(&scen)?;
@@ -247,15 +263,19 @@ fn cmd_run(
             pb.set_position(k as u64)
         }
     };
-    let mut loop_gap = None;
-    let result = match (plant, &mech) {
-        (PlantArg::Twin, Some(m)) => {
-            let mut twin = twin::TwinPlant::new(m, twin::TwinConfig::default(), trace.ts_s)?;
-            let r = cueing::run_on(&trace, &cfg, &mut twin, 0, &mut progress)?.0;
-            loop_gap = Some(twin.max_loop_gap_m);
-            r
+    let (result, twin_report) = match (plant, &mech) {
+        (PlantArg::Twin | PlantArg::Both, Some(m)) => {
+            let (r, rep) = cli_twin::run_twin(
+                &trace,
+                &cfg,
+                m,
+                &faults,
+                plant == PlantArg::Both,
+                &mut progress,
+            )?;
+            (r, Some(rep))
         }
-        _ => cueing::run(&trace, &cfg, &mut progress)?,
+        _ => (cueing::run(&trace, &cfg, &mut progress)?, None),
     };
     pb.finish_and_clear();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -264,22 +284,44 @@ fn cmd_run(
         std::fs::File::create(&csv_path)
             .with_context(|| format!("creating {}", csv_path.display()))?,
     );
-    result.write_timeseries_csv(&mut csv)?;
+    match &twin_report {
+        Some(rep) => result.write_timeseries_csv_with(
+            &mut csv,
+            &cli_twin::leg_columns(),
+            &cli_twin::leg_rows(rep),
+        )?,
+        None => result.write_timeseries_csv(&mut csv)?,
+    }
+    if let Some(rep) = &twin_report {
+        let events_path = out.join("events.json");
+        std::fs::write(&events_path, serde_json::to_string_pretty(&rep.events)?)
+            .with_context(|| format!("writing {}", events_path.display()))?;
+    }
     let summary = result.summary();
     let json_path = out.join("summary.json");
     let reach = mech
         .as_ref()
+        .filter(|_| check_reach)
         .map(|m| cli_mechanism::check_reach(m, &result));
     let doc = serde_json::json!({
         "scenario": scen.name,
         "scenario_file": scen.path,
         "summary": summary,
         "reach": reach,
-        "twin_max_loop_gap_m": loop_gap,
+        "twin": twin_report,
     });
     std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?)
         .with_context(|| format!("writing {}", json_path.display()))?;
     print_summary(&scen.name, &summary);
+    if let Some(t) = &twin_report {
+        println!(
+            "twin: {} collisions, breaches {:?}, max tracking error {:.4} m, max loop-closure error {:.2e} m, {:.1}× real time",
+            t.collisions, t.breaches, t.max_tracking_error_m, t.max_loop_closure_error_m, t.realtime_factor
+        );
+        if let Some(r) = t.twin_vs_ideal_perceived_rmse {
+            println!("twin vs ideal, perceived RMSE: f̂x {:.4}, f̂y {:.4}, f̂z {:.4} m/s²; ω̂x {:.4}, ω̂y {:.4}, ω̂z {:.4} rad/s", r[0], r[1], r[2], r[3], r[4], r[5]);
+        }
+    }
     if let Some(r) = &reach {
         println!(
             "reach ({}): {} of {} ticks commanded an unreachable pose {:?}, worst leg overshoot {:.4} m",

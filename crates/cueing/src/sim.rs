@@ -494,6 +494,16 @@ impl RunResult {
 
     /// Writes `timeseries.csv`: one row per tick, SI units named in every column.
     pub fn write_timeseries_csv(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        self.write_timeseries_csv_with(out, &[], &[])
+    }
+
+    /// `timeseries.csv` with extra columns appended (one row of `extra` per tick).
+    pub fn write_timeseries_csv_with(
+        &self,
+        out: &mut dyn Write,
+        extra_header: &[String],
+        extra: &[Vec<f64>],
+    ) -> std::io::Result<()> {
         let mut header = vec!["t_s".to_string()];
         for who in ["vehicle", "sim"] {
             for kind in ["", "perceived_"] {
@@ -528,8 +538,9 @@ impl RunResult {
             header.push(format!("{}_status", c.name()));
             header.push(format!("{}_fallback", c.name()));
         }
+        header.extend(extra_header.iter().cloned());
         writeln!(out, "{}", header.join(","))?;
-        for t in &self.ticks {
+        for (k, t) in self.ticks.iter().enumerate() {
             let mut row = vec![format!("{:.2}", t.t_s)];
             for c in [
                 &t.vehicle_cue,
@@ -548,6 +559,9 @@ impl RunResult {
                 row.push(format!("{:.4}", c.solve_time_s * 1e3));
                 row.push(c.status.name().to_string());
                 row.push(c.fallback.name().to_string());
+            }
+            if let Some(x) = extra.get(k) {
+                row.extend(x.iter().map(|v| format!("{v:.6e}")));
             }
             writeln!(out, "{}", row.join(","))?;
         }

@@ -24,6 +24,8 @@ pub enum BreachKind {
     ActuatorFault,
     /// The setpoint generator did not take the MCA's latest command.
     CommandStale,
+    /// Two colliders not joined by a joint touch or intersect.
+    Collision,
 }
 
 impl BreachKind {
@@ -41,6 +43,7 @@ impl BreachKind {
             BreachKind::TrackingError => "tracking_error",
             BreachKind::ActuatorFault => "actuator_fault",
             BreachKind::CommandStale => "command_stale",
+            BreachKind::Collision => "collision",
         }
     }
 }
@@ -57,12 +60,17 @@ pub struct Event {
     pub limit: f64,
 }
 
+/// An event closes once its condition has been clear this long, s: a quantity hovering at its
+/// limit is one event, not one per physics step.
+const CLEAR_FOR_S: f64 = 0.05;
+
 /// Open events keyed by (kind, element); closed ones in order of their start.
 #[derive(Debug, Default, Clone)]
 pub struct Monitor {
     open: Vec<Event>,
+    /// Last time each open event's condition held.
+    last_seen_s: Vec<f64>,
     closed: Vec<Event>,
-    seen: Vec<(BreachKind, String)>,
     flagged_this_step: Vec<usize>,
 }
 
@@ -83,6 +91,7 @@ impl Monitor {
             if value.abs() > e.worst.abs() {
                 e.worst = value;
             }
+            self.last_seen_s[i] = t_s;
             self.flagged_this_step.push(i);
         } else {
             self.open.push(Event {
@@ -93,30 +102,22 @@ impl Monitor {
                 worst: value,
                 limit,
             });
+            self.last_seen_s.push(t_s);
             self.flagged_this_step.push(self.open.len() - 1);
-            if !self.seen.iter().any(|(k, el)| *k == kind && el == element) {
-                self.seen.push((kind, element.to_string()));
-            }
         }
     }
 
-    /// Ends the step: open events not refreshed in it close at `t_s`.
+    /// Ends the step: open events clear for [`CLEAR_FOR_S`] close, at the last time they held.
     pub fn end_step(&mut self, t_s: f64) {
         let mut i = 0;
         while i < self.open.len() {
-            if self.flagged_this_step.contains(&i) {
+            if t_s - self.last_seen_s[i] < CLEAR_FOR_S {
                 i += 1;
                 continue;
             }
             let mut e = self.open.remove(i);
-            e.end_s = Some(t_s);
+            e.end_s = Some(self.last_seen_s.remove(i));
             self.closed.push(e);
-            // indices after i moved down by one
-            for f in self.flagged_this_step.iter_mut() {
-                if *f > i {
-                    *f -= 1;
-                }
-            }
         }
     }
 

@@ -22,6 +22,10 @@ pub struct TwinPlant {
     pub max_loop_gap_m: f64,
     /// Largest tracking error of a translation DOF (setpoint − measured), m.
     pub max_tracking_error_m: f64,
+    /// Per tick: the six leg lengths (m) then the six actuator forces (N).
+    pub leg_log: Vec<[f64; 12]>,
+    /// Twin time at which the run started (after settling), s.
+    start_s: f64,
 }
 
 fn dofs(m: &TwinMeasurement) -> [f64; 8] {
@@ -46,6 +50,7 @@ impl TwinPlant {
         for _ in 0..(1.0 / tick_s).round() as usize {
             last = twin.run_command(&Pose8::default(), &[0.0; 8], tick_s)?;
         }
+        let start_s = twin.time_s();
         Ok(Self {
             twin,
             tick_s,
@@ -53,9 +58,33 @@ impl TwinPlant {
             setpoint_vel: [0.0; 8],
             max_loop_gap_m: last.loop_gap_m,
             max_tracking_error_m: 0.0,
+            leg_log: Vec::new(),
+            start_s,
             last,
             last_cmd: [0.0; 8],
         })
+    }
+}
+
+impl TwinPlant {
+    /// Schedules a fault at `run_time_s` seconds into the run.
+    pub fn inject(&mut self, fault: Fault, run_time_s: f64) {
+        self.twin.inject(fault, self.start_s + run_time_s);
+    }
+
+    /// Monitor events with times relative to the start of the run.
+    pub fn events(&self) -> Vec<crate::Event> {
+        let t0 = self.start_s;
+        self.twin
+            .monitor
+            .events()
+            .into_iter()
+            .map(|mut e| {
+                e.start_s -= t0;
+                e.end_s = e.end_s.map(|t| t - t0);
+                e
+            })
+            .collect()
     }
 }
 
@@ -114,6 +143,11 @@ impl Plant for TwinPlant {
         for d in 0..8 {
             acc[d] = (m.rates[d] - before[d]) / ts;
         }
+        let forces = self.twin.actuator_forces_n();
+        let mut row = [0.0; 12];
+        row[..6].copy_from_slice(&m.leg_lengths_m);
+        row[6..].copy_from_slice(&forces[2..8]);
+        self.leg_log.push(row);
         let f = m.head_specific_force_mps2;
         let w = m.head_angular_velocity_radps;
         self.last = m;

@@ -25,9 +25,11 @@ pub struct TwinConfig {
     pub solver_iterations: usize,
     pub leg_servo: ServoGains,
     pub rail_servo: ServoGains,
-    /// Tracking-error thresholds of the monitor: translations m, rotations rad.
+    /// Tracking-error thresholds of the monitor: hexapod translations m, rotations rad, rails m
+    /// (the rails' servos are an order of magnitude slower than the legs').
     pub tracking_limit_m: f64,
     pub tracking_limit_rad: f64,
+    pub tracking_limit_rail_m: f64,
     /// Hexapod DOF boxes (x, y, z, roll, pitch, yaw) the monitor checks (Table I), if any.
     pub dof_limits: Option<[f64; 6]>,
 }
@@ -65,6 +67,7 @@ impl Default for TwinConfig {
             },
             tracking_limit_m: 5e-3,
             tracking_limit_rad: 0.5f64.to_radians(),
+            tracking_limit_rail_m: 0.02,
             dof_limits: None,
         }
     }
@@ -567,10 +570,10 @@ impl Twin {
         let want = dof_vector(setpoint);
         const NAMES: [&str; 8] = ["rail_x", "rail_y", "x", "y", "z", "roll", "pitch", "yaw"];
         for d in 0..8 {
-            let limit = if (5..8).contains(&d) {
-                self.config.tracking_limit_rad
-            } else {
-                self.config.tracking_limit_m
+            let limit = match d {
+                0 | 1 => self.config.tracking_limit_rail_m,
+                5..=7 => self.config.tracking_limit_rad,
+                _ => self.config.tracking_limit_m,
             };
             let err = meas[d] - want[d];
             if err.abs() > limit {
