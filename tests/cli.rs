@@ -355,7 +355,58 @@ fn run_on_the_twin_closes_the_loop_without_breaching_table_i() {
     let s = json(&out.join("summary.json"));
     assert_eq!(s["summary"]["plant"], "twin");
     assert_eq!(s["summary"]["limit_violation_ticks"], 0);
-    assert!(s["twin_max_loop_gap_m"].as_f64().unwrap() < 1e-4);
+    let twin = &s["twin"];
+    assert!(twin["max_loop_closure_error_m"].as_f64().unwrap() < 1e-4);
+    assert_eq!(twin["collisions"], 0);
+    assert!(twin["realtime_factor"].as_f64().unwrap() > 0.0);
+    assert!(twin["breaches"].as_object().unwrap().is_empty(), "{twin}");
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().contains("twin_leg6_force_n"));
+    assert!(out.join("events.json").exists());
     let fx = &s["summary"]["fidelity"][0];
     assert!(fx["correlation"].as_f64().unwrap() > 0.3, "{fx}");
+}
+
+#[test]
+fn an_injected_fault_shows_in_events_json() {
+    let out = tmp("fault");
+    let o = cuetwin()
+        .args([
+            "run",
+            "scenarios/step_surge.toml",
+            "--plant",
+            "twin",
+            "--duration",
+            "3",
+            "--fault",
+            "leg_stall:2@1.5",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let events = json(&out.join("events.json"));
+    let first = events
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["kind"] == "actuator_fault")
+        .expect("stall flagged");
+    assert_eq!(first["element"], "leg2_actuator");
+    let t = first["start_s"].as_f64().unwrap();
+    assert!((1.5..=1.51).contains(&t), "flagged at {t}");
+    let o = cuetwin()
+        .args([
+            "run",
+            "scenarios/step_surge.toml",
+            "--plant",
+            "twin",
+            "--fault",
+            "leg_melt:2@1",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown fault `leg_melt`"));
 }
