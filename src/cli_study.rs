@@ -26,9 +26,24 @@ pub struct StudyOptions {
     /// QP backend of every run (clarabel takes milliseconds per QP: minutes per study).
     #[arg(long, default_value = "active-set")]
     qp: String,
+    /// Plant of every run: `ideal` (double integrators) or `twin` (the URDF mechanism in
+    /// Rapier; the actuator-lag cases are then skipped, the twin being the real mismatch).
+    #[arg(long, default_value = "ideal")]
+    plant: String,
+    /// The mechanism for --plant twin.
+    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
+    urdf: PathBuf,
 }
 
 impl StudyOptions {
+    fn mechanism(&self) -> Result<Option<mechanism::Mechanism>> {
+        match self.plant.as_str() {
+            "ideal" => Ok(None),
+            "twin" => Ok(Some(crate::cli_mechanism::load(&self.urdf)?)),
+            other => anyhow::bail!("--plant `{other}`: use ideal or twin"),
+        }
+    }
+
     fn base(&self) -> Result<CueingConfig> {
         Ok(CueingConfig {
             qp: backend_named(&self.qp)?,
@@ -101,17 +116,32 @@ fn run_one(
     cfg: &CueingConfig,
     pb: &ProgressBar,
 ) -> Result<RunSummary> {
+    run_one_on(scen, duration, cfg, pb, None)
+}
+
+fn run_one_on(
+    scen: &Scenario,
+    duration: Option<f64>,
+    cfg: &CueingConfig,
+    pb: &ProgressBar,
+    mech: Option<&mechanism::Mechanism>,
+) -> Result<RunSummary> {
     let trace = match duration {
         Some(d) => scen.vehicle.window(d),
         None => scen.vehicle.clone(),
     };
     let mut last = 0;
-    let result = cueing::run(&trace, cfg, &mut |k, _| {
+    let mut progress = |k: usize, _| {
         if k - last >= 100 {
             pb.inc((k - last) as u64);
             last = k;
         }
-    })?;
+    };
+    let result = match mech {
+        Some(m) => crate::cli_twin::run_twin(&trace, cfg, m, &[], false, &mut progress)?.0,
+        None => cueing::run(&trace, cfg, &mut progress)?,
+    };
+    let last = trace.len().min(last);
     pb.inc((trace.len() - last) as u64);
     Ok(result.summary())
 }
@@ -124,7 +154,8 @@ pub fn run_study(cmd: StudyCommand) -> Result<()> {
     match cmd {
         StudyCommand::Feasibility { plant_lag, opts } => {
             let base = opts.base()?;
-            let lags = if plant_lag > 0.0 {
+            let mech = opts.mechanism()?;
+            let lags = if plant_lag > 0.0 && mech.is_none() {
                 vec![0.0, plant_lag]
             } else {
                 vec![0.0]
@@ -148,7 +179,13 @@ pub fn run_study(cmd: StudyCommand) -> Result<()> {
             let rows: Vec<StudyRow> = cases
                 .par_iter()
                 .map(|c: &StudyCase| {
-                    let s = run_one(find(&c.scenario), opts.duration, &c.config, &pb)?;
+                    let s = run_one_on(
+                        find(&c.scenario),
+                        opts.duration,
+                        &c.config,
+                        &pb,
+                        mech.as_ref(),
+                    )?;
                     Ok(StudyRow::from_summary(&c.label, &c.scenario, &s))
                 })
                 .collect::<Result<_>>()?;

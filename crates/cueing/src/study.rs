@@ -132,6 +132,8 @@ pub fn move_patterns() -> Vec<(&'static str, Vec<usize>)> {
 pub struct StudyRow {
     pub strategy: String,
     pub scenario: String,
+    /// "ideal" or "twin".
+    pub plant: String,
     pub plant_lag_s: f64,
     /// Channel QPs reported infeasible (Table III's count; four channel QPs per tick).
     pub infeasible: usize,
@@ -164,6 +166,7 @@ impl StudyRow {
         Self {
             strategy: strategy.into(),
             scenario: scenario.into(),
+            plant: s.plant.clone(),
             plant_lag_s: s.plant_lag_s,
             infeasible: s.qp.infeasible,
             iteration_limit: s.qp.iteration_limit,
@@ -199,7 +202,9 @@ pub fn feasibility_markdown(rows: &[StudyRow]) -> String {
     lags.dedup();
     let mut out = String::new();
     for lag in lags {
-        let plant = if lag == 0.0 {
+        let plant = if rows.iter().any(|r| r.plant == "twin") {
+            "twin (URDF mechanism in Rapier)".to_string()
+        } else if lag == 0.0 {
             "exact plant".to_string()
         } else {
             format!("plant with a {lag} s actuator lag")
