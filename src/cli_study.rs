@@ -99,6 +99,13 @@ pub struct BenchArgs {
     /// The scenario whose QPs --export-qps writes.
     #[arg(long, default_value = "scenarios/slalom.toml")]
     scenario: PathBuf,
+    /// `twin`: time the physics-in-the-loop runs instead (real-time factor at 1 kHz and where
+    /// the time goes).
+    #[arg(long, default_value = "ideal")]
+    plant: String,
+    /// The mechanism for --plant twin.
+    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
+    urdf: PathBuf,
     #[command(flatten)]
     tuning: Tuning,
 }
@@ -303,6 +310,11 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
     }
     if let Some(dir) = &args.export_qps {
         return export_qps(&args, dir);
+    }
+    match args.plant.as_str() {
+        "ideal" => {}
+        "twin" => return bench_twin(&args),
+        other => anyhow::bail!("--plant `{other}`: use ideal or twin"),
     }
     let mut channels = Vec::new();
     let mut ticks_out = Vec::new();
@@ -548,5 +560,67 @@ fn export_qps(args: &BenchArgs, dir: &Path) -> Result<()> {
         log.problems.len(),
         path.display()
     );
+    Ok(())
+}
+
+/// `cuetwin bench --plant twin`: each paper scenario on the twin, one at a time.
+fn bench_twin(args: &BenchArgs) -> Result<()> {
+    let mech = crate::cli_mechanism::load(&args.urdf)?;
+    let mut cfg = CueingConfig::default();
+    args.tuning.apply(&mut cfg);
+    cfg.validate()?;
+    let mut rows = Vec::new();
+    for name in study::PAPER_SCENARIOS {
+        let scen = load(&args.scenarios, name)?;
+        let trace = args.tuning.trace(&scen)?;
+        let pb = progress_bar(trace.len() as u64, name);
+        let (_, rep) = crate::cli_twin::run_twin(&trace, &cfg, &mech, &[], false, &mut |k, _| {
+            pb.set_position(k as u64)
+        })?;
+        pb.finish_and_clear();
+        rows.push(serde_json::json!({
+            "scenario": name,
+            "simulated_s": trace.len() as f64 * trace.ts_s,
+            "wall_s": rep.wall_s,
+            "realtime_factor": rep.realtime_factor,
+            "physics_s": rep.time_physics_s,
+            "servo_s": rep.time_servo_s,
+            "monitor_s": rep.time_monitor_s,
+            "mpc_solve_s": rep.time_mpc_solve_s,
+            "physics_step_s": crate::cli_twin::physics_dt_s(),
+        }));
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    println!(
+        "Twin in the loop, physics step {} ms, strategy {}\n",
+        crate::cli_twin::physics_dt_s() * 1e3,
+        cfg.strategy.name()
+    );
+    println!("| scenario | simulated [s] | wall [s] | real-time factor | Rapier step | servos | monitor | MPC solves | rest |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for r in &rows {
+        let wall = r["wall_s"].as_f64().unwrap_or(1.0);
+        let share = |k: &str| 100.0 * r[k].as_f64().unwrap_or(0.0) / wall;
+        let rest = 100.0
+            - share("physics_s")
+            - share("servo_s")
+            - share("monitor_s")
+            - share("mpc_solve_s");
+        println!(
+            "| {} | {:.1} | {:.2} | {:.1}× | {:.0} % | {:.0} % | {:.0} % | {:.1} % | {:.0} % |",
+            r["scenario"].as_str().unwrap_or(""),
+            r["simulated_s"].as_f64().unwrap_or(0.0),
+            wall,
+            r["realtime_factor"].as_f64().unwrap_or(0.0),
+            share("physics_s"),
+            share("servo_s"),
+            share("monitor_s"),
+            share("mpc_solve_s"),
+            rest
+        );
+    }
     Ok(())
 }

@@ -79,6 +79,12 @@ pub struct TwinReport {
     pub max_loop_closure_error_m: f64,
     /// Simulated seconds per wall-clock second, for the whole closed loop.
     pub realtime_factor: f64,
+    /// Wall-clock shares of the run, s: Rapier's step, servo models, monitor, MPC solves.
+    pub time_physics_s: f64,
+    pub time_servo_s: f64,
+    pub time_monitor_s: f64,
+    pub time_mpc_solve_s: f64,
+    pub wall_s: f64,
     /// `--plant both`: RMSE between the twin's and the ideal plant's perceived cues, per axis
     /// (f_x, f_y, f_z − g in m/s²; ω_x, ω_y, ω_z in rad/s).
     pub twin_vs_ideal_perceived_rmse: Option<[f64; 6]>,
@@ -143,7 +149,18 @@ pub fn run_twin(
     } else {
         None
     };
+    let timing = plant.twin.twin.timing;
     let report = TwinReport {
+        time_physics_s: timing.physics_s,
+        time_servo_s: timing.servo_s,
+        time_monitor_s: timing.monitor_s,
+        time_mpc_solve_s: result
+            .ticks
+            .iter()
+            .flat_map(|t| t.channels.iter())
+            .map(|c| c.solve_time_s)
+            .sum(),
+        wall_s: wall,
         collisions: events
             .iter()
             .filter(|e| e.kind == twin::BreachKind::Collision)
@@ -167,4 +184,8 @@ pub fn leg_columns() -> Vec<String> {
 
 pub fn leg_rows(report: &TwinReport) -> Vec<Vec<f64>> {
     report.leg_log.iter().map(|r| r.to_vec()).collect()
+}
+
+pub fn physics_dt_s() -> f64 {
+    TwinConfig::default().physics_dt_s
 }

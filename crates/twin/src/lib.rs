@@ -32,4 +32,4 @@ mod world;
 
 pub use monitor::{BreachKind, Event, Monitor};
 pub use plant::TwinPlant;
-pub use world::{Fault, ServoGains, Twin, TwinConfig, TwinError, TwinMeasurement};
+pub use world::{Fault, ServoGains, Twin, TwinConfig, TwinError, TwinMeasurement, TwinTiming};

@@ -34,6 +34,17 @@ pub struct TwinConfig {
     pub dof_limits: Option<[f64; 6]>,
 }
 
+/// Wall-clock time spent in the twin, s, by part.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TwinTiming {
+    /// Rapier's step (collision detection, constraint solver, integration).
+    pub physics_s: f64,
+    /// The servo models (targets, motors).
+    pub servo_s: f64,
+    /// The monitor's checks (kinematics of the measured pose, limits, events).
+    pub monitor_s: f64,
+}
+
 /// An injected fault, from `start_s` on.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Fault {
@@ -126,6 +137,7 @@ pub struct Twin {
     servos: Vec<Servo>,
     time_s: f64,
     pub monitor: Monitor,
+    pub timing: TwinTiming,
     faults: Vec<(Fault, f64)>,
     /// Set by the setpoint generator while it holds a command other than the MCA's (the
     /// largest difference, m/s² or rad/s²).
@@ -384,6 +396,7 @@ impl Twin {
             servos,
             time_s: 0.0,
             monitor: Monitor::default(),
+            timing: TwinTiming::default(),
             faults: Vec::new(),
             stale_command: None,
             head_velocity: Vector3::zeros(),
@@ -469,10 +482,17 @@ impl Twin {
         }
         let v_start = self.head_velocity_now();
         for _ in 0..steps {
+            let t0 = std::time::Instant::now();
             self.servo_step(&targets, &target_rates, dt);
+            let t1 = std::time::Instant::now();
             self.world.step();
+            let t2 = std::time::Instant::now();
             self.time_s += dt;
             self.watch(pose, dt);
+            let t3 = std::time::Instant::now();
+            self.timing.servo_s += (t1 - t0).as_secs_f64();
+            self.timing.physics_s += (t2 - t1).as_secs_f64();
+            self.timing.monitor_s += (t3 - t2).as_secs_f64();
         }
         let v_end = self.head_velocity_now();
         let a_world = (v_end - v_start) / (steps as f64 * dt);
