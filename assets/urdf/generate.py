@@ -73,10 +73,12 @@ def inertial(m, inertia, xyz=(0, 0, 0)):
             f'<inertia ixx="{ixx:.9g}" ixy="0" ixz="0" iyy="{iyy:.9g}" iyz="0" izz="{izz:.9g}"/></inertial>\n')
 
 
-def geom(kind, xyz=(0, 0, 0), rpy=(0, 0, 0), material=None):
+def geom(kind, xyz=(0, 0, 0), rpy=(0, 0, 0), material=None, collision=None):
+    """Visual and collision geometry; `collision` = (kind, xyz) when the collision shape differs."""
     mat = f'<material name="{material}"/>' if material else ""
+    ckind, cxyz = collision or (kind, xyz)
     return (f'    <visual><origin xyz="{f(xyz)}" rpy="{f(rpy)}"/><geometry>{kind}</geometry>{mat}</visual>\n'
-            f'    <collision><origin xyz="{f(xyz)}" rpy="{f(rpy)}"/><geometry>{kind}</geometry></collision>\n')
+            f'    <collision><origin xyz="{f(cxyz)}" rpy="{f(rpy)}"/><geometry>{ckind}</geometry></collision>\n')
 
 
 def link(name, body=""):
@@ -113,21 +115,23 @@ def main():
         ("wall_back", (-7.05, 0, 2.5), (0.1, 14.0, 5.0), "wall"),
         ("wall_left", (0, 7.05, 2.5), (14.0, 0.1, 5.0), "wall"),
         ("wall_right", (0, -7.05, 2.5), (14.0, 0.1, 5.0), "wall"),
-        ("x_beam_left", (0, 1.6, 0.1), (6.6, 0.3, 0.2), "steel"),
-        ("x_beam_right", (0, -1.6, 0.1), (6.6, 0.3, 0.2), "steel"),
-        ("x_stop_front", (3.35, 0, 0.25), (0.1, 3.5, 0.3), "stop"),
-        ("x_stop_back", (-3.35, 0, 0.25), (0.1, 3.5, 0.3), "stop"),
+        # X carriage: half-length 1.1 m + 2.6 m travel = 3.7 m; stops 5 cm beyond
+        ("x_beam_left", (0, 1.6, 0.1), (7.7, 0.3, 0.2), "steel"),
+        ("x_beam_right", (0, -1.6, 0.1), (7.7, 0.3, 0.2), "steel"),
+        ("x_stop_front", (3.80, 0, 0.25), (0.1, 3.5, 0.3), "stop"),
+        ("x_stop_back", (-3.80, 0, 0.25), (0.1, 3.5, 0.3), "stop"),
     ]
     for name, xyz, size, mat in env:
         w(link(name, geom(f'<box size="{f(size)}"/>', material=mat)))
         w(joint(f"{name}_fixed", "fixed", "world", name, xyz=xyz))
 
     # X carriage on the X rail beams; Y beams ride on it with their own end stops.
-    cx = (2.2, 3.6, 0.2)
+    # the Y-rail bridge: Y carriage half-width 1.2 m + 2.6 m travel = 3.8 m, stops 5 cm beyond
+    cx = (2.2, 7.7, 0.2)
     w(link("rail_x_carriage", inertial(M_CX, box_inertia(M_CX, *cx)) + geom(f'<box size="{f(cx)}"/>', material="steel")))
     w(joint("rail_x", "prismatic", "world", "rail_x_carriage", xyz=(0, 0, 0.3), axis=(1, 0, 0),
             limit=(-2.6, 2.6, 2.0, 50000.0)))
-    for name, xyz, size in [("y_stop_left", (0, 2.95, 0.2), (2.0, 0.1, 0.2)), ("y_stop_right", (0, -2.95, 0.2), (2.0, 0.1, 0.2))]:
+    for name, xyz, size in [("y_stop_left", (0, 3.90, 0.2), (2.0, 0.1, 0.2)), ("y_stop_right", (0, -3.90, 0.2), (2.0, 0.1, 0.2))]:
         w(link(name, geom(f'<box size="{f(size)}"/>', material="stop")))
         w(joint(f"{name}_fixed", "fixed", "rail_x_carriage", name, xyz=xyz))
     cy = (2.4, 2.4, 0.2)
@@ -165,8 +169,10 @@ def main():
         w(joint(f"leg{n}_ujoint_x", "revolute", "hexapod_base", f"leg{n}_cross", xyz=b[i], rpy=rpy, axis=(1, 0, 0),
                 limit=(-UJ_LIMIT, UJ_LIMIT, 3.0, 0.0)))
         lower_len = 0.75
+        # the collision cylinder starts 0.15 m up the leg, clear of the base plate it swings over
         w(link(f"leg{n}_lower", inertial(M_LOWER, cyl_inertia(M_LOWER, 0.07, lower_len), (0, 0, lower_len / 2))
-               + geom(f'<cylinder radius="0.07" length="{lower_len}"/>', xyz=(0, 0, lower_len / 2), material="actuator")))
+               + geom(f'<cylinder radius="0.07" length="{lower_len}"/>', xyz=(0, 0, lower_len / 2), material="actuator",
+                      collision=(f'<cylinder radius="0.07" length="{lower_len - 0.15:.9g}"/>', (0, 0, (lower_len + 0.15) / 2)))))
         w(joint(f"leg{n}_ujoint_y", "revolute", f"leg{n}_cross", f"leg{n}_lower", axis=(0, 1, 0),
                 limit=(-UJ_LIMIT, UJ_LIMIT, 3.0, 0.0)))
         # Actuator: q = leg length - L_MIN between joint centres.

@@ -25,6 +25,8 @@ mod model;
 
 pub use kinematics::{DofRange, LegState, Pose6, Pose8, Twist, Violation, ViolationKind};
 pub use model::{Leg, LoopJoint, Mechanism, RailLimits};
+/// The workspace's one URDF model (the version rapier3d-urdf uses).
+pub use urdf_rs;
 /// urdf-rs's joint type, re-exported so callers share the workspace's one URDF model.
 pub use urdf_rs::JointType as UrdfJointType;
 

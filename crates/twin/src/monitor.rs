@@ -58,6 +58,9 @@ pub struct Event {
     pub end_s: Option<f64>,
     pub worst: f64,
     pub limit: f64,
+    /// Collisions: the world point (m) of the deepest contact when it was deepest.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub point_m: Option<[f64; 3]>,
 }
 
 /// An event closes once its condition has been clear this long, s: a quantity hovering at its
@@ -82,6 +85,19 @@ impl Monitor {
 
     /// Records that `element` is past `limit` at `value` during this step.
     pub fn flag(&mut self, t_s: f64, kind: BreachKind, element: &str, value: f64, limit: f64) {
+        self.flag_at(t_s, kind, element, value, limit, None);
+    }
+
+    /// [`Monitor::flag`] with a location (collisions).
+    pub fn flag_at(
+        &mut self,
+        t_s: f64,
+        kind: BreachKind,
+        element: &str,
+        value: f64,
+        limit: f64,
+        point_m: Option<[f64; 3]>,
+    ) {
         if let Some(i) = self
             .open
             .iter()
@@ -90,6 +106,9 @@ impl Monitor {
             let e = &mut self.open[i];
             if value.abs() > e.worst.abs() {
                 e.worst = value;
+                if point_m.is_some() {
+                    e.point_m = point_m;
+                }
             }
             self.last_seen_s[i] = t_s;
             self.flagged_this_step.push(i);
@@ -101,6 +120,7 @@ impl Monitor {
                 end_s: None,
                 worst: value,
                 limit,
+                point_m,
             });
             self.last_seen_s.push(t_s);
             self.flagged_this_step.push(self.open.len() - 1);

@@ -1,6 +1,6 @@
 //! Building the Rapier world from the mechanism and stepping it.
 
-use mechanism::{Mechanism, Pose6, Pose8, ViolationKind};
+use mechanism::{urdf_rs, Mechanism, Pose6, Pose8, ViolationKind};
 
 use crate::monitor::{BreachKind, Monitor};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
@@ -138,6 +138,8 @@ pub struct Twin {
     time_s: f64,
     pub monitor: Monitor,
     pub timing: TwinTiming,
+    /// Link name of each collider (indexed by its user data).
+    collider_links: Vec<String>,
     faults: Vec<(Fault, f64)>,
     /// Set by the setpoint generator while it holds a command other than the MCA's (the
     /// largest difference, m/s² or rad/s²).
@@ -312,6 +314,7 @@ impl Twin {
         let to_y = Rotation3::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
         let to_z = Rotation3::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2);
         let mut uppers = Vec::new();
+        let mut leg_bodies: Vec<[RigidBodyHandle; 3]> = Vec::new();
         for (i, leg) in m.legs.iter().enumerate() {
             let n = i + 1;
             let frame = leg.ujoint_frame;
@@ -382,7 +385,79 @@ impl Twin {
                 .build();
             world.impulse_joints.insert(upper, platform, sph, true);
             uppers.push(upper);
+            leg_bodies.push([cross, lower, upper]);
         }
+        // Colliders from the URDF's collision geometry, on the body each link belongs to.
+        let (cab_o, _) = joint_origin(&m, "cabin_mount");
+        let (seat_o, _) = joint_origin(&m, "seat_mount");
+        let mut placement: Vec<(String, RigidBodyHandle, Vector3<f64>)> = vec![
+            ("rail_x_carriage".into(), rail_x, Vector3::zeros()),
+            ("rail_y_carriage".into(), base, -mount_o),
+            ("hexapod_base".into(), base, Vector3::zeros()),
+            ("platform".into(), platform, Vector3::zeros()),
+            ("cabin".into(), platform, cab_o),
+            ("seat".into(), platform, seat_o),
+        ];
+        for j in m
+            .robot
+            .joints
+            .iter()
+            .filter(|j| j.joint_type == urdf_rs::JointType::Fixed)
+        {
+            let body = match j.parent.link.as_str() {
+                "world" => ground,
+                "rail_x_carriage" => rail_x,
+                _ => continue,
+            };
+            let o = &j.origin.xyz;
+            placement.push((j.child.link.clone(), body, Vector3::new(o[0], o[1], o[2])));
+        }
+        for (i, handles) in leg_bodies.iter().enumerate() {
+            for (part, h) in ["cross", "lower", "upper"].iter().zip(handles) {
+                placement.push((format!("leg{}_{part}", i + 1), *h, Vector3::zeros()));
+            }
+        }
+        let mut collider_links = Vec::new();
+        for (link_name, body, offset) in &placement {
+            let Some(link) = m.robot.links.iter().find(|l| &l.name == link_name) else {
+                continue;
+            };
+            for c in &link.collision {
+                let o = &c.origin;
+                let rot = Rotation3::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]);
+                let at = offset + Vector3::new(o.xyz[0], o.xyz[1], o.xyz[2]);
+                let builder = match &c.geometry {
+                    urdf_rs::Geometry::Box { size } => ColliderBuilder::cuboid(
+                        (size[0] / 2.0) as f32,
+                        (size[1] / 2.0) as f32,
+                        (size[2] / 2.0) as f32,
+                    )
+                    .position(pose(&at, &rot)),
+                    urdf_rs::Geometry::Sphere { radius } => {
+                        ColliderBuilder::ball(*radius as f32).position(pose(&at, &rot))
+                    }
+                    urdf_rs::Geometry::Cylinder { radius, length } => {
+                        // Rapier's cylinders run along y, URDF's along z
+                        let y_to_z = Rotation3::from_axis_angle(
+                            &Vector3::x_axis(),
+                            std::f64::consts::FRAC_PI_2,
+                        );
+                        ColliderBuilder::cylinder((length / 2.0) as f32, *radius as f32)
+                            .position(pose(&at, &(rot * y_to_z)))
+                    }
+                    _ => continue,
+                };
+                let collider = builder
+                    .density(0.0)
+                    .user_data(collider_links.len() as u128)
+                    .build();
+                world
+                    .colliders
+                    .insert_with_parent(collider, *body, &mut world.bodies);
+                collider_links.push(link_name.clone());
+            }
+        }
+        world.integration_parameters.contact_recycling = false;
         let twin = Self {
             mechanism: m,
             config,
@@ -397,6 +472,7 @@ impl Twin {
             time_s: 0.0,
             monitor: Monitor::default(),
             timing: TwinTiming::default(),
+            collider_links,
             faults: Vec::new(),
             stale_command: None,
             head_velocity: Vector3::zeros(),
@@ -614,7 +690,51 @@ impl Twin {
         for (kind, el, value, limit) in checks {
             self.monitor.flag(t, kind, &el, value, limit);
         }
+        for (pair, depth, point) in self.contacts() {
+            self.monitor
+                .flag_at(t, BreachKind::Collision, &pair, depth, 0.0, Some(point));
+        }
         self.monitor.end_step(t);
+    }
+
+    /// Touching or intersecting collider pairs (jointed pairs never are): "linkA|linkB" in name
+    /// order, penetration depth (m, ≥ 0) and the world point of the deepest contact.
+    fn contacts(&self) -> Vec<(String, f64, [f64; 3])> {
+        let mut out: Vec<(String, f64, [f64; 3])> = Vec::new();
+        for pair in self.world.narrow_phase.contact_pairs() {
+            let PairContacts::Rigid(rigid) = &pair.contacts else {
+                continue;
+            };
+            let (Some(c1), Some(c2)) = (
+                self.world.colliders.get(pair.collider1),
+                self.world.colliders.get(pair.collider2),
+            ) else {
+                continue;
+            };
+            let mut deepest: Option<(f64, [f64; 3])> = None;
+            for manifold in &rigid.manifolds {
+                for p in &manifold.points {
+                    if p.dist <= 0.0 && deepest.is_none_or(|(d, _)| -(p.dist as f64) > d) {
+                        let w = c1.position().transform_point(p.local_p1);
+                        deepest = Some((-(p.dist as f64), [w.x as f64, w.y as f64, w.z as f64]));
+                    }
+                }
+            }
+            if let Some((depth, point)) = deepest {
+                let mut names = [
+                    self.collider_links[c1.user_data as usize].clone(),
+                    self.collider_links[c2.user_data as usize].clone(),
+                ];
+                names.sort();
+                let key = format!("{}|{}", names[0], names[1]);
+                match out.iter_mut().find(|(k, _, _)| *k == key) {
+                    Some(e) if e.1 < depth => *e = (key, depth, point),
+                    Some(_) => {}
+                    None => out.push((key, depth, point)),
+                }
+            }
+        }
+        out
     }
 
     fn head_velocity_now(&self) -> Vector3<f64> {

@@ -290,3 +290,39 @@ fn at_rest_the_legs_carry_the_platform_weight() {
         "legs carry {total_vertical} N of {w} N"
     );
 }
+
+#[test]
+fn intersecting_legs_raise_a_collision_event_naming_both_links() {
+    // No reachable pose of this geometry brings two legs together (explored: yaw ±0.5 rad,
+    // roll 0.45 rad, x 0.34 m with z −0.12 m), so thicken legs 1 and 6 — a base pair 0.216 m
+    // apart — until their lower tubes overlap, and check the detector reports the pair.
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/urdf/ultimate8.urdf");
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    for leg in ["leg1_lower", "leg6_lower"] {
+        let start = text.find(&format!("<link name=\"{leg}\">")).unwrap();
+        let coll = start + text[start..].find("<collision>").unwrap();
+        let r = coll + text[coll..].find("radius=\"0.07\"").unwrap();
+        text.replace_range(r..r + "radius=\"0.07\"".len(), "radius=\"0.25\"");
+    }
+    let m = Mechanism::from_str(&text, &path).unwrap();
+    let mut t = Twin::new(&m, TwinConfig::default()).unwrap();
+    hold(&mut t, &Pose8::default(), 0.2);
+    let hits: Vec<_> = t
+        .monitor
+        .events()
+        .into_iter()
+        .filter(|e| e.kind == twin::BreachKind::Collision)
+        .collect();
+    let pair = hits
+        .iter()
+        .find(|e| e.element == "leg1_lower|leg6_lower")
+        .unwrap_or_else(|| panic!("{hits:#?}"));
+    assert!(pair.worst > 0.0, "penetration depth {}", pair.worst);
+    let p = pair.point_m.unwrap();
+    // between the two base joints, low on the legs
+    assert!(p[0] > 0.5 && p[2] < 1.5, "contact point {p:?}");
+    // the bundled geometry at rest touches nothing
+    let mut clean = twin();
+    hold(&mut clean, &Pose8::default(), 0.2);
+    assert!(!clean.monitor.has(twin::BreachKind::Collision));
+}
