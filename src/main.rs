@@ -303,13 +303,20 @@ fn cmd_run(
         .as_ref()
         .filter(|_| check_reach)
         .map(|m| cli_mechanism::check_reach(m, &result));
-    let doc = serde_json::json!({
+    let mut doc = serde_json::json!({
         "scenario": scen.name,
         "scenario_file": scen.path,
+        "plant": summary.plant,
         "summary": summary,
         "reach": reach,
-        "twin": twin_report,
     });
+    // the twin's figures sit beside the summary: collisions, breaches, max_tracking_error_m,
+    // max_loop_closure_error_m, realtime_factor, twin_vs_ideal_perceived_rmse, time_*_s
+    if let (Some(rep), Some(obj)) = (&twin_report, doc.as_object_mut()) {
+        if let serde_json::Value::Object(fields) = serde_json::to_value(rep)? {
+            obj.extend(fields);
+        }
+    }
     std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?)
         .with_context(|| format!("writing {}", json_path.display()))?;
     print_summary(&scen.name, &summary);

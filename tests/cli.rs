@@ -355,7 +355,7 @@ fn run_on_the_twin_closes_the_loop_without_breaching_table_i() {
     let s = json(&out.join("summary.json"));
     assert_eq!(s["summary"]["plant"], "twin");
     assert_eq!(s["summary"]["limit_violation_ticks"], 0);
-    let twin = &s["twin"];
+    let twin = &s;
     assert!(twin["max_loop_closure_error_m"].as_f64().unwrap() < 1e-4);
     assert_eq!(twin["collisions"], 0);
     assert!(twin["realtime_factor"].as_f64().unwrap() > 0.0);
