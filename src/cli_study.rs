@@ -470,7 +470,10 @@ fn run_crosscheck(args: &BenchArgs) -> Result<()> {
         total.resolved_by_polish,
         total.disagreements.len() - hard,
     );
-    for d in total.disagreements.iter().take(20) {
+    // the real disagreements first, then borderline ones
+    let mut listed: Vec<_> = total.disagreements.iter().collect();
+    listed.sort_by_key(|d| d.borderline);
+    for d in listed.into_iter().take(20) {
         println!(
             "  tick {} {}: {} vs clarabel {}, objective {:.10e} vs {:.10e}, first move off by {:.2e}{}, violations {:.1e} / {:.1e}{}",
             d.tick,
