@@ -460,7 +460,7 @@ fn run_crosscheck(args: &BenchArgs) -> Result<()> {
     }
     let hard = total.disagreements.iter().filter(|d| !d.borderline).count();
     println!(
-        "{} QPs (every {every}. tick of 3 scenarios × 6 strategies × 2 plants), {} infeasible for both; max objective error {:.1e} (tol {:.0e}), max first-move error {:.1e} (tol {:.0e}); {} resolved by polishing clarabel; {} borderline (ours feasible and no worse); {hard} disagreements",
+        "{} QPs (every {every}. tick of 3 scenarios × 6 strategies × 2 plants), {} infeasible for both; max objective error {:.1e} (tol {:.0e}), max first-move error {:.1e} (tol {:.0e}); {} resolved by polishing clarabel; {} where clarabel failed and ours is feasible; {} borderline (ours feasible and no worse); {hard} disagreements",
         total.qps,
         total.infeasible_both,
         total.max_objective_rel_error,
@@ -468,6 +468,7 @@ fn run_crosscheck(args: &BenchArgs) -> Result<()> {
         total.max_first_move_error,
         cueing::crosscheck::FIRST_MOVE_TOL,
         total.resolved_by_polish,
+        total.reference_failures,
         total.disagreements.len() - hard,
     );
     // the real disagreements first, then borderline ones

@@ -122,6 +122,9 @@ pub struct CrosscheckReport {
     pub infeasible_both: usize,
     pub max_objective_rel_error: f64,
     pub max_first_move_error: f64,
+    /// QPs clarabel could not solve at either tolerance (numerical error, iteration limit) while
+    /// the backend returned a feasible solution: no reference, so no comparison.
+    pub reference_failures: usize,
     /// QPs whose first move differs from raw clarabel by more than the tolerance but agrees
     /// with clarabel's polished solution: clarabel's own inaccuracy in a flat direction.
     pub resolved_by_polish: usize,
@@ -137,6 +140,7 @@ impl CrosscheckReport {
             .max(other.max_objective_rel_error);
         self.max_first_move_error = self.max_first_move_error.max(other.max_first_move_error);
         self.resolved_by_polish += other.resolved_by_polish;
+        self.reference_failures += other.reference_failures;
         self.disagreements.extend(other.disagreements);
     }
 }
@@ -163,6 +167,13 @@ pub fn crosscheck(log: &QpLog) -> Result<CrosscheckReport, CueingError> {
             status = default.solve(&r.f, &r.lower, &r.upper, &mut sol);
         }
         report.qps += 1;
+        if !matches!(status, QpStatus::Solved | QpStatus::Infeasible)
+            && r.status == QpStatus::Solved
+            && violation(problem, &r.z, &r.lower, &r.upper) <= 1e-9
+        {
+            report.reference_failures += 1;
+            continue;
+        }
         let (obj_err, move_err) = if status == QpStatus::Solved && r.status == QpStatus::Solved {
             let obj = (r.objective - sol.objective).abs() / sol.objective.abs().max(1.0);
             let mv = r.z[..*nu]
