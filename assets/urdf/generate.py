@@ -115,11 +115,12 @@ def main():
         ("wall_back", (-7.05, 0, 2.5), (0.1, 14.0, 5.0), "wall"),
         ("wall_left", (0, 7.05, 2.5), (14.0, 0.1, 5.0), "wall"),
         ("wall_right", (0, -7.05, 2.5), (14.0, 0.1, 5.0), "wall"),
-        # X carriage: half-length 1.1 m + 2.6 m travel = 3.7 m; stops 5 cm beyond
-        ("x_beam_left", (0, 1.6, 0.1), (7.7, 0.3, 0.2), "steel"),
-        ("x_beam_right", (0, -1.6, 0.1), (7.7, 0.3, 0.2), "steel"),
-        ("x_stop_front", (3.80, 0, 0.25), (0.1, 3.5, 0.3), "stop"),
-        ("x_stop_back", (-3.80, 0, 0.25), (0.1, 3.5, 0.3), "stop"),
+        # the widest thing on the X rail is the Y carriage (half-length 1.2 m): 1.2 + 2.6 m travel
+        # = 3.8 m, so the stop faces sit 5 cm beyond, at 3.85 m
+        ("x_beam_left", (0, 1.6, 0.1), (7.9, 0.3, 0.2), "steel"),
+        ("x_beam_right", (0, -1.6, 0.1), (7.9, 0.3, 0.2), "steel"),
+        ("x_stop_front", (3.90, 0, 0.25), (0.1, 3.5, 0.3), "stop"),
+        ("x_stop_back", (-3.90, 0, 0.25), (0.1, 3.5, 0.3), "stop"),
     ]
     for name, xyz, size, mat in env:
         w(link(name, geom(f'<box size="{f(size)}"/>', material=mat)))
@@ -127,11 +128,11 @@ def main():
 
     # X carriage on the X rail beams; Y beams ride on it with their own end stops.
     # the Y-rail bridge: Y carriage half-width 1.2 m + 2.6 m travel = 3.8 m, stops 5 cm beyond
-    cx = (2.2, 7.7, 0.2)
+    cx = (2.2, 8.0, 0.2)
     w(link("rail_x_carriage", inertial(M_CX, box_inertia(M_CX, *cx)) + geom(f'<box size="{f(cx)}"/>', material="steel")))
     w(joint("rail_x", "prismatic", "world", "rail_x_carriage", xyz=(0, 0, 0.3), axis=(1, 0, 0),
             limit=(-2.6, 2.6, 2.0, 50000.0)))
-    for name, xyz, size in [("y_stop_left", (0, 3.90, 0.2), (2.0, 0.1, 0.2)), ("y_stop_right", (0, -3.90, 0.2), (2.0, 0.1, 0.2))]:
+    for name, xyz, size in [("y_stop_left", (0, 3.95, 0.2), (2.0, 0.1, 0.2)), ("y_stop_right", (0, -3.95, 0.2), (2.0, 0.1, 0.2))]:
         w(link(name, geom(f'<box size="{f(size)}"/>', material="stop")))
         w(joint(f"{name}_fixed", "fixed", "rail_x_carriage", name, xyz=xyz))
     cy = (2.4, 2.4, 0.2)

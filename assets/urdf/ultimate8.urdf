@@ -52,16 +52,16 @@
     <origin xyz="0 -7.0499999999999998 2.5" rpy="0 0 0"/>
   </joint>
   <link name="x_beam_left">
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="7.7000000000000002 0.29999999999999999 0.20000000000000001"/></geometry><material name="steel"/></visual>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="7.7000000000000002 0.29999999999999999 0.20000000000000001"/></geometry></collision>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="7.9000000000000004 0.29999999999999999 0.20000000000000001"/></geometry><material name="steel"/></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="7.9000000000000004 0.29999999999999999 0.20000000000000001"/></geometry></collision>
   </link>
   <joint name="x_beam_left_fixed" type="fixed">
     <parent link="world"/><child link="x_beam_left"/>
     <origin xyz="0 1.6000000000000001 0.10000000000000001" rpy="0 0 0"/>
   </joint>
   <link name="x_beam_right">
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="7.7000000000000002 0.29999999999999999 0.20000000000000001"/></geometry><material name="steel"/></visual>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="7.7000000000000002 0.29999999999999999 0.20000000000000001"/></geometry></collision>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="7.9000000000000004 0.29999999999999999 0.20000000000000001"/></geometry><material name="steel"/></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="7.9000000000000004 0.29999999999999999 0.20000000000000001"/></geometry></collision>
   </link>
   <joint name="x_beam_right_fixed" type="fixed">
     <parent link="world"/><child link="x_beam_right"/>
@@ -73,7 +73,7 @@
   </link>
   <joint name="x_stop_front_fixed" type="fixed">
     <parent link="world"/><child link="x_stop_front"/>
-    <origin xyz="3.7999999999999998 0 0.25" rpy="0 0 0"/>
+    <origin xyz="3.8999999999999999 0 0.25" rpy="0 0 0"/>
   </joint>
   <link name="x_stop_back">
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.10000000000000001 3.5 0.29999999999999999"/></geometry><material name="stop"/></visual>
@@ -81,12 +81,12 @@
   </link>
   <joint name="x_stop_back_fixed" type="fixed">
     <parent link="world"/><child link="x_stop_back"/>
-    <origin xyz="-3.7999999999999998 0 0.25" rpy="0 0 0"/>
+    <origin xyz="-3.8999999999999999 0 0.25" rpy="0 0 0"/>
   </joint>
   <link name="rail_x_carriage">
-    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="2500"/><inertia ixx="12360.4167" ixy="0" ixz="0" iyy="1016.66667" iyz="0" izz="13360.4167"/></inertial>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="2.2000000000000002 7.7000000000000002 0.20000000000000001"/></geometry><material name="steel"/></visual>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="2.2000000000000002 7.7000000000000002 0.20000000000000001"/></geometry></collision>
+    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="2500"/><inertia ixx="13341.6667" ixy="0" ixz="0" iyy="1016.66667" iyz="0" izz="14341.6667"/></inertial>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="2.2000000000000002 8 0.20000000000000001"/></geometry><material name="steel"/></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="2.2000000000000002 8 0.20000000000000001"/></geometry></collision>
   </link>
   <joint name="rail_x" type="prismatic">
     <parent link="world"/><child link="rail_x_carriage"/>
@@ -100,7 +100,7 @@
   </link>
   <joint name="y_stop_left_fixed" type="fixed">
     <parent link="rail_x_carriage"/><child link="y_stop_left"/>
-    <origin xyz="0 3.8999999999999999 0.20000000000000001" rpy="0 0 0"/>
+    <origin xyz="0 3.9500000000000002 0.20000000000000001" rpy="0 0 0"/>
   </joint>
   <link name="y_stop_right">
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="2 0.10000000000000001 0.20000000000000001"/></geometry><material name="stop"/></visual>
@@ -108,7 +108,7 @@
   </link>
   <joint name="y_stop_right_fixed" type="fixed">
     <parent link="rail_x_carriage"/><child link="y_stop_right"/>
-    <origin xyz="0 -3.8999999999999999 0.20000000000000001" rpy="0 0 0"/>
+    <origin xyz="0 -3.9500000000000002 0.20000000000000001" rpy="0 0 0"/>
   </joint>
   <link name="rail_y_carriage">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="2000"/><inertia ixx="966.666667" ixy="0" ixz="0" iyy="966.666667" iyz="0" izz="1920"/></inertial>
