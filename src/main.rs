@@ -214,6 +214,12 @@ pub fn progress_bar(len: u64, label: &str) -> ProgressBar {
 }
 
 fn main() {
+    // `cuetwin … | head` should end quietly, as other command-line tools do, not panic on EPIPE
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run {
