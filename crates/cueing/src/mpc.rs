@@ -42,8 +42,8 @@ impl Fallback {
     }
 }
 
-/// One channel's result for one tick.
-#[derive(Debug, Clone)]
+/// One channel's result for one tick (also what the run records per channel and tick).
+#[derive(Debug, Clone, PartialEq)]
 pub struct ChannelOutput {
     /// Commanded acceleration per DOF of the channel (m/s² or rad/s²).
     pub accel: Vec<f64>,

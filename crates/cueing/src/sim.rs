@@ -15,22 +15,10 @@ use crate::channel::{Channel, ChannelKind, CueAxis};
 use crate::classical::ClassicalWashout;
 use crate::config::{CueingConfig, Dof, Mca};
 use crate::metrics::{correlation, max_abs_error, rmse, Percentiles};
-use crate::mpc::{ChannelMpc, Fallback};
+use crate::mpc::{ChannelMpc, ChannelOutput, Fallback};
 use crate::plant::{IdealPlant, Plant, PlantTick, PlatformState};
 use crate::qp::QpStatus;
 use crate::CueingError;
-
-/// One channel's solver outcome at one tick.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ChannelTick {
-    pub status: QpStatus,
-    pub fallback: Fallback,
-    pub solve_time_s: f64,
-    pub iterations: u32,
-    pub warm_start_held: bool,
-    /// Constraints of the infeasibility certificate (empty when solved).
-    pub conflicts: Vec<String>,
-}
 
 /// Everything recorded at one tick. Cue vectors are `[f_x, f_y, f_z − g, ω_x, ω_y, ω_z]`.
 #[derive(Debug, Clone)]
@@ -43,7 +31,7 @@ pub struct TickRecord {
     pub platform: PlatformState,
     pub command: [f64; 8],
     /// Per channel in [`ChannelKind::ALL`] order; empty for the classical MCA.
-    pub channels: Vec<ChannelTick>,
+    pub channels: Vec<ChannelOutput>,
 }
 
 /// Size of one channel's QP.
@@ -235,14 +223,7 @@ pub fn run_on(
                     for (d, a) in dofs.iter().zip(&out.accel) {
                         command[d.index()] = *a;
                     }
-                    channels.push(ChannelTick {
-                        status: out.status,
-                        fallback: out.fallback,
-                        solve_time_s: out.solve_time_s,
-                        iterations: out.iterations,
-                        warm_start_held: out.warm_start_held,
-                        conflicts: out.conflicts,
-                    });
+                    channels.push(out);
                 }
             }
             Controller::Classical(c) => command = c.tick(&veh),

@@ -29,17 +29,7 @@ pub struct TwinPlant {
 }
 
 fn dofs(m: &TwinMeasurement) -> [f64; 8] {
-    let h = m.pose.hexapod;
-    [
-        m.pose.rail_x,
-        m.pose.rail_y,
-        h.x,
-        h.y,
-        h.z,
-        h.roll,
-        h.pitch,
-        h.yaw,
-    ]
+    crate::world::dof_vector(&m.pose)
 }
 
 impl TwinPlant {

@@ -873,7 +873,8 @@ impl Twin {
     }
 }
 
-fn dof_vector(p: &Pose8) -> [f64; 8] {
+/// The 8 DOFs in cuetwin's order: rails, then x, y, z, roll, pitch, yaw.
+pub(crate) fn dof_vector(p: &Pose8) -> [f64; 8] {
     let h = p.hexapod;
     [p.rail_x, p.rail_y, h.x, h.y, h.z, h.roll, h.pitch, h.yaw]
 }
