@@ -26,7 +26,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run one scenario in closed loop on the ideal platform.
+    /// Run one scenario in closed loop on the ideal platform, the twin, or both.
     Run {
         /// Scenario file (TOML).
         scenario: PathBuf,
@@ -55,7 +55,7 @@ enum Command {
         #[command(subcommand)]
         study: cli_study::StudyCommand,
     },
-    /// Per-tick solve time of each channel and of the full 8-DOF tick.
+    /// Solve times per channel and tick, QP cross-checks and exports, the twin's real-time factor.
     Bench(cli_study::BenchArgs),
     /// The mechanism from its URDF: joints, single-DOF ranges, reachable share of Table I; or
     /// one pose's legs and violated limits.
