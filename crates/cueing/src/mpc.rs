@@ -141,6 +141,9 @@ pub struct ChannelMpc {
     lo: Vec<f64>,
     hi: Vec<f64>,
     r: DVector<f64>,
+    f_state: DVector<f64>,
+    f_ref: DVector<f64>,
+    row_shift: DVector<f64>,
     pub last_solution: QpSolution,
 }
 
@@ -402,6 +405,9 @@ impl ChannelMpc {
             lo: vec![0.0; n_rows],
             hi: vec![0.0; n_rows],
             r: DVector::zeros(n_ref),
+            f_state: DVector::zeros(nz),
+            f_ref: DVector::zeros(nz),
+            row_shift: DVector::zeros(n_rows),
             f,
             last_solution: QpSolution::default(),
             problem,
@@ -481,32 +487,36 @@ impl ChannelMpc {
     /// (only `t = 0` is asked for with the constant preview).
     pub fn solve(&mut self, now_s: f64, reference: &dyn Fn(f64, &mut [f64])) -> ChannelOutput {
         let ny = self.ny;
-        let mut buf = vec![0.0; ny];
+        // a channel tracks at most two cues
+        let mut cue_buf = [0.0; 6];
+        let buf = &mut cue_buf[..ny];
         match self.preview {
             Preview::Constant => {
-                reference(0.0, &mut buf);
+                reference(0.0, buf);
                 for c in 0..ny {
                     self.r[c] = buf[c];
                 }
             }
             Preview::Oracle => {
                 for (i, &t) in self.step_end_s.iter().enumerate() {
-                    reference(t, &mut buf);
+                    reference(t, buf);
                     for c in 0..ny {
                         self.r[i * ny + c] = buf[c];
                     }
                 }
             }
         }
+        // f = fx·x(k) + fr·R and the bound shift M·x(k), into buffers sized at build time;
         // slack entries of f keep their constant L1 weights
-        let f_var = &self.fx * &self.x0 + &self.fr * &self.r;
+        self.fx.mul_to(&self.x0, &mut self.f_state);
+        self.fr.mul_to(&self.r, &mut self.f_ref);
         for i in 0..self.n_du {
-            self.f[i] = f_var[i];
+            self.f[i] = self.f_state[i] + self.f_ref[i];
         }
-        let mx = &self.row_m * &self.x0;
+        self.row_m.mul_to(&self.x0, &mut self.row_shift);
         for i in 0..self.lo.len() {
-            self.lo[i] = self.row_lo[i] - mx[i];
-            self.hi[i] = self.row_hi[i] - mx[i];
+            self.lo[i] = self.row_lo[i] - self.row_shift[i];
+            self.hi[i] = self.row_hi[i] - self.row_shift[i];
         }
         let start = Instant::now();
         let status = self

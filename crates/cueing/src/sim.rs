@@ -56,9 +56,16 @@ pub struct RunResult {
 
 /// The 8-DOF simulator cue from the platform state, through the same channel maps the MPC uses.
 pub fn simulator_cue(state: &PlatformState) -> [f64; 6] {
+    // the channel maps are built once: this runs every tick
+    static CHANNELS: std::sync::OnceLock<Vec<Channel>> = std::sync::OnceLock::new();
+    let channels = CHANNELS.get_or_init(|| {
+        ChannelKind::ALL
+            .iter()
+            .map(|&k| Channel::new(k, true))
+            .collect()
+    });
     let mut cue = [0.0; 6];
-    for kind in ChannelKind::ALL {
-        let ch = Channel::new(kind, true);
+    for ch in channels {
         let pick = |a: &[f64; 8]| ch.dofs.iter().map(|d| a[d.index()]).collect::<Vec<_>>();
         let (p, v, a) = (pick(&state.pos), pick(&state.vel), pick(&state.acc));
         for m in &ch.cues {

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::config::{CueingConfig, Dof, HorizonSegment, Mca, Strategy};
-use crate::sim::RunSummary;
+use crate::sim::{QpCounts, RunSummary};
 
 /// The three 50-second scenarios of the paper, by bundled file stem.
 pub const PAPER_SCENARIOS: [&str; 3] = ["urban", "highway", "slalom"];
@@ -135,12 +135,10 @@ pub struct StudyRow {
     /// "ideal" or "twin".
     pub plant: String,
     pub plant_lag_s: f64,
-    /// Channel QPs reported infeasible (Table III's count; four channel QPs per tick).
-    pub infeasible: usize,
-    pub iteration_limit: usize,
-    pub numerical_error: usize,
-    pub fallback_shifted_plan: usize,
-    pub fallback_braking: usize,
+    /// The run's QP outcome counts, flattened into the row (`infeasible` is Table III's count:
+    /// four channel QPs per tick).
+    #[serde(flatten)]
+    pub qp: QpCounts,
     /// Ticks at which the platform was outside a Table I limit.
     pub limit_violation_ticks: usize,
     pub rmse_fx: f64,
@@ -168,11 +166,7 @@ impl StudyRow {
             scenario: scenario.into(),
             plant: s.plant.clone(),
             plant_lag_s: s.plant_lag_s,
-            infeasible: s.qp.infeasible,
-            iteration_limit: s.qp.iteration_limit,
-            numerical_error: s.qp.numerical_error,
-            fallback_shifted_plan: s.qp.fallback_shifted_plan,
-            fallback_braking: s.qp.fallback_braking,
+            qp: s.qp.clone(),
             limit_violation_ticks: s.limit_violation_ticks,
             rmse_fx: fid(crate::CueAxis::Fx).rmse,
             rmse_fy: fid(crate::CueAxis::Fy).rmse,
@@ -230,7 +224,7 @@ pub fn feasibility_markdown(rows: &[StudyRow]) -> String {
                         if r.strategy == "classical" {
                             "n/a".into()
                         } else {
-                            r.infeasible.to_string()
+                            r.qp.infeasible.to_string()
                         }
                     });
                 out += &format!(" {cell} |");
@@ -260,9 +254,9 @@ pub fn feasibility_markdown(rows: &[StudyRow]) -> String {
                 "| {} | {} | {} | {}/{} | {} | {:.3} | {:.3} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {:.2} / {:.2} / {:.2} |\n",
                 r.strategy,
                 r.scenario,
-                r.infeasible,
-                r.fallback_shifted_plan,
-                r.fallback_braking,
+                r.qp.infeasible,
+                r.qp.fallback_shifted_plan,
+                r.qp.fallback_braking,
                 r.limit_violation_ticks,
                 r.rmse_fx,
                 r.rmse_fy,

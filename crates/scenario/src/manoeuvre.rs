@@ -114,6 +114,11 @@ fn trapezoid(t: f64, amp: f64, len: f64, ramp: f64) -> f64 {
     amp * (t / ramp).min(1.0).min((len - t) / ramp)
 }
 
+/// Every segment's `duration_s`.
+fn check_duration(path: &Path, field: &str, value: f64) -> Result<(), ScenarioError> {
+    check_positive(path, field, value, "give the segment a length in seconds")
+}
+
 fn check_positive(path: &Path, field: &str, value: f64, fix: &str) -> Result<(), ScenarioError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
@@ -230,24 +235,16 @@ pub(crate) fn generate(
     for (i, s) in v.longitudinal.iter().enumerate() {
         let f = |name: &str| format!("vehicle.longitudinal[{i}].{name}");
         match *s {
-            LongitudinalSegment::Cruise { duration_s } => check_positive(
-                path,
-                &f("duration_s"),
-                duration_s,
-                "give the segment a length in seconds",
-            )?,
+            LongitudinalSegment::Cruise { duration_s } => {
+                check_duration(path, &f("duration_s"), duration_s)?
+            }
             LongitudinalSegment::Accelerate {
                 accel_mps2,
                 duration_s,
                 jerk_mps3,
             } => {
                 check_finite(path, &f("accel_mps2"), accel_mps2)?;
-                check_positive(
-                    path,
-                    &f("duration_s"),
-                    duration_s,
-                    "give the segment a length in seconds",
-                )?;
+                check_duration(path, &f("duration_s"), duration_s)?;
                 check_positive(
                     path,
                     &f("jerk_mps3"),
@@ -277,12 +274,9 @@ pub(crate) fn generate(
     for (i, s) in v.lateral.iter().enumerate() {
         let f = |name: &str| format!("vehicle.lateral[{i}].{name}");
         match *s {
-            LateralSegment::Straight { duration_s } => check_positive(
-                path,
-                &f("duration_s"),
-                duration_s,
-                "give the segment a length in seconds",
-            )?,
+            LateralSegment::Straight { duration_s } => {
+                check_duration(path, &f("duration_s"), duration_s)?
+            }
             LateralSegment::Turn {
                 radius_m,
                 duration_s,
@@ -295,12 +289,7 @@ pub(crate) fn generate(
                     radius_m,
                     "a turn radius is positive; pick the side with direction",
                 )?;
-                check_positive(
-                    path,
-                    &f("duration_s"),
-                    duration_s,
-                    "give the segment a length in seconds",
-                )?;
+                check_duration(path, &f("duration_s"), duration_s)?;
                 if !(entry_s.is_finite() && entry_s >= 0.0 && 2.0 * entry_s <= duration_s) {
                     return Err(ScenarioError::invalid(
                         path,
@@ -321,12 +310,7 @@ pub(crate) fn generate(
                     offset_m,
                     "the lateral offset is a positive distance; pick the side with direction",
                 )?;
-                check_positive(
-                    path,
-                    &f("duration_s"),
-                    duration_s,
-                    "give the segment a length in seconds",
-                )?;
+                check_duration(path, &f("duration_s"), duration_s)?;
             }
             LateralSegment::Slalom {
                 amplitude_mps2,
@@ -340,35 +324,22 @@ pub(crate) fn generate(
                     period_s,
                     "give the slalom period in seconds",
                 )?;
-                check_positive(
-                    path,
-                    &f("duration_s"),
-                    duration_s,
-                    "give the segment a length in seconds",
-                )?;
+                check_duration(path, &f("duration_s"), duration_s)?;
             }
         }
     }
     for (i, s) in v.vertical.iter().enumerate() {
         let f = |name: &str| format!("vehicle.vertical[{i}].{name}");
         match *s {
-            VerticalSegment::Flat { duration_s } => check_positive(
-                path,
-                &f("duration_s"),
-                duration_s,
-                "give the segment a length in seconds",
-            )?,
+            VerticalSegment::Flat { duration_s } => {
+                check_duration(path, &f("duration_s"), duration_s)?
+            }
             VerticalSegment::Bump {
                 height_m,
                 duration_s,
             } => {
                 check_finite(path, &f("height_m"), height_m)?;
-                check_positive(
-                    path,
-                    &f("duration_s"),
-                    duration_s,
-                    "give the segment a length in seconds",
-                )?;
+                check_duration(path, &f("duration_s"), duration_s)?;
             }
         }
     }

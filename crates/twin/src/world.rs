@@ -564,7 +564,7 @@ impl Twin {
             self.world.step();
             let t2 = std::time::Instant::now();
             self.time_s += dt;
-            self.watch(pose, dt);
+            self.watch(pose, &targets[2..], dt);
             let t3 = std::time::Instant::now();
             self.timing.servo_s += (t1 - t0).as_secs_f64();
             self.timing.physics_s += (t2 - t1).as_secs_f64();
@@ -579,16 +579,17 @@ impl Twin {
     }
 
     /// The monitor's checks after one physics step.
-    fn watch(&mut self, setpoint: &Pose8, dt: f64) {
+    /// `leg_targets` are the actuator positions of the setpoint's inverse kinematics (computed
+    /// once per tick by the caller).
+    fn watch(&mut self, setpoint: &Pose8, leg_targets: &[f64], dt: f64) {
         let t = self.time_s;
         let m = self.measure();
         let mut checks: Vec<(BreachKind, String, f64, f64)> = Vec::new();
         // drive level: each leg's servo target against the inverse kinematics of the setpoint
         // (a runaway drive leaves it at full speed; normal rate limiting stays within a step)
-        let ik = self.mechanism.inverse(&setpoint.hexapod);
         for i in 0..6 {
             let s = &self.servos[2 + i];
-            let want = ik.actuator_m[i].clamp(s.lower, s.upper);
+            let want = leg_targets[i].clamp(s.lower, s.upper);
             let err = s.target_m - want;
             if err.abs() > self.config.tracking_limit_m.min(2e-3)
                 && (s.target_m - want).abs() > s.velocity_limit * dt * 1.5
