@@ -26,6 +26,8 @@
 //! * dual: λ*ᵢ < `−dual_tol` (1e-12) counts as negative;
 //! * dependence: a row enters as dependent when its pivot `dₖ < dependence_tol · ‖M_j‖²`
 //!   (1e-10, with unit rows), and always once W already holds n rows;
+//! * at the optimum, two steps of iterative refinement recompute λ's residual from the rows
+//!   themselves (the normal equations square the conditioning of nearly parallel rows);
 //! * ties between equally violated rows go to the lowest index (Bland's rule), which together
 //!   with the strict dual increase of every addition prevents cycling; `max_iter` (1000) caps the
 //!   rest with its own status.
@@ -316,6 +318,56 @@ impl ActiveSetQp {
         }
     }
 
+    /// x ← K⁻¹ x through the factors, for the first k entries.
+    fn ldl_solve(&self, x: &mut [f64]) {
+        let k = self.w.len();
+        let cap = self.n + 1;
+        for i in 0..k {
+            for j in 0..i {
+                x[i] -= self.l[i * cap + j] * x[j];
+            }
+        }
+        for i in 0..k {
+            x[i] /= self.d[i];
+        }
+        for i in (0..k).rev() {
+            for j in i + 1..k {
+                x[i] -= self.l[j * cap + i] * x[j];
+            }
+        }
+    }
+
+    /// Iterative refinement of λ on the final working set: the residual of K λ = −b_W with K
+    /// recomputed from the rows, not from its factors. The normal equations square the rows'
+    /// conditioning; on nearly dependent working sets this recovers the lost digits.
+    fn refine_lambda(&mut self) {
+        let k = self.w.len();
+        let n = self.n;
+        let mut r = std::mem::take(&mut self.tmp2);
+        for _ in 0..2 {
+            for i in 0..k {
+                let wi = self.w[i];
+                let mut k_lambda = 0.0;
+                for j in 0..k {
+                    let wj = self.w[j];
+                    let kij = Self::sign(wi)
+                        * Self::sign(wj)
+                        * dot(
+                            &self.mrows[wi.row * n..(wi.row + 1) * n],
+                            &self.mrows[wj.row * n..(wj.row + 1) * n],
+                        );
+                    k_lambda += kij * self.lambda[j];
+                }
+                r[i] = -self.bound(wi) - k_lambda;
+            }
+            self.ldl_solve(&mut r);
+            for i in 0..k {
+                self.lambda[i] += r[i];
+            }
+        }
+        self.tmp2 = r;
+    }
+
     /// u = −Σ λ_i σ_i M_{W_i}, then z = R⁻¹(u − v0) and the scaled A z.
     fn primal(&mut self) {
         let n = self.n;
@@ -483,6 +535,8 @@ impl QpSolver for ActiveSetQp {
             // (a) primal check
             self.primal();
             let Some((h, _)) = self.most_violated() else {
+                self.refine_lambda();
+                self.primal();
                 break QpStatus::Solved;
             };
             if self.scale[h.row] == 0.0 {
