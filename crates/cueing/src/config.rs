@@ -433,6 +433,30 @@ pub struct CueingConfig {
     pub plant_lag_s: f64,
     /// Real-time budget of one tick's solve, s.
     pub tick_budget_s: f64,
+    /// How the MPC's initial state is taken from the plant's measurement.
+    pub feedback: Feedback,
+}
+
+/// The MPC's state feedback: each tick the initial state is the one-tick prediction of the
+/// double-integrator model from the last estimate and command, corrected towards the measured
+/// position and velocity by these gains (1 = the raw measurement, 0 = open loop). A gain below
+/// one low-passes what the model does not predict: on the twin the raw measured velocities
+/// carry the servos' ripple, and a first-step velocity row of the QP turns it into a deadbeat
+/// loop (measured on urban / invariant: thousands of infeasible QPs with raw feedback).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Feedback {
+    pub position_gain: f64,
+    pub velocity_gain: f64,
+}
+
+impl Default for Feedback {
+    fn default() -> Self {
+        Self {
+            position_gain: 1.0,
+            velocity_gain: 0.1,
+        }
+    }
 }
 
 impl Default for CueingConfig {
@@ -469,6 +493,7 @@ impl Default for CueingConfig {
             warm_start: WarmStart::SameRows,
             plant_lag_s: 0.0,
             tick_budget_s: 0.01,
+            feedback: Feedback::default(),
         }
     }
 }
@@ -559,6 +584,18 @@ impl CueingConfig {
                 format!("{}", self.plant_lag_s),
                 "0 for the exact plant, or a time constant in seconds",
             );
+        }
+        for (field, g) in [
+            ("feedback.position_gain", self.feedback.position_gain),
+            ("feedback.velocity_gain", self.feedback.velocity_gain),
+        ] {
+            if !(g > 0.0 && g <= 1.0) {
+                return bad(
+                    field,
+                    format!("{g}"),
+                    "a gain in (0, 1]: 1 uses the raw measurement",
+                );
+            }
         }
         for dof in Dof::ALL {
             let l = self.limits.get(dof);

@@ -191,9 +191,10 @@ pub fn run_on(
     }
     let n = trace.len();
     let mut ticks = Vec::with_capacity(n);
+    let mut observer = Observer::new(cfg.feedback, ts);
     for k in 0..n {
         let t = k as f64 * ts;
-        let measured = plant.measure();
+        let measured = observer.correct(&plant.measure());
         let veh = vehicle_cue(trace, k);
         let mut command = [0.0; 8];
         let mut channels = Vec::new();
@@ -235,6 +236,7 @@ pub fn run_on(
             }
             Controller::Classical(c) => command = c.tick(&veh),
         }
+        observer.predict(&command);
         let PlantTick {
             state: platform,
             cue: sim,
@@ -262,6 +264,52 @@ pub fn run_on(
         },
         log,
     ))
+}
+
+/// The MPC's state estimate (see [`crate::config::Feedback`]): the model's one-tick
+/// prediction corrected towards the measurement.
+struct Observer {
+    gains: crate::config::Feedback,
+    ts: f64,
+    estimate: Option<PlatformState>,
+}
+
+impl Observer {
+    fn new(gains: crate::config::Feedback, ts: f64) -> Self {
+        Self {
+            gains,
+            ts,
+            estimate: None,
+        }
+    }
+
+    fn correct(&mut self, measured: &PlatformState) -> PlatformState {
+        let est = match self.estimate {
+            None => *measured,
+            Some(pred) => {
+                let mut e = *measured;
+                for d in 0..8 {
+                    e.pos[d] =
+                        pred.pos[d] + self.gains.position_gain * (measured.pos[d] - pred.pos[d]);
+                    e.vel[d] =
+                        pred.vel[d] + self.gains.velocity_gain * (measured.vel[d] - pred.vel[d]);
+                }
+                e
+            }
+        };
+        self.estimate = Some(est);
+        est
+    }
+
+    fn predict(&mut self, command: &[f64; 8]) {
+        if let Some(e) = &mut self.estimate {
+            let ts = self.ts;
+            for d in 0..8 {
+                e.pos[d] += e.vel[d] * ts + 0.5 * command[d] * ts * ts;
+                e.vel[d] += command[d] * ts;
+            }
+        }
+    }
 }
 
 /// One recorded channel QP: the per-tick data and what the run's backend returned.

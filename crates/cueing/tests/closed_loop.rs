@@ -227,3 +227,40 @@ fn classical_tilt_never_exceeds_the_tilt_rate_threshold_and_washes_out() {
         .fold(0.0, f64::max);
     assert!(last.platform.pos[Dof::X.index()].abs() < 0.5 * peak);
 }
+
+#[test]
+fn the_state_observer_changes_nothing_on_the_exact_plant_and_filters_a_lagged_one() {
+    // On the exact plant the model's one-tick prediction is the measurement, so any observer
+    // gain gives the raw-feedback run; on a lagged plant a gain below one must differ.
+    let trace = scenario("urban").vehicle.window(8.0);
+    let run_with = |gain: f64, lag: f64| {
+        let mut cfg = CueingConfig::default();
+        cfg.plant_lag_s = lag;
+        cfg.feedback.position_gain = gain;
+        cfg.feedback.velocity_gain = gain;
+        run(&trace, &cfg, &mut |_, _| {}).unwrap()
+    };
+    let (raw, filtered) = (run_with(1.0, 0.0), run_with(0.1, 0.0));
+    let mut worst: f64 = 0.0;
+    for (a, b) in raw.ticks.iter().zip(&filtered.ticks) {
+        for d in 0..8 {
+            worst = worst.max((a.command[d] - b.command[d]).abs());
+        }
+    }
+    assert!(worst < 1e-9, "exact plant: commands differ by {worst}");
+    let (raw, filtered) = (run_with(1.0, 0.1), run_with(0.1, 0.1));
+    let differ = raw
+        .ticks
+        .iter()
+        .zip(&filtered.ticks)
+        .any(|(a, b)| (0..8).any(|d| (a.command[d] - b.command[d]).abs() > 1e-6));
+    assert!(differ, "lagged plant: the observer had no effect");
+}
+
+#[test]
+fn an_observer_gain_outside_zero_to_one_is_rejected_naming_the_field() {
+    let mut cfg = CueingConfig::default();
+    cfg.feedback.velocity_gain = 0.0;
+    let e = cfg.validate().unwrap_err().to_string();
+    assert!(e.contains("feedback.velocity_gain"), "{e}");
+}

@@ -5,7 +5,7 @@
 //! platform then sags under its own weight without bound).
 
 use cueing::{CueingError, Plant, PlantTick, PlatformState};
-use mechanism::{Mechanism, Pose6, Pose8};
+use mechanism::{Mechanism, Pose8};
 
 use crate::{Fault, Twin, TwinConfig, TwinError, TwinMeasurement};
 
@@ -100,34 +100,34 @@ impl Plant for TwinPlant {
                 .fold(0.0, f64::max)
         });
         self.last_cmd = used;
+        let before = self.last.rates;
+        let m = self
+            .twin
+            .run_trajectory(&self.setpoint_pos, &self.setpoint_vel, &used, ts)
+            .map_err(|e| CueingError::Model(e.to_string()))?;
         for d in 0..8 {
             self.setpoint_pos[d] += self.setpoint_vel[d] * ts + 0.5 * used[d] * ts * ts;
             self.setpoint_vel[d] += used[d] * ts;
         }
-        let p = &self.setpoint_pos;
-        let pose = Pose8 {
-            rail_x: p[0],
-            rail_y: p[1],
-            hexapod: Pose6 {
-                x: p[2],
-                y: p[3],
-                z: p[4],
-                roll: p[5],
-                pitch: p[6],
-                yaw: p[7],
-            },
-        };
-        let before = self.last.rates;
-        let m = self
-            .twin
-            .run_command(&pose, &self.setpoint_vel, ts)
-            .map_err(|e| CueingError::Model(e.to_string()))?;
         self.max_loop_gap_m = self.max_loop_gap_m.max(m.loop_gap_m);
         let meas = dofs(&m);
         for d in 0..5 {
             self.max_tracking_error_m = self
                 .max_tracking_error_m
                 .max((self.setpoint_pos[d] - meas[d]).abs());
+        }
+        // anti-windup: the setpoint may lead the machine by at most twice the monitor's
+        // tracking limit; beyond it the servos are saturated and integrating further only
+        // winds up the loop (measured: setpoints hundreds of metres away on urban/invariant)
+        let cfg = &self.twin.config;
+        for d in 0..8 {
+            let band = 2.0
+                * match d {
+                    0 | 1 => cfg.tracking_limit_rail_m,
+                    2..=4 => cfg.tracking_limit_m,
+                    _ => cfg.tracking_limit_rad,
+                };
+            self.setpoint_pos[d] = meas[d] + (self.setpoint_pos[d] - meas[d]).clamp(-band, band);
         }
         let mut acc = [0.0; 8];
         for d in 0..8 {

@@ -516,55 +516,81 @@ impl Twin {
             .any(|(x, t)| *x == f && self.time_s >= *t)
     }
 
-    /// Drives the servos towards an 8-DOF pose (with its DOF rates as velocity feed-forward)
-    /// for `duration_s`, in physics steps; returns the measurement at the end.
+    /// Drives the servos towards a fixed 8-DOF pose (with its DOF rates as velocity
+    /// feed-forward) for `duration_s`, in physics steps; returns the measurement at the end.
     pub fn run_command(
         &mut self,
         pose: &Pose8,
         rates: &[f64; 8],
         duration_s: f64,
     ) -> Result<TwinMeasurement, TwinError> {
-        let h = pose.hexapod;
-        let all = [
-            pose.rail_x,
-            pose.rail_y,
-            h.x,
-            h.y,
-            h.z,
-            h.roll,
-            h.pitch,
-            h.yaw,
-        ];
-        if let Some(k) = all.iter().chain(rates.iter()).position(|x| !x.is_finite()) {
+        let p = dof_vector(pose);
+        self.drive(&p, rates, &[0.0; 8], false, duration_s)
+    }
+
+    /// Drives the servos along the constant-acceleration trajectory of the 8 DOFs that starts
+    /// at `pos`, `vel` (DOF coordinates: m, rad; m/s, Euler-angle rates) with `acc` for
+    /// `duration_s`: the setpoint is interpolated at every physics step, as a motion
+    /// controller does between the cueing layer's ticks (a target that jumps once per tick
+    /// rings the servos at the tick rate). Returns the measurement at the end.
+    pub fn run_trajectory(
+        &mut self,
+        pos: &[f64; 8],
+        vel: &[f64; 8],
+        acc: &[f64; 8],
+        duration_s: f64,
+    ) -> Result<TwinMeasurement, TwinError> {
+        self.drive(pos, vel, acc, true, duration_s)
+    }
+
+    fn drive(
+        &mut self,
+        pos: &[f64; 8],
+        vel: &[f64; 8],
+        acc: &[f64; 8],
+        moving: bool,
+        duration_s: f64,
+    ) -> Result<TwinMeasurement, TwinError> {
+        if let Some(k) = pos
+            .iter()
+            .chain(vel)
+            .chain(acc)
+            .position(|x| !x.is_finite())
+        {
             return Err(TwinError::NonFinite(format!("component {k}")));
         }
         let dt = self.config.physics_dt_s;
         let steps = (duration_s / dt).round().max(1.0) as usize;
-        let legs = self.mechanism.inverse(&h);
-        let twist = mechanism::Twist {
-            linear: [rates[2], rates[3], rates[4]],
-            angular: euler_rates_to_omega(&h, [rates[5], rates[6], rates[7]]),
-        };
-        let leg_rates = self.mechanism.leg_velocities(&h, &twist);
-        let mut targets = [0.0; 8];
-        let mut target_rates = [0.0; 8];
-        targets[0] = pose.rail_x;
-        targets[1] = pose.rail_y;
-        target_rates[0] = rates[0];
-        target_rates[1] = rates[1];
-        for i in 0..6 {
-            targets[2 + i] = legs.actuator_m[i];
-            target_rates[2 + i] = leg_rates[i];
-        }
         let v_start = self.head_velocity_now();
-        for _ in 0..steps {
+        for n in 1..=steps {
             let t0 = std::time::Instant::now();
+            let t = if moving { n as f64 * dt } else { 0.0 };
+            let mut p = [0.0; 8];
+            let mut v = [0.0; 8];
+            for d in 0..8 {
+                p[d] = pos[d] + vel[d] * t + 0.5 * acc[d] * t * t;
+                v[d] = vel[d] + acc[d] * t;
+            }
+            let pose = pose_from_dofs(&p);
+            let h = pose.hexapod;
+            let legs = self.mechanism.inverse(&h);
+            let twist = mechanism::Twist {
+                linear: [v[2], v[3], v[4]],
+                angular: euler_rates_to_omega(&h, [v[5], v[6], v[7]]),
+            };
+            let leg_rates = self.mechanism.leg_velocities(&h, &twist);
+            let mut targets = [p[0], p[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+            let mut target_rates = [v[0], v[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+            for i in 0..6 {
+                targets[2 + i] = legs.actuator_m[i];
+                target_rates[2 + i] = leg_rates[i];
+            }
             self.servo_step(&targets, &target_rates, dt);
             let t1 = std::time::Instant::now();
             self.world.step();
             let t2 = std::time::Instant::now();
             self.time_s += dt;
-            self.watch(pose, &targets[2..], dt);
+            self.watch(&pose, &targets[2..], dt);
             let t3 = std::time::Instant::now();
             self.timing.servo_s += (t1 - t0).as_secs_f64();
             self.timing.physics_s += (t2 - t1).as_secs_f64();
@@ -875,6 +901,22 @@ impl Twin {
 }
 
 /// The 8 DOFs in cuetwin's order: rails, then x, y, z, roll, pitch, yaw.
+/// The pose of a DOF vector (order rail_x, rail_y, x, y, z, roll, pitch, yaw).
+pub(crate) fn pose_from_dofs(p: &[f64; 8]) -> Pose8 {
+    Pose8 {
+        rail_x: p[0],
+        rail_y: p[1],
+        hexapod: Pose6 {
+            x: p[2],
+            y: p[3],
+            z: p[4],
+            roll: p[5],
+            pitch: p[6],
+            yaw: p[7],
+        },
+    }
+}
+
 pub(crate) fn dof_vector(p: &Pose8) -> [f64; 8] {
     let h = p.hexapod;
     [p.rail_x, p.rail_y, h.x, h.y, h.z, h.roll, h.pitch, h.yaw]

@@ -326,3 +326,43 @@ fn intersecting_legs_raise_a_collision_event_naming_both_links() {
     hold(&mut clean, &Pose8::default(), 0.2);
     assert!(!clean.monitor.has(twin::BreachKind::Collision));
 }
+
+#[test]
+fn a_setpoint_driven_past_the_end_stops_does_not_wind_up() {
+    // Heave at +1 m/s² for 1 s then −1 m/s² for 1 s: the integrated setpoint would end 1 m up,
+    // far beyond the ≈ 0.21 m the legs reach. The setpoint generator may lead the machine by
+    // at most twice the tracking limit, so a later 0.25 m descent command brings the platform
+    // down by about as much instead of being swallowed by a wound-up setpoint.
+    use cueing::Plant;
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/urdf/ultimate8.urdf");
+    let mut plant =
+        twin::TwinPlant::new(&Mechanism::load(p).unwrap(), TwinConfig::default(), 0.01).unwrap();
+    let heave = |a: f64| {
+        let mut c = [0.0; 8];
+        c[4] = a;
+        c
+    };
+    for k in 0..200 {
+        plant
+            .step(&heave(if k < 100 { 1.0 } else { -1.0 }))
+            .unwrap();
+    }
+    let top = plant.measure().pos[4];
+    assert!(
+        top > 0.15 && top < 0.25,
+        "the platform should sit at its upper stops, z = {top}"
+    );
+    for k in 0..100 {
+        plant.step(&heave(if k < 50 { -1.0 } else { 1.0 })).unwrap();
+    }
+    for _ in 0..50 {
+        plant.step(&heave(0.0)).unwrap();
+    }
+    let after = plant.measure().pos[4];
+    let lead = 2.0 * TwinConfig::default().tracking_limit_m;
+    assert!(
+        top - after > 0.25 - lead - 0.01,
+        "a 0.25 m descent moved the platform by only {} m",
+        top - after
+    );
+}
