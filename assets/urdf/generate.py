@@ -117,10 +117,13 @@ def main():
         ("wall_right", (0, -7.05, 2.5), (14.0, 0.1, 5.0), "wall"),
         # the widest thing on the X rail is the Y carriage (half-length 1.2 m): 1.2 + 2.6 m travel
         # = 3.8 m, so the stop faces sit 5 cm beyond, at 3.85 m
-        ("x_beam_left", (0, 1.6, 0.1), (7.9, 0.3, 0.2), "steel"),
-        ("x_beam_right", (0, -1.6, 0.1), (7.9, 0.3, 0.2), "steel"),
-        ("x_stop_front", (3.90, 0, 0.25), (0.1, 3.5, 0.3), "stop"),
-        ("x_stop_back", (-3.90, 0, 0.25), (0.1, 3.5, 0.3), "stop"),
+        # 2 cm running clearance under the X carriage (its bearings are not modelled) and 3 cm
+        # between the stops' tops and the Y carriage, so only a real overrun makes contact (and
+        # the broad phase never pairs them: with 5 mm the twin ran 9 % slower)
+        ("x_beam_left", (0, 1.6, 0.08), (7.9, 0.3, 0.2), "steel"),
+        ("x_beam_right", (0, -1.6, 0.08), (7.9, 0.3, 0.2), "steel"),
+        ("x_stop_front", (3.90, 0, 0.235), (0.1, 3.5, 0.27), "stop"),
+        ("x_stop_back", (-3.90, 0, 0.235), (0.1, 3.5, 0.27), "stop"),
     ]
     for name, xyz, size, mat in env:
         w(link(name, geom(f'<box size="{f(size)}"/>', material=mat)))

@@ -57,7 +57,7 @@
   </link>
   <joint name="x_beam_left_fixed" type="fixed">
     <parent link="world"/><child link="x_beam_left"/>
-    <origin xyz="0 1.6000000000000001 0.10000000000000001" rpy="0 0 0"/>
+    <origin xyz="0 1.6000000000000001 0.080000000000000002" rpy="0 0 0"/>
   </joint>
   <link name="x_beam_right">
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="7.9000000000000004 0.29999999999999999 0.20000000000000001"/></geometry><material name="steel"/></visual>
@@ -65,23 +65,23 @@
   </link>
   <joint name="x_beam_right_fixed" type="fixed">
     <parent link="world"/><child link="x_beam_right"/>
-    <origin xyz="0 -1.6000000000000001 0.10000000000000001" rpy="0 0 0"/>
+    <origin xyz="0 -1.6000000000000001 0.080000000000000002" rpy="0 0 0"/>
   </joint>
   <link name="x_stop_front">
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.10000000000000001 3.5 0.29999999999999999"/></geometry><material name="stop"/></visual>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.10000000000000001 3.5 0.29999999999999999"/></geometry></collision>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.10000000000000001 3.5 0.27000000000000002"/></geometry><material name="stop"/></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.10000000000000001 3.5 0.27000000000000002"/></geometry></collision>
   </link>
   <joint name="x_stop_front_fixed" type="fixed">
     <parent link="world"/><child link="x_stop_front"/>
-    <origin xyz="3.8999999999999999 0 0.25" rpy="0 0 0"/>
+    <origin xyz="3.8999999999999999 0 0.23499999999999999" rpy="0 0 0"/>
   </joint>
   <link name="x_stop_back">
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.10000000000000001 3.5 0.29999999999999999"/></geometry><material name="stop"/></visual>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.10000000000000001 3.5 0.29999999999999999"/></geometry></collision>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.10000000000000001 3.5 0.27000000000000002"/></geometry><material name="stop"/></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.10000000000000001 3.5 0.27000000000000002"/></geometry></collision>
   </link>
   <joint name="x_stop_back_fixed" type="fixed">
     <parent link="world"/><child link="x_stop_back"/>
-    <origin xyz="-3.8999999999999999 0 0.25" rpy="0 0 0"/>
+    <origin xyz="-3.8999999999999999 0 0.23499999999999999" rpy="0 0 0"/>
   </joint>
   <link name="rail_x_carriage">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="2500"/><inertia ixx="13341.6667" ixy="0" ixz="0" iyy="1016.66667" iyz="0" izz="14341.6667"/></inertial>

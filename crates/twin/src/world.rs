@@ -405,7 +405,9 @@ impl Twin {
             .filter(|j| j.joint_type == urdf_rs::JointType::Fixed)
         {
             let body = match j.parent.link.as_str() {
-                "world" => ground,
+                // each environment link on a fixed body of its own: contacts are off between
+                // jointed bodies, and the X carriage is jointed to the ground body
+                "world" => world.bodies.insert(RigidBodyBuilder::fixed().build()),
                 "rail_x_carriage" => rail_x,
                 _ => continue,
             };

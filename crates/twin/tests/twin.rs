@@ -366,3 +366,43 @@ fn a_setpoint_driven_past_the_end_stops_does_not_wind_up() {
         top - after
     );
 }
+
+#[test]
+fn a_carriage_overrunning_into_a_misplaced_end_stop_raises_a_collision_event() {
+    // The bundled stops sit 15 cm beyond the X carriage's travel, where the joint limit stops
+    // it first; move the front stop 0.4 m inwards (its face at 3.45 m, the carriage's front
+    // edge at 1.1 m + travel) and drive the rail to 2.5 m: the carriage must hit it from
+    // 2.35 m on, and the event must name both links with the contact near the stop's face.
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/urdf/ultimate8.urdf");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let start = text.find("<joint name=\"x_stop_front_fixed\"").unwrap();
+    let at = start + text[start..].find("<origin xyz=\"").unwrap() + "<origin xyz=\"".len();
+    let end = at + text[at..].find(' ').unwrap();
+    let mut moved = text.clone();
+    moved.replace_range(at..end, "3.5");
+    let m = Mechanism::from_str(&moved, &path).unwrap();
+    let mut t = Twin::new(&m, TwinConfig::default()).unwrap();
+    hold(&mut t, &Pose8::default(), 0.2);
+    assert!(!t.monitor.has(twin::BreachKind::Collision));
+    let mut pose = Pose8::default();
+    for k in 1..=250 {
+        pose.rail_x = 0.01 * k as f64;
+        t.run_command(&pose, &[0.0; 8], 0.01).unwrap();
+    }
+    hold(&mut t, &pose, 0.5);
+    let hits: Vec<_> = t
+        .monitor
+        .events()
+        .into_iter()
+        .filter(|e| e.kind == twin::BreachKind::Collision)
+        .collect();
+    let hit = hits
+        .iter()
+        .find(|e| e.element.contains("rail_x_carriage") && e.element.contains("x_stop_front"))
+        .unwrap_or_else(|| panic!("{hits:#?}"));
+    let p = hit.point_m.unwrap();
+    assert!((p[0] - 3.45).abs() < 0.05, "contact point {p:?}");
+    // the carriage stayed at the stop, short of its commanded 2.5 m
+    let x = t.measure().pose.rail_x;
+    assert!(x < 2.36 && x > 2.3, "rail_x = {x}");
+}
