@@ -18,6 +18,20 @@ fn hold(t: &mut Twin, pose: &Pose8, seconds: f64) -> twin::TwinMeasurement {
     m
 }
 
+/// The collision event that `matches`, or a panic listing every collision.
+fn collision(t: &Twin, matches: impl Fn(&twin::Event) -> bool) -> twin::Event {
+    let hits: Vec<_> = t
+        .monitor
+        .events()
+        .into_iter()
+        .filter(|e| e.kind == twin::BreachKind::Collision)
+        .collect();
+    hits.iter()
+        .find(|e| matches(e))
+        .cloned()
+        .unwrap_or_else(|| panic!("{hits:#?}"))
+}
+
 #[test]
 fn static_hold_at_neutral_stays_within_a_tenth_of_a_millimetre() {
     let mut t = twin();
@@ -307,16 +321,7 @@ fn intersecting_legs_raise_a_collision_event_naming_both_links() {
     let m = Mechanism::from_str(&text, &path).unwrap();
     let mut t = Twin::new(&m, TwinConfig::default()).unwrap();
     hold(&mut t, &Pose8::default(), 0.2);
-    let hits: Vec<_> = t
-        .monitor
-        .events()
-        .into_iter()
-        .filter(|e| e.kind == twin::BreachKind::Collision)
-        .collect();
-    let pair = hits
-        .iter()
-        .find(|e| e.element == "leg1_lower|leg6_lower")
-        .unwrap_or_else(|| panic!("{hits:#?}"));
+    let pair = collision(&t, |e| e.element == "leg1_lower|leg6_lower");
     assert!(pair.worst > 0.0, "penetration depth {}", pair.worst);
     let p = pair.point_m.unwrap();
     // between the two base joints, low on the legs
@@ -390,16 +395,9 @@ fn a_carriage_overrunning_into_a_misplaced_end_stop_raises_a_collision_event() {
         t.run_command(&pose, &[0.0; 8], 0.01).unwrap();
     }
     hold(&mut t, &pose, 0.5);
-    let hits: Vec<_> = t
-        .monitor
-        .events()
-        .into_iter()
-        .filter(|e| e.kind == twin::BreachKind::Collision)
-        .collect();
-    let hit = hits
-        .iter()
-        .find(|e| e.element.contains("rail_x_carriage") && e.element.contains("x_stop_front"))
-        .unwrap_or_else(|| panic!("{hits:#?}"));
+    let hit = collision(&t, |e| {
+        e.element.contains("rail_x_carriage") && e.element.contains("x_stop_front")
+    });
     let p = hit.point_m.unwrap();
     assert!((p[0] - 3.45).abs() < 0.05, "contact point {p:?}");
     // the carriage stayed at the stop, short of its commanded 2.5 m
