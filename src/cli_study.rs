@@ -145,7 +145,7 @@ fn run_one_on(
         }
     };
     let result = match mech {
-        Some(m) => crate::cli_twin::run_twin(&trace, cfg, m, &[], false, &mut progress)?.0,
+        Some(m) => twin::run_closed_loop(&trace, cfg, m, &[], false, &mut progress)?.0,
         None => cueing::run(&trace, cfg, &mut progress)?,
     };
     let last = trace.len().min(last);
@@ -578,7 +578,7 @@ fn bench_twin(args: &BenchArgs) -> Result<()> {
         let scen = load(&args.scenarios, name)?;
         let trace = args.tuning.trace(&scen)?;
         let pb = progress_bar(trace.len() as u64, name);
-        let (_, rep) = crate::cli_twin::run_twin(&trace, &cfg, &mech, &[], false, &mut |k, _| {
+        let (_, rep) = twin::run_closed_loop(&trace, &cfg, &mech, &[], false, &mut |k, _| {
             pb.set_position(k as u64)
         })?;
         pb.finish_and_clear();

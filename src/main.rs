@@ -60,6 +60,9 @@ enum Command {
     /// The mechanism from its URDF: joints, single-DOF ranges, reachable share of Table I; or
     /// one pose's legs and violated limits.
     Mechanism(cli_mechanism::MechanismArgs),
+    /// Safety suite: every scenario (and variant) on both plants against its [check] criteria;
+    /// exits 0 only when all pass. `check merge` joins shard results.
+    Check(cli_twin::CheckArgs),
 }
 
 /// Overrides on top of the scenario's `[cueing]` table.
@@ -234,6 +237,11 @@ fn main() {
         Command::Study { study } => cli_study::run_study(study),
         Command::Bench(args) => cli_study::run_bench(args),
         Command::Mechanism(args) => cli_mechanism::run(args),
+        Command::Check(args) => match cli_twin::run_check(args) {
+            Ok(true) => Ok(()),
+            Ok(false) => std::process::exit(1),
+            Err(e) => Err(e),
+        },
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -258,9 +266,8 @@ fn cmd_run(
     if !faults.is_empty() && plant == PlantArg::Ideal {
         bail!("--fault needs the twin: add --plant twin or --plant both");
     }
-    let mech = (check_reach || plant != PlantArg::Ideal)
-        .then(|| cli_mechanism::load(urdf))
-        .transpose()?;
+    let mech_for_eval = cli_mechanism::load(urdf)?;
+    let mech = (check_reach || plant != PlantArg::Ideal).then(|| mech_for_eval.clone());
     let cfg = tuning.config_for(&scen)?;
     let trace = tuning.trace(&scen)?;
     let pb = progress_bar(trace.len() as u64, &scen.name);
@@ -271,7 +278,7 @@ fn cmd_run(
     };
     let (result, twin_report) = match (plant, &mech) {
         (PlantArg::Twin | PlantArg::Both, Some(m)) => {
-            let (r, rep) = cli_twin::run_twin(
+            let (r, rep) = twin::run_closed_loop(
                 &trace,
                 &cfg,
                 m,
@@ -309,15 +316,26 @@ fn cmd_run(
         .as_ref()
         .filter(|_| check_reach)
         .map(|m| cli_mechanism::check_reach(m, &result));
+    let thresholds =
+        eval::Criteria::parse(&scen.check, &scen.path.display().to_string())?.thresholds;
+    let (fidelity, workspace) = eval::evaluate(
+        &result,
+        twin_report.as_ref(),
+        &cfg,
+        &mech_for_eval,
+        thresholds,
+    )?;
     let mut doc = serde_json::json!({
         "scenario": scen.name,
         "scenario_file": scen.path,
         "plant": summary.plant,
         "summary": summary,
         "reach": reach,
+        "fidelity": fidelity,
+        "workspace": workspace,
     });
     // the twin's figures sit beside the summary: collisions, breaches, max_tracking_error_m,
-    // max_loop_closure_error_m, realtime_factor, twin_vs_ideal_perceived_rmse, time_*_s
+    // max_loop_closure_error_m, realtime_factor, time_*_s
     if let (Some(rep), Some(obj)) = (&twin_report, doc.as_object_mut()) {
         if let serde_json::Value::Object(fields) = serde_json::to_value(rep)? {
             obj.extend(fields);
@@ -331,8 +349,13 @@ fn cmd_run(
             "twin: {} collisions, breaches {:?}, max tracking error {:.4} m, max loop-closure error {:.2e} m, {:.1}× real time",
             t.collisions, t.breaches, t.max_tracking_error_m, t.max_loop_closure_error_m, t.realtime_factor
         );
-        if let Some(r) = t.twin_vs_ideal_perceived_rmse {
-            println!("twin vs ideal, perceived RMSE: f̂x {:.4}, f̂y {:.4}, f̂z {:.4} m/s²; ω̂x {:.4}, ω̂y {:.4}, ω̂z {:.4} rad/s", r[0], r[1], r[2], r[3], r[4], r[5]);
+        let r: Vec<f64> = fidelity
+            .axes
+            .iter()
+            .filter_map(|a| a.twin_vs_ideal.map(|m| m.rmse))
+            .collect();
+        if let [fx, fy, fz, wx, wy, wz] = r[..] {
+            println!("twin vs ideal, perceived RMSE: f̂x {fx:.4}, f̂y {fy:.4}, f̂z {fz:.4} m/s²; ω̂x {wx:.4}, ω̂y {wy:.4}, ω̂z {wz:.4} rad/s");
         }
     }
     if let Some(r) = &reach {

@@ -410,3 +410,221 @@ fn an_injected_fault_shows_in_events_json() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown fault `leg_melt`"));
 }
+
+/// A small suite: two fault scenarios and a nominal one from the bundle, a suite file, and a
+/// scenario with a bound it cannot meet; `variants` adds a two-variant sweep to the nominal one.
+fn small_suite(name: &str) -> PathBuf {
+    let dir = tmp(name);
+    for f in [
+        "faults/leg_stall.toml",
+        "faults/command_freeze.toml",
+        "step_surge.toml",
+    ] {
+        let to = dir.join(Path::new(f).file_name().unwrap());
+        std::fs::copy(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("scenarios")
+                .join(f),
+            to,
+        )
+        .unwrap();
+    }
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/suite.toml"),
+        dir.join("suite.toml"),
+    )
+    .unwrap();
+    let surge = std::fs::read_to_string(dir.join("step_surge.toml")).unwrap();
+    let strict = surge
+        .replace("name = \"step_surge\"", "name = \"strict_surge\"")
+        .replace("min_correlation_fx = 0.5", "min_correlation_fx = 0.999");
+    std::fs::write(dir.join("strict_surge.toml"), strict).unwrap();
+    std::fs::write(
+        dir.join("step_surge.toml"),
+        format!("{surge}\n[[variant]]\nname = \"braking\"\nstrategy = \"braking\"\n\n[[variant]]\nname = \"light_tilt\"\ntilt_rate_limit_dps = 2.0\n"),
+    )
+    .unwrap();
+    dir
+}
+
+#[test]
+fn check_exit_code_lines_and_junit_agree() {
+    let dir = small_suite("check");
+    let junit = dir.join("out/junit.xml");
+    let o = cuetwin()
+        .arg("check")
+        .arg(&dir)
+        .args(["--duration", "6", "--junit"])
+        .arg(&junit)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    // strict_surge cannot reach a correlation of 0.999: the only failure, so exit code 1
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        stdout.contains("FAIL strict_surge — min_correlation_fx:"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("PASS fault_leg_stall — failed as expected (breaches.actuator_fault)"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("PASS step_surge@braking") && stdout.contains("PASS step_surge@light_tilt"),
+        "{stdout}"
+    );
+    let xml = std::fs::read_to_string(&junit).unwrap();
+    let doc = roxmltree::Document::parse(&xml).unwrap();
+    let cases: Vec<_> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("testcase"))
+        .collect();
+    assert_eq!(cases.len(), 5);
+    let failed: Vec<_> = cases
+        .iter()
+        .filter(|c| c.children().any(|n| n.has_tag_name("failure")))
+        .map(|c| c.attribute("name").unwrap())
+        .collect();
+    assert_eq!(failed, ["strict_surge"]);
+    let msg = cases
+        .iter()
+        .flat_map(|c| c.children())
+        .find(|n| n.has_tag_name("failure"))
+        .unwrap();
+    assert!(
+        msg.attribute("message").unwrap().contains("< 0.999"),
+        "{msg:?}"
+    );
+    let suite = doc
+        .descendants()
+        .find(|n| n.has_tag_name("testsuite"))
+        .unwrap();
+    assert_eq!(suite.attribute("failures"), Some("1"));
+}
+
+#[test]
+fn sharded_check_merged_gives_the_unsharded_verdict() {
+    let dir = small_suite("shard");
+    let run = |extra: &[&str], json_name: &str| {
+        let o = cuetwin()
+            .arg("check")
+            .arg(&dir)
+            .args(["--duration", "6"])
+            .args(extra)
+            .arg("--json")
+            .arg(dir.join(json_name))
+            .output()
+            .unwrap();
+        assert!(
+            o.status.code().is_some(),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        o.status.code()
+    };
+    let whole = run(&[], "all.json");
+    let one = run(&["--shard", "1/2"], "s1.json");
+    let two = run(&["--shard", "2/2"], "s2.json");
+    let s1 = json(&dir.join("s1.json"));
+    let s2 = json(&dir.join("s2.json"));
+    let n = |v: &serde_json::Value| v["cases"].as_array().unwrap().len();
+    assert_eq!(n(&s1) + n(&s2), 5);
+    assert!(n(&s1) > 0 && n(&s2) > 0);
+    // a shard alone fails only if it holds the failing case
+    assert!(one != two, "one shard holds strict_surge: {one:?} {two:?}");
+    let o = cuetwin()
+        .args(["check", "merge"])
+        .arg(dir.join("s2.json"))
+        .arg(dir.join("s1.json"))
+        .arg("--json")
+        .arg(dir.join("merged.json"))
+        .arg("--junit")
+        .arg(dir.join("merged.xml"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), whole);
+    let verdict = |v: &serde_json::Value| -> Vec<(String, bool)> {
+        v["cases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| {
+                (
+                    c["id"].as_str().unwrap().to_string(),
+                    c["passed"].as_bool().unwrap(),
+                )
+            })
+            .collect()
+    };
+    assert_eq!(
+        verdict(&json(&dir.join("merged.json"))),
+        verdict(&json(&dir.join("all.json")))
+    );
+    // a missing shard is refused, naming the fix
+    let o = cuetwin()
+        .args(["check", "merge"])
+        .arg(dir.join("s1.json"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("merge every shard"));
+}
+
+#[test]
+fn run_on_both_plants_reports_fidelity_of_every_pair_and_workspace_of_both() {
+    let out = tmp("both");
+    let o = cuetwin()
+        .args([
+            "run",
+            "scenarios/step_surge.toml",
+            "--plant",
+            "both",
+            "--duration",
+            "5",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = json(&out.join("summary.json"));
+    let f = &s["fidelity"];
+    assert_eq!(f["delay_resolution_s"], 0.01);
+    let axes = f["axes"].as_array().unwrap();
+    assert_eq!(axes.len(), 6);
+    let fx = &axes[0];
+    assert_eq!(fx["axis"], "fx");
+    for pair in ["ideal_vs_vehicle", "twin_vs_vehicle", "twin_vs_ideal"] {
+        for k in [
+            "rmse",
+            "peak_abs_error",
+            "correlation",
+            "delay_s",
+            "false_cues",
+        ] {
+            assert!(!fx[pair][k].is_null(), "{pair}.{k}: {fx}");
+        }
+    }
+    // the twin follows the ideal plant far closer than either follows the car
+    let r = |p: &str| fx[p]["rmse"].as_f64().unwrap();
+    assert!(r("twin_vs_ideal") < 0.5 * r("twin_vs_vehicle"), "{fx}");
+    for plant in ["ideal", "twin"] {
+        let uses = s["workspace"][plant].as_array().unwrap();
+        assert_eq!(uses.len(), 14, "8 DOFs and 6 legs");
+        assert!(
+            uses.iter().all(|u| {
+                let (p, r) = (
+                    u["peak_fraction"].as_f64().unwrap(),
+                    u["rms_fraction"].as_f64().unwrap(),
+                );
+                (0.0..=1.0).contains(&p) && r <= p + 1e-12
+            }),
+            "{uses:?}"
+        );
+    }
+}

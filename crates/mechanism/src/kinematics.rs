@@ -48,6 +48,39 @@ pub struct Pose8 {
     pub hexapod: Pose6,
 }
 
+impl Pose8 {
+    /// From DOF coordinates in the order rail_x, rail_y, x, y, z, roll, pitch, yaw (m, rad).
+    pub fn from_dofs(p: &[f64; 8]) -> Self {
+        Self {
+            rail_x: p[0],
+            rail_y: p[1],
+            hexapod: Pose6 {
+                x: p[2],
+                y: p[3],
+                z: p[4],
+                roll: p[5],
+                pitch: p[6],
+                yaw: p[7],
+            },
+        }
+    }
+
+    /// DOF coordinates in the order of [`Pose8::from_dofs`].
+    pub fn dofs(&self) -> [f64; 8] {
+        let h = &self.hexapod;
+        [
+            self.rail_x,
+            self.rail_y,
+            h.x,
+            h.y,
+            h.z,
+            h.roll,
+            h.pitch,
+            h.yaw,
+        ]
+    }
+}
+
 /// Platform twist in the hexapod-base frame: linear velocity of the platform origin (m/s) and
 /// angular velocity (rad/s).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]

@@ -23,6 +23,9 @@ pub struct ScenarioFile {
     pub cueing: toml::Table,
     #[serde(default)]
     pub check: toml::Table,
+    /// `[[variant]]` tables: a name and `[cueing]` overrides each (a tuning sweep).
+    #[serde(default)]
+    pub variant: Vec<toml::Table>,
 }
 
 fn default_rate() -> f64 {
@@ -120,6 +123,7 @@ impl ScenarioFile {
             vehicle,
             cueing: self.cueing,
             check: self.check,
+            variants: self.variant,
         })
     }
 }

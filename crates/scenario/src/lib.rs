@@ -120,6 +120,8 @@ pub struct Scenario {
     pub cueing: toml::Table,
     /// The file's `[check]` table (safety criteria), passed through untouched.
     pub check: toml::Table,
+    /// The file's `[[variant]]` tables (a name and `[cueing]` overrides each).
+    pub variants: Vec<toml::Table>,
 }
 
 impl Scenario {

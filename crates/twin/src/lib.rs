@@ -28,8 +28,10 @@
 
 mod monitor;
 mod plant;
+mod session;
 mod world;
 
 pub use monitor::{BreachKind, Event, Monitor};
 pub use plant::TwinPlant;
+pub use session::{parse_fault, run_closed_loop, FaultSpecError, TwinRun, TwinRunError};
 pub use world::{Fault, ServoGains, Twin, TwinConfig, TwinError, TwinMeasurement, TwinTiming};

@@ -29,7 +29,7 @@ pub struct TwinPlant {
 }
 
 fn dofs(m: &TwinMeasurement) -> [f64; 8] {
-    crate::world::dof_vector(&m.pose)
+    m.pose.dofs()
 }
 
 impl TwinPlant {

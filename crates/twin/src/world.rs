@@ -526,7 +526,7 @@ impl Twin {
         rates: &[f64; 8],
         duration_s: f64,
     ) -> Result<TwinMeasurement, TwinError> {
-        let p = dof_vector(pose);
+        let p = (pose).dofs();
         self.drive(&p, rates, &[0.0; 8], false, duration_s)
     }
 
@@ -573,7 +573,7 @@ impl Twin {
                 p[d] = pos[d] + vel[d] * t + 0.5 * acc[d] * t * t;
                 v[d] = vel[d] + acc[d] * t;
             }
-            let pose = pose_from_dofs(&p);
+            let pose = Pose8::from_dofs(&p);
             let h = pose.hexapod;
             let legs = self.mechanism.inverse(&h);
             let twist = mechanism::Twist {
@@ -691,8 +691,8 @@ impl Twin {
                 0.0,
             ));
         }
-        let meas = dof_vector(&m.pose);
-        let want = dof_vector(setpoint);
+        let meas = (&m.pose).dofs();
+        let want = (setpoint).dofs();
         const NAMES: [&str; 8] = ["rail_x", "rail_y", "x", "y", "z", "roll", "pitch", "yaw"];
         for d in 0..8 {
             let limit = match d {
@@ -903,27 +903,6 @@ impl Twin {
 }
 
 /// The 8 DOFs in cuetwin's order: rails, then x, y, z, roll, pitch, yaw.
-/// The pose of a DOF vector (order rail_x, rail_y, x, y, z, roll, pitch, yaw).
-pub(crate) fn pose_from_dofs(p: &[f64; 8]) -> Pose8 {
-    Pose8 {
-        rail_x: p[0],
-        rail_y: p[1],
-        hexapod: Pose6 {
-            x: p[2],
-            y: p[3],
-            z: p[4],
-            roll: p[5],
-            pitch: p[6],
-            yaw: p[7],
-        },
-    }
-}
-
-pub(crate) fn dof_vector(p: &Pose8) -> [f64; 8] {
-    let h = p.hexapod;
-    [p.rail_x, p.rail_y, h.x, h.y, h.z, h.roll, h.pitch, h.yaw]
-}
-
 impl TwinMeasurement {
     /// Speed of servo `k`'s joint: rails from their rates, legs from the platform twist.
     fn rates_joint(&self, k: usize, m: &Mechanism) -> f64 {

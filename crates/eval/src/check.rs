@@ -1,0 +1,315 @@
+//! Safety criteria (`[check]` tables) and their verdicts.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::fidelity::{Fidelity, Thresholds, AXES};
+use crate::workspace::Workspace;
+use crate::EvalError;
+
+/// One bound of a `[check]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Criterion {
+    /// At most this many collision events.
+    Collisions(usize),
+    /// Breach kinds allowed (any other kind that occurs fails).
+    Breaches(Vec<String>),
+    DeadlineMisses(usize),
+    InfeasibleQps(usize),
+    MaxTrackingErrorM(f64),
+    /// Lowest Pearson correlation of the twin's perceived cue with the vehicle's on an axis.
+    MinCorrelation(usize, f64),
+    /// Highest RMSE of the twin's perceived cue against the vehicle's.
+    MaxRmse(usize, f64),
+    /// Highest RMSE of the twin's perceived cue against the ideal plant's.
+    MaxRmseTwinVsIdeal(usize, f64),
+    /// Longest total duration of false cues of the twin against the vehicle, s.
+    MaxFalseCueS(usize, f64),
+    /// Highest peak use of any DOF or leg stroke on the twin (1 = at a limit).
+    MaxPeakUse(f64),
+}
+
+/// A parsed `[check]` table.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Criteria {
+    pub criteria: Vec<Criterion>,
+    /// Faults injected into the run (`KIND@TIME`, see `cuetwin run --fault`).
+    pub faults: Vec<String>,
+    /// The criterion id this run must fail (e.g. `breaches.actuator_fault`): a fault-injected
+    /// run that the monitor catches passes as a test case.
+    pub expect_fail: Option<String>,
+    pub thresholds: Thresholds,
+}
+
+/// A failed criterion with its figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    /// `collisions`, `breaches.<kind>`, `min_correlation_fx`, …
+    pub criterion: String,
+    pub measured: f64,
+    pub bound: f64,
+    pub message: String,
+}
+
+/// What a case measured, for the criteria.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    pub collisions: usize,
+    pub breaches: BTreeMap<String, usize>,
+    pub deadline_misses: usize,
+    pub infeasible_qps: usize,
+    pub max_tracking_error_m: f64,
+    pub max_loop_closure_error_m: f64,
+    pub realtime_factor: f64,
+    pub fidelity: Fidelity,
+    pub workspace: Workspace,
+}
+
+fn axis_of(key: &str, prefix: &str) -> Option<usize> {
+    key.strip_prefix(prefix)
+        .and_then(|a| AXES.iter().position(|x| *x == a))
+}
+
+impl Criteria {
+    /// Parses a `[check]` table; `source` names the file(s) it came from for errors.
+    pub fn parse(table: &toml::Table, source: &str) -> Result<Self, EvalError> {
+        let bad = |field: &str, problem: String, fix: &str| EvalError::Check {
+            origin: source.to_string(),
+            field: field.to_string(),
+            problem,
+            fix: fix.to_string(),
+        };
+        let count = |k: &str, v: &toml::Value| {
+            v.as_integer()
+                .filter(|n| *n >= 0)
+                .map(|n| n as usize)
+                .ok_or_else(|| {
+                    bad(
+                        k,
+                        format!("{v} is not a count"),
+                        "a whole number ≥ 0, e.g. 0",
+                    )
+                })
+        };
+        let number = |k: &str, v: &toml::Value| {
+            v.as_float()
+                .or_else(|| v.as_integer().map(|i| i as f64))
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    bad(
+                        k,
+                        format!("{v} is not a number"),
+                        "a finite number, e.g. 0.8",
+                    )
+                })
+        };
+        let mut c = Criteria::default();
+        for (k, v) in table {
+            let item = match k.as_str() {
+                "collisions" => Criterion::Collisions(count(k, v)?),
+                "deadline_misses" => Criterion::DeadlineMisses(count(k, v)?),
+                "infeasible_qps" => Criterion::InfeasibleQps(count(k, v)?),
+                "max_tracking_error_m" => Criterion::MaxTrackingErrorM(number(k, v)?),
+                "max_peak_use" => Criterion::MaxPeakUse(number(k, v)?),
+                "breaches" | "faults" => {
+                    let list = v
+                        .as_array()
+                        .and_then(|a| {
+                            a.iter()
+                                .map(|x| x.as_str().map(str::to_string))
+                                .collect::<Option<Vec<_>>>()
+                        })
+                        .ok_or_else(|| {
+                            bad(
+                                k,
+                                format!("{v} is not a list of strings"),
+                                "e.g. [\"tracking_error\"]",
+                            )
+                        })?;
+                    if k == "faults" {
+                        for f in &list {
+                            twin::parse_fault(f)
+                                .map_err(|e| bad(k, e.to_string(), "fix the fault"))?;
+                        }
+                        c.faults = list;
+                        continue;
+                    }
+                    Criterion::Breaches(list)
+                }
+                "expect_fail" => {
+                    c.expect_fail = Some(
+                        v.as_str()
+                            .ok_or_else(|| {
+                                bad(
+                                    k,
+                                    format!("{v} is not a string"),
+                                    "a criterion id, e.g. \"breaches.actuator_fault\"",
+                                )
+                            })?
+                            .to_string(),
+                    );
+                    continue;
+                }
+                "thresholds" => {
+                    c.thresholds = v.clone().try_into().map_err(|e: toml::de::Error| {
+                        bad(k, e.message().to_string(), "fields surge_mps2, sway_mps2, heave_mps2, roll_dps, pitch_dps, yaw_dps")
+                    })?;
+                    continue;
+                }
+                _ => {
+                    if let Some(a) = axis_of(k, "min_correlation_") {
+                        Criterion::MinCorrelation(a, number(k, v)?)
+                    } else if let Some(a) = axis_of(k, "max_rmse_twin_vs_ideal_") {
+                        Criterion::MaxRmseTwinVsIdeal(a, number(k, v)?)
+                    } else if let Some(a) = axis_of(k, "max_rmse_") {
+                        Criterion::MaxRmse(a, number(k, v)?)
+                    } else if let Some(a) = axis_of(k, "max_false_cue_s_") {
+                        Criterion::MaxFalseCueS(a, number(k, v)?)
+                    } else {
+                        return Err(bad(
+                            k,
+                            "is not a criterion".into(),
+                            "use collisions, breaches, deadline_misses, infeasible_qps, max_tracking_error_m, max_peak_use, min_correlation_AXIS, max_rmse_AXIS, max_rmse_twin_vs_ideal_AXIS, max_false_cue_s_AXIS (AXIS: fx fy fz wx wy wz), faults, expect_fail, thresholds",
+                        ));
+                    }
+                }
+            };
+            c.criteria.push(item);
+        }
+        Ok(c)
+    }
+
+    /// Every criterion that `o` fails, in key order of the table.
+    pub fn failures(&self, o: &Outcome) -> Vec<Failure> {
+        let mut out = Vec::new();
+        let mut fail = |criterion: String, measured: f64, bound: f64, message: String| {
+            out.push(Failure {
+                criterion,
+                measured,
+                bound,
+                message,
+            })
+        };
+        let twin_axis = |a: usize| {
+            o.fidelity
+                .axes
+                .get(a)
+                .and_then(|x| x.twin_vs_vehicle.or(x.ideal_vs_vehicle))
+        };
+        for c in &self.criteria {
+            match c {
+                Criterion::Collisions(max) if o.collisions > *max => fail(
+                    "collisions".into(),
+                    o.collisions as f64,
+                    *max as f64,
+                    format!("collisions: {} > {max}", o.collisions),
+                ),
+                Criterion::Breaches(allowed) => {
+                    for (kind, n) in &o.breaches {
+                        if *n > 0 && !allowed.contains(kind) {
+                            fail(
+                                format!("breaches.{kind}"),
+                                *n as f64,
+                                0.0,
+                                format!("breaches: {n} × {kind} (allowed: {allowed:?})"),
+                            );
+                        }
+                    }
+                }
+                Criterion::DeadlineMisses(max) if o.deadline_misses > *max => fail(
+                    "deadline_misses".into(),
+                    o.deadline_misses as f64,
+                    *max as f64,
+                    format!("deadline_misses: {} > {max}", o.deadline_misses),
+                ),
+                Criterion::InfeasibleQps(max) if o.infeasible_qps > *max => fail(
+                    "infeasible_qps".into(),
+                    o.infeasible_qps as f64,
+                    *max as f64,
+                    format!("infeasible_qps: {} > {max}", o.infeasible_qps),
+                ),
+                Criterion::MaxTrackingErrorM(max) if o.max_tracking_error_m > *max => fail(
+                    "max_tracking_error_m".into(),
+                    o.max_tracking_error_m,
+                    *max,
+                    format!(
+                        "max_tracking_error_m: {:.4} m > {max} m",
+                        o.max_tracking_error_m
+                    ),
+                ),
+                Criterion::MaxPeakUse(max) => {
+                    let worst = o
+                        .workspace
+                        .twin
+                        .iter()
+                        .chain(o.workspace.ideal.iter())
+                        .next()
+                        .and_then(|u| {
+                            u.iter()
+                                .max_by(|a, b| a.peak_fraction.total_cmp(&b.peak_fraction))
+                        });
+                    if let Some(u) = worst.filter(|u| u.peak_fraction > *max) {
+                        fail(
+                            "max_peak_use".into(),
+                            u.peak_fraction,
+                            *max,
+                            format!(
+                                "max_peak_use: {} at {:.3} of its limit > {max}",
+                                u.name, u.peak_fraction
+                            ),
+                        );
+                    }
+                }
+                Criterion::MinCorrelation(a, min) => {
+                    let r = twin_axis(*a).and_then(|m| m.correlation);
+                    if r.is_none_or(|r| r < *min) {
+                        let r = r.unwrap_or(f64::NAN);
+                        fail(
+                            format!("min_correlation_{}", AXES[*a]),
+                            r,
+                            *min,
+                            format!("min_correlation_{}: {r:.3} < {min}", AXES[*a]),
+                        );
+                    }
+                }
+                Criterion::MaxRmse(a, max) => {
+                    if let Some(m) = twin_axis(*a).filter(|m| m.rmse > *max) {
+                        fail(
+                            format!("max_rmse_{}", AXES[*a]),
+                            m.rmse,
+                            *max,
+                            format!("max_rmse_{}: {:.4} > {max}", AXES[*a], m.rmse),
+                        );
+                    }
+                }
+                Criterion::MaxRmseTwinVsIdeal(a, max) => {
+                    let m = o.fidelity.axes.get(*a).and_then(|x| x.twin_vs_ideal);
+                    if let Some(m) = m.filter(|m| m.rmse > *max) {
+                        fail(
+                            format!("max_rmse_twin_vs_ideal_{}", AXES[*a]),
+                            m.rmse,
+                            *max,
+                            format!("max_rmse_twin_vs_ideal_{}: {:.4} > {max}", AXES[*a], m.rmse),
+                        );
+                    }
+                }
+                Criterion::MaxFalseCueS(a, max) => {
+                    if let Some(m) = twin_axis(*a).filter(|m| m.false_cue_duration_s > *max) {
+                        fail(
+                            format!("max_false_cue_s_{}", AXES[*a]),
+                            m.false_cue_duration_s,
+                            *max,
+                            format!(
+                                "max_false_cue_s_{}: {:.2} s > {max} s",
+                                AXES[*a], m.false_cue_duration_s
+                            ),
+                        );
+                    }
+                }
+                _ => {}
+            }
+        }
+        out
+    }
+}

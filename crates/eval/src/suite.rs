@@ -1,0 +1,415 @@
+//! Suites: scenario discovery, `[[variant]]` sweeps, deterministic shards, results that merge,
+//! JUnit XML.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::check::{Criteria, Failure, Outcome};
+use crate::EvalError;
+
+/// Name of the file that holds a folder's suite defaults.
+pub const SUITE_FILE: &str = "suite.toml";
+/// Schema tag of check results.
+pub const SCHEMA: &str = "cuetwin-check/1";
+
+/// `suite.toml`: `[check]` defaults (a scenario's own keys override them), `[[variant]]`s
+/// applied to every scenario that lists none of its own.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SuiteFile {
+    #[serde(default)]
+    pub check: toml::Table,
+    #[serde(default)]
+    pub variant: Vec<toml::Table>,
+}
+
+/// One run of a suite: a scenario, optionally under a variant's overrides.
+#[derive(Debug, Clone)]
+pub struct Case {
+    /// `scenario` or `scenario@variant`, unique in a suite.
+    pub id: String,
+    pub file: PathBuf,
+    pub variant: Option<String>,
+    /// The scenario's `[cueing]` table with the variant's overrides merged in.
+    pub cueing: toml::Table,
+    pub criteria: Criteria,
+}
+
+fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+fn scenario_files(path: &Path, out: &mut Vec<PathBuf>) -> Result<(), EvalError> {
+    let io = |e: std::io::Error| EvalError::Io {
+        path: path.to_path_buf(),
+        problem: e.to_string(),
+    };
+    if path.is_dir() {
+        let mut entries: Vec<PathBuf> = std::fs::read_dir(path)
+            .map_err(io)?
+            .map(|e| e.map(|e| e.path()))
+            .collect::<Result<_, _>>()
+            .map_err(io)?;
+        entries.sort();
+        for p in entries {
+            if p.is_dir() {
+                scenario_files(&p, out)?;
+            } else if p.extension().is_some_and(|e| e == "toml")
+                && p.file_name().is_some_and(|n| n != SUITE_FILE)
+            {
+                out.push(p);
+            }
+        }
+        Ok(())
+    } else if path.is_file() {
+        out.push(path.to_path_buf());
+        Ok(())
+    } else {
+        Err(EvalError::Io {
+            path: path.to_path_buf(),
+            problem: "no such file or folder".into(),
+        })
+    }
+}
+
+fn suite_for(file: &Path) -> Result<Option<(PathBuf, SuiteFile)>, EvalError> {
+    // the nearest suite.toml in the scenario's folder or above it
+    let mut dir = file.parent();
+    while let Some(d) = dir {
+        let p = d.join(SUITE_FILE);
+        if p.is_file() {
+            let text = std::fs::read_to_string(&p).map_err(|e| EvalError::Io {
+                path: p.clone(),
+                problem: e.to_string(),
+            })?;
+            let suite: SuiteFile = toml::from_str(&text).map_err(|e| EvalError::Check {
+                origin: p.display().to_string(),
+                field: "suite".into(),
+                problem: e.message().to_string(),
+                fix: "a suite file holds [check] defaults and [[variant]] tables".into(),
+            })?;
+            return Ok(Some((p, suite)));
+        }
+        dir = d.parent().filter(|p| !p.as_os_str().is_empty());
+    }
+    Ok(None)
+}
+
+/// Every case of the scenarios found under `paths` (files or folders, recursively; `suite.toml`
+/// files are defaults, not scenarios), sorted by id.
+pub fn discover(paths: &[PathBuf]) -> Result<Vec<Case>, EvalError> {
+    let mut files = Vec::new();
+    for p in paths {
+        scenario_files(p, &mut files)?;
+    }
+    files.sort();
+    files.dedup();
+    let mut cases = Vec::new();
+    for file in files {
+        let scen = scenario::Scenario::load(&file)?;
+        let suite = suite_for(&file)?;
+        let mut check = suite
+            .as_ref()
+            .map(|(_, s)| s.check.clone())
+            .unwrap_or_default();
+        merge(&mut check, &scen.check);
+        let source = match &suite {
+            Some((p, _)) => format!("{} (over {})", file.display(), p.display()),
+            None => file.display().to_string(),
+        };
+        let criteria = Criteria::parse(&check, &source)?;
+        let variants = if scen.variants.is_empty() {
+            suite.map(|(_, s)| s.variant).unwrap_or_default()
+        } else {
+            scen.variants.clone()
+        };
+        if variants.is_empty() {
+            cases.push(Case {
+                id: scen.name.clone(),
+                file: file.clone(),
+                variant: None,
+                cueing: scen.cueing.clone(),
+                criteria: criteria.clone(),
+            });
+        }
+        for (i, v) in variants.iter().enumerate() {
+            let name = v
+                .get("name")
+                .and_then(|n| n.as_str())
+                .ok_or_else(|| EvalError::Check {
+                    origin: source.clone(),
+                    field: format!("variant[{i}].name"),
+                    problem: "is missing".into(),
+                    fix: "give every [[variant]] a name = \"…\"".into(),
+                })?;
+            let mut over = v.clone();
+            over.remove("name");
+            let mut cueing = scen.cueing.clone();
+            merge(&mut cueing, &over);
+            cases.push(Case {
+                id: format!("{}@{name}", scen.name),
+                file: file.clone(),
+                variant: Some(name.to_string()),
+                cueing,
+                criteria: criteria.clone(),
+            });
+        }
+    }
+    cases.sort_by(|a, b| a.id.cmp(&b.id));
+    for w in cases.windows(2) {
+        if w[0].id == w[1].id {
+            return Err(EvalError::Check {
+                origin: format!("{} and {}", w[0].file.display(), w[1].file.display()),
+                field: "name".into(),
+                problem: format!("two cases are called `{}`", w[0].id),
+                fix: "give every scenario (and variant) a distinct name".into(),
+            });
+        }
+    }
+    Ok(cases)
+}
+
+/// A shard `I/N` (1-based): cases whose index in the sorted suite is ≡ I − 1 (mod N).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("--shard `{s}`: write I/N with 1 ≤ I ≤ N, e.g. 2/4");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count): (usize, usize) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if index == 0 || index > count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl Shard {
+    pub fn select<T>(&self, cases: Vec<T>) -> Vec<T> {
+        cases
+            .into_iter()
+            .enumerate()
+            .filter(|(k, _)| k % self.count == self.index - 1)
+            .map(|(_, c)| c)
+            .collect()
+    }
+}
+
+/// The verdict of one case.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CaseResult {
+    pub id: String,
+    pub file: PathBuf,
+    pub variant: Option<String>,
+    /// The test case passed: no criterion failed, or the expected one did.
+    pub passed: bool,
+    pub expect_fail: Option<String>,
+    pub failures: Vec<Failure>,
+    /// The run could not be made (bad configuration, a diverging solver, …).
+    pub error: Option<String>,
+    pub wall_s: f64,
+    pub outcome: Option<Outcome>,
+}
+
+impl CaseResult {
+    /// The verdict from the failures of a run and what the case expected.
+    pub fn judge(case: &Case, failures: Vec<Failure>, outcome: Outcome, wall_s: f64) -> Self {
+        let passed = match &case.criteria.expect_fail {
+            None => failures.is_empty(),
+            Some(want) => failures.iter().any(|f| &f.criterion == want),
+        };
+        Self {
+            id: case.id.clone(),
+            file: case.file.clone(),
+            variant: case.variant.clone(),
+            passed,
+            expect_fail: case.criteria.expect_fail.clone(),
+            failures,
+            error: None,
+            wall_s,
+            outcome: Some(outcome),
+        }
+    }
+
+    pub fn errored(case: &Case, error: String, wall_s: f64) -> Self {
+        Self {
+            id: case.id.clone(),
+            file: case.file.clone(),
+            variant: case.variant.clone(),
+            passed: false,
+            expect_fail: case.criteria.expect_fail.clone(),
+            failures: Vec::new(),
+            error: Some(error),
+            wall_s,
+            outcome: None,
+        }
+    }
+
+    /// One line for people: PASS/FAIL and the first failing criterion with its figures.
+    pub fn line(&self) -> String {
+        let verdict = if self.passed { "PASS" } else { "FAIL" };
+        let why = if let Some(e) = &self.error {
+            format!("error: {e}")
+        } else {
+            match (&self.expect_fail, self.failures.first()) {
+                (Some(want), _) if self.passed => format!("failed as expected ({want})"),
+                (Some(want), None) => format!("expected to fail `{want}`, passed every criterion"),
+                (Some(want), Some(f)) => format!("expected `{want}` to fail; got {}", f.message),
+                (None, Some(f)) => f.message.clone(),
+                (None, None) => "all criteria met".into(),
+            }
+        };
+        format!("{verdict} {} — {why}", self.id)
+    }
+}
+
+/// Results of a suite or of one shard of it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SuiteResult {
+    pub schema: String,
+    pub shard: Option<Shard>,
+    /// Cases in the whole suite (all shards together).
+    pub total_cases: usize,
+    pub cases: Vec<CaseResult>,
+}
+
+impl SuiteResult {
+    pub fn passed(&self) -> bool {
+        self.cases.iter().all(|c| c.passed)
+    }
+
+    /// Merges shard results into the result of the whole suite; refuses overlapping shards,
+    /// missing cases, or results of different suites.
+    pub fn merge(parts: Vec<(PathBuf, SuiteResult)>) -> Result<SuiteResult, EvalError> {
+        let bad = |path: &Path, problem: String, fix: &str| EvalError::Merge {
+            path: path.to_path_buf(),
+            problem,
+            fix: fix.to_string(),
+        };
+        let Some(total) = parts.first().map(|(_, p)| p.total_cases) else {
+            return Err(bad(
+                Path::new("-"),
+                "nothing to merge".into(),
+                "name the shards' JSON files",
+            ));
+        };
+        let mut cases: Vec<CaseResult> = Vec::new();
+        for (path, p) in parts {
+            if p.schema != SCHEMA {
+                return Err(bad(
+                    &path,
+                    format!("schema `{}`", p.schema),
+                    "merge files written by `cuetwin check --json`",
+                ));
+            }
+            if p.total_cases != total {
+                return Err(bad(
+                    &path,
+                    format!(
+                        "a suite of {} cases, the first file's has {total}",
+                        p.total_cases
+                    ),
+                    "merge shards of the same suite",
+                ));
+            }
+            for c in p.cases {
+                if cases.iter().any(|x| x.id == c.id) {
+                    return Err(bad(
+                        &path,
+                        format!("case `{}` is in two files", c.id),
+                        "merge each shard once",
+                    ));
+                }
+                cases.push(c);
+            }
+        }
+        if cases.len() != total {
+            return Err(bad(
+                Path::new("-"),
+                format!("{} of the suite's {total} cases present", cases.len()),
+                "merge every shard I/N for I = 1…N",
+            ));
+        }
+        cases.sort_by(|a, b| a.id.cmp(&b.id));
+        Ok(SuiteResult {
+            schema: SCHEMA.into(),
+            shard: None,
+            total_cases: total,
+            cases,
+        })
+    }
+
+    /// JUnit XML: one `<testcase>` per case, failures with their figures.
+    pub fn junit(&self) -> String {
+        let failures = self.cases.iter().filter(|c| !c.passed).count();
+        let time: f64 = self.cases.iter().map(|c| c.wall_s).sum();
+        let mut x = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+        x += &format!(
+            "<testsuites name=\"cuetwin check\" tests=\"{}\" failures=\"{failures}\" time=\"{time:.3}\">\n",
+            self.cases.len()
+        );
+        x += &format!(
+            "  <testsuite name=\"cuetwin check\" tests=\"{}\" failures=\"{failures}\" errors=\"0\" time=\"{time:.3}\">\n",
+            self.cases.len()
+        );
+        for c in &self.cases {
+            x += &format!(
+                "    <testcase classname=\"cuetwin.check\" name=\"{}\" file=\"{}\" time=\"{:.3}\"",
+                escape(&c.id),
+                escape(&c.file.display().to_string()),
+                c.wall_s
+            );
+            if c.passed {
+                x += "/>\n";
+                continue;
+            }
+            let line = c.line();
+            let body: Vec<String> = c
+                .failures
+                .iter()
+                .map(|f| {
+                    format!(
+                        "{}: measured {} bound {} — {}",
+                        f.criterion, f.measured, f.bound, f.message
+                    )
+                })
+                .chain(c.error.iter().cloned())
+                .collect();
+            x += &format!(
+                ">\n      <failure message=\"{}\" type=\"{}\">{}</failure>\n    </testcase>\n",
+                escape(&line),
+                if c.error.is_some() {
+                    "error"
+                } else {
+                    "criterion"
+                },
+                escape(&body.join("\n"))
+            );
+        }
+        x += "  </testsuite>\n</testsuites>\n";
+        x
+    }
+}
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}

@@ -1,0 +1,186 @@
+//! One closed-loop run on the twin, optionally with the ideal plant fed the same commands
+//! beside it (`--plant both`), and the parsing of fault specifications.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use cueing::plant::IdealPlant;
+use cueing::{CueingConfig, CueingError, Plant, PlantTick, PlatformState, RunResult};
+use mechanism::Mechanism;
+use scenario::VehicleTrace;
+
+use crate::{BreachKind, Event, Fault, TwinConfig, TwinError, TwinPlant};
+
+/// Why a fault specification was refused.
+#[derive(Debug, thiserror::Error)]
+#[error("fault `{text}`: {problem}; write KIND@TIME with KIND one of leg_stall:N, leg_runaway:N (N = 1…6), command_freeze, rail_brake:x|y, e.g. leg_stall:3@12.5")]
+pub struct FaultSpecError {
+    pub text: String,
+    pub problem: String,
+}
+
+/// Parses `leg_stall:N@T`, `leg_runaway:N@T`, `command_freeze@T`, `rail_brake:x@T` (T in
+/// seconds into the run).
+pub fn parse_fault(text: &str) -> Result<(Fault, f64), FaultSpecError> {
+    let err = |problem: String| FaultSpecError {
+        text: text.to_string(),
+        problem,
+    };
+    let (kind, time) = text
+        .split_once('@')
+        .ok_or_else(|| err("missing @TIME".into()))?;
+    let t: f64 = time
+        .parse()
+        .ok()
+        .filter(|t: &f64| t.is_finite() && *t >= 0.0)
+        .ok_or_else(|| err(format!("`{time}` is not a time in seconds")))?;
+    let (name, arg) = kind
+        .split_once(':')
+        .map_or((kind, None), |(a, b)| (a, Some(b)));
+    let leg = |arg: Option<&str>| {
+        arg.and_then(|a| a.parse().ok())
+            .filter(|n| (1..=6).contains(n))
+            .ok_or_else(|| err("the leg must be 1…6".into()))
+    };
+    let fault = match name {
+        "leg_stall" => Fault::LegStall(leg(arg)?),
+        "leg_runaway" => Fault::LegRunaway(leg(arg)?),
+        "command_freeze" => Fault::CommandFreeze,
+        "rail_brake" => match arg {
+            Some("x") => Fault::RailBrake(0),
+            Some("y") => Fault::RailBrake(1),
+            _ => return Err(err("rail_brake takes x or y".into())),
+        },
+        _ => return Err(err(format!("unknown fault `{name}`"))),
+    };
+    Ok((fault, t))
+}
+
+/// The twin in the loop, with the ideal plant fed the same commands beside it.
+struct SideBySide {
+    twin: TwinPlant,
+    ideal: Option<IdealPlant>,
+    ideal_ticks: Vec<PlantTick>,
+}
+
+impl Plant for SideBySide {
+    fn measure(&self) -> PlatformState {
+        self.twin.measure()
+    }
+
+    fn step(&mut self, cmd: &[f64; 8]) -> Result<PlantTick, CueingError> {
+        if let Some(ideal) = &mut self.ideal {
+            self.ideal_ticks.push(Plant::step(ideal, cmd)?);
+        }
+        self.twin.step(cmd)
+    }
+
+    fn name(&self) -> &'static str {
+        "twin"
+    }
+}
+
+/// What a twin run adds to the closed loop's [`RunResult`].
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TwinRun {
+    pub collisions: usize,
+    /// Events by kind.
+    pub breaches: BTreeMap<String, usize>,
+    pub max_tracking_error_m: f64,
+    pub max_loop_closure_error_m: f64,
+    /// Simulated seconds per wall-clock second, for the whole closed loop.
+    pub realtime_factor: f64,
+    /// Wall-clock shares of the run, s: Rapier's step, servo models, monitor, MPC solves.
+    pub time_physics_s: f64,
+    pub time_servo_s: f64,
+    pub time_monitor_s: f64,
+    pub time_mpc_solve_s: f64,
+    pub wall_s: f64,
+    #[serde(skip)]
+    pub events: Vec<Event>,
+    /// Per tick: the six leg lengths (m) then the six actuator forces (N).
+    #[serde(skip)]
+    pub leg_log: Vec<[f64; 12]>,
+    /// `both`: the ideal plant's state and cue per tick, on the twin run's commands.
+    #[serde(skip)]
+    pub ideal_ticks: Option<Vec<PlantTick>>,
+}
+
+/// Runs the closed loop on the twin built from `mech` (the MPC reads the twin's measured
+/// state), with `faults` scheduled at their times into the run; `both` also steps the ideal
+/// plant on the same commands.
+pub fn run_closed_loop(
+    trace: &VehicleTrace,
+    cfg: &CueingConfig,
+    mech: &Mechanism,
+    faults: &[(Fault, f64)],
+    both: bool,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<(RunResult, TwinRun), TwinRunError> {
+    let l = &cfg.limits;
+    let config = TwinConfig {
+        dof_limits: Some([
+            l.x.position,
+            l.y.position,
+            l.z.position,
+            l.roll.position,
+            l.pitch.position,
+            l.yaw.position,
+        ]),
+        ..TwinConfig::default()
+    };
+    let mut plant = SideBySide {
+        twin: TwinPlant::new(mech, config, trace.ts_s)?,
+        ideal: if both {
+            Some(IdealPlant::new(cfg.plant_lag_s, trace.ts_s)?)
+        } else {
+            None
+        },
+        ideal_ticks: Vec::new(),
+    };
+    for &(f, t) in faults {
+        plant.twin.inject(f, t);
+    }
+    let start = Instant::now();
+    let result = cueing::run_on(trace, cfg, &mut plant, 0, progress)?.0;
+    let wall = start.elapsed().as_secs_f64();
+    let events = plant.twin.events();
+    let mut breaches = BTreeMap::new();
+    for e in &events {
+        *breaches.entry(e.kind.name().to_string()).or_insert(0) += 1;
+    }
+    let timing = plant.twin.twin.timing;
+    let run = TwinRun {
+        time_physics_s: timing.physics_s,
+        time_servo_s: timing.servo_s,
+        time_monitor_s: timing.monitor_s,
+        time_mpc_solve_s: result
+            .ticks
+            .iter()
+            .flat_map(|t| t.channels.iter())
+            .map(|c| c.solve_time_s)
+            .sum(),
+        wall_s: wall,
+        collisions: events
+            .iter()
+            .filter(|e| e.kind == BreachKind::Collision)
+            .count(),
+        breaches,
+        max_tracking_error_m: plant.twin.max_tracking_error_m,
+        max_loop_closure_error_m: plant.twin.max_loop_gap_m,
+        realtime_factor: result.ticks.len() as f64 * trace.ts_s / wall.max(1e-9),
+        events,
+        leg_log: std::mem::take(&mut plant.twin.leg_log),
+        ideal_ticks: both.then_some(plant.ideal_ticks),
+    };
+    Ok((result, run))
+}
+
+/// Why a twin run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TwinRunError {
+    #[error(transparent)]
+    Twin(#[from] TwinError),
+    #[error(transparent)]
+    Cueing(#[from] CueingError),
+}
