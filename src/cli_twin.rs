@@ -38,13 +38,16 @@ pub struct CheckArgs {
     #[arg(long)]
     pub shard: Option<Shard>,
     #[command(flatten)]
-    pub out: CheckOutput,
+    pub report: CheckOutput,
     /// Only the first S seconds of every scenario (a quick look).
     #[arg(long)]
     pub duration: Option<f64>,
     /// The mechanism of the twin.
     #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
     pub urdf: PathBuf,
+    /// Folder for the cases' recordings (`DIR/<case>/run.mcap`).
+    #[arg(long, default_value = "out/check")]
+    pub out: PathBuf,
 }
 
 #[derive(clap::Args)]
@@ -110,7 +113,7 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
     let mut results: Vec<CaseResult> = cases
         .par_iter()
         .map(|c| {
-            let r = eval::run_case(c, &mech, args.duration);
+            let r = eval::run_case(c, &mech, args.duration, Some(&args.out));
             pb.inc(1);
             r
         })
@@ -123,7 +126,7 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
         total_cases: total,
         cases: results,
     };
-    report(&suite, &args.out)
+    report(&suite, &args.report)
 }
 
 fn write(path: &Path, text: &str) -> Result<()> {

@@ -63,6 +63,11 @@ enum Command {
     /// Safety suite: every scenario (and variant) on both plants against its [check] criteria;
     /// exits 0 only when all pass. `check merge` joins shard results.
     Check(cli_twin::CheckArgs),
+    /// A recording's channels, schemas, message counts and time range, read back and validated.
+    Inspect {
+        /// A run.mcap written by `run` or `check`.
+        file: PathBuf,
+    },
 }
 
 /// Overrides on top of the scenario's `[cueing]` table.
@@ -237,6 +242,7 @@ fn main() {
         Command::Study { study } => cli_study::run_study(study),
         Command::Bench(args) => cli_study::run_bench(args),
         Command::Mechanism(args) => cli_mechanism::run(args),
+        Command::Inspect { file } => cmd_inspect(&file),
         Command::Check(args) => match cli_twin::run_check(args) {
             Ok(true) => Ok(()),
             Ok(false) => std::process::exit(1),
@@ -343,6 +349,21 @@ fn cmd_run(
     }
     std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?)
         .with_context(|| format!("writing {}", json_path.display()))?;
+    let (signals, ideal_states) = eval::signals(&result, twin_report.as_ref(), &cfg)?;
+    let mcap_path = eval::recording::record_run(
+        &out.join("run.mcap"),
+        &eval::recording::RunRecording {
+            scenario: &scen.name,
+            scenario_file: &scen.path,
+            plant: summary.plant.as_str(),
+            cfg: &cfg,
+            result: &result,
+            twin: twin_report.as_ref(),
+            signals: &signals,
+            ideal_states: ideal_states.as_deref(),
+            mech: &mech_for_eval,
+        },
+    )?;
     print_summary(&scen.name, &summary);
     if let Some(t) = &twin_report {
         println!(
@@ -368,7 +389,33 @@ fn cmd_run(
             r.worst_leg_overshoot_m
         );
     }
-    println!("wrote {} and {}", csv_path.display(), json_path.display());
+    println!(
+        "wrote {}, {} and {}",
+        csv_path.display(),
+        json_path.display(),
+        mcap_path.display()
+    );
+    Ok(())
+}
+
+fn cmd_inspect(file: &Path) -> Result<()> {
+    let i = record::inspect(file)?;
+    println!(
+        "{}: {:.3} s to {:.3} s, {} chunks, valid summary and chunk indices",
+        file.display(),
+        i.start_ns as f64 * 1e-9,
+        i.end_ns as f64 * 1e-9,
+        i.chunks
+    );
+    println!("| topic | schema | encoding | messages |\n|---|---|---|---|");
+    for c in &i.channels {
+        println!(
+            "| {} | {} | {} | {} |",
+            c.topic, c.schema, c.encoding, c.messages
+        );
+    }
+    println!("attachments: {}", i.attachments.join(", "));
+    println!("metadata: {}", i.metadata.join(", "));
     Ok(())
 }
 

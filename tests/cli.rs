@@ -456,6 +456,8 @@ fn check_exit_code_lines_and_junit_agree() {
         .arg(&dir)
         .args(["--duration", "6", "--junit"])
         .arg(&junit)
+        .arg("--out")
+        .arg(dir.join("rec"))
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
@@ -516,6 +518,8 @@ fn sharded_check_merged_gives_the_unsharded_verdict() {
             .arg(&dir)
             .args(["--duration", "6"])
             .args(extra)
+            .arg("--out")
+            .arg(dir.join("rec"))
             .arg("--json")
             .arg(dir.join(json_name))
             .output()
@@ -627,4 +631,73 @@ fn run_on_both_plants_reports_fidelity_of_every_pair_and_workspace_of_both() {
             "{uses:?}"
         );
     }
+}
+
+#[test]
+fn a_run_recording_holds_the_urdf_links_cues_events_and_config() {
+    let out = tmp("mcap");
+    let o = cuetwin()
+        .args([
+            "run",
+            "scenarios/step_surge.toml",
+            "--plant",
+            "both",
+            "--duration",
+            "3",
+        ])
+        .args(["--fault", "leg_stall:2@1.5", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let i = cuetwin()
+        .arg("inspect")
+        .arg(out.join("run.mcap"))
+        .output()
+        .unwrap();
+    assert!(i.status.success(), "{}", String::from_utf8_lossy(&i.stderr));
+    let text = String::from_utf8_lossy(&i.stdout);
+    let count = |topic: &str| -> u64 {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("| {topic} |")))
+            .unwrap_or_else(|| panic!("{topic} missing: {text}"));
+        line.trim_end_matches(" |")
+            .rsplit("| ")
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let ticks = 301;
+    for topic in [
+        "/cues/vehicle_perceived",
+        "/cues/ideal_perceived",
+        "/cues/twin_perceived",
+        "/dofs/twin",
+        "/dofs/ideal",
+    ] {
+        assert_eq!(count(topic), ticks, "{topic}");
+    }
+    assert!(
+        text.contains("| /tf | foxglove.FrameTransform | json |"),
+        "{text}"
+    );
+    assert!(text.contains("| /events | foxglove.Log | json |"), "{text}");
+    assert!(count("/events") >= 1, "the stall is logged");
+    // twin and ideal each move every link but the static environment, every tick
+    let urdf = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/urdf/ultimate8.urdf"),
+    )
+    .unwrap();
+    let links = urdf.matches("<link name=").count() as u64;
+    let tf = count("/tf");
+    assert!(
+        tf > 2 * (ticks - 1) * (links - 10) && tf <= 2 * ticks * links,
+        "{tf} transforms for {links} links"
+    );
+    assert!(
+        text.contains("scenario.toml") && text.contains("cueing_config.json"),
+        "{text}"
+    );
 }

@@ -22,10 +22,11 @@
 
 pub mod check;
 pub mod fidelity;
+pub mod recording;
 pub mod suite;
 pub mod workspace;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use cueing::{CueingConfig, RunResult};
@@ -62,10 +63,66 @@ pub enum EvalError {
     Twin(#[from] twin::TwinRunError),
     #[error("{0}")]
     Vestibular(String),
+    #[error(transparent)]
+    Record(#[from] record::RecordError),
 }
 
-/// Fidelity and workspace use of a run: `result` on the ideal plant (`twin` = `None`) or on the
-/// twin, with the ideal plant beside it when the twin run recorded it.
+/// The perceived cues of a run and the ideal plant's states: `result` on the ideal plant
+/// (`twin` = `None`: the result's own cue is the ideal plant's) or on the twin, with the ideal
+/// plant beside it when the twin run recorded it.
+pub fn signals(
+    result: &RunResult,
+    twin: Option<&TwinRun>,
+    cfg: &CueingConfig,
+) -> Result<(Signals, Option<Vec<cueing::PlatformState>>), EvalError> {
+    let ts = cfg.horizon[0].step_s;
+    let vehicle: Vec<[f64; 6]> = result.ticks.iter().map(|t| t.vehicle_perceived).collect();
+    let sim: Vec<[f64; 6]> = result.ticks.iter().map(|t| t.sim_perceived).collect();
+    let states = || result.ticks.iter().map(|t| t.platform).collect::<Vec<_>>();
+    Ok(match twin.map(|r| &r.ideal_ticks) {
+        None => (
+            Signals {
+                ts_s: ts,
+                vehicle,
+                ideal: Some(sim),
+                twin: None,
+            },
+            Some(states()),
+        ),
+        Some(None) => (
+            Signals {
+                ts_s: ts,
+                vehicle,
+                ideal: None,
+                twin: Some(sim),
+            },
+            None,
+        ),
+        Some(Some(ticks)) => {
+            let mut per = vestibular::Perception::new(&cfg.vestibular.model(), ts)
+                .map_err(|e| EvalError::Vestibular(e.to_string()))?;
+            let perceived = ticks
+                .iter()
+                .map(|t| {
+                    let c = t.cue;
+                    let (f, w) = per.step([c[0], c[1], c[2]], [c[3], c[4], c[5]]);
+                    [f[0], f[1], f[2], w[0], w[1], w[2]]
+                })
+                .collect();
+            (
+                Signals {
+                    ts_s: ts,
+                    vehicle,
+                    ideal: Some(perceived),
+                    twin: Some(sim),
+                },
+                Some(ticks.iter().map(|t| t.state).collect()),
+            )
+        }
+    })
+}
+
+/// Fidelity and workspace use of a run (see [`signals`] for what is compared).
 pub fn evaluate(
     result: &RunResult,
     twin: Option<&TwinRun>,
@@ -73,71 +130,36 @@ pub fn evaluate(
     mech: &Mechanism,
     thresholds: Thresholds,
 ) -> Result<(Fidelity, Workspace), EvalError> {
-    let ts = cfg.horizon[0].step_s;
-    let vehicle: Vec<[f64; 6]> = result.ticks.iter().map(|t| t.vehicle_perceived).collect();
-    let sim: Vec<[f64; 6]> = result.ticks.iter().map(|t| t.sim_perceived).collect();
-    let states: Vec<_> = result.ticks.iter().map(|t| t.platform).collect();
-    let (ideal, twin_sig, ideal_use, twin_use) = match twin {
-        None => (
-            Some(sim),
-            None,
-            Some(workspace::usage(&states, None, cfg, mech)),
-            None,
-        ),
-        Some(run) => {
-            let actuators: Vec<[f64; 6]> = run
-                .leg_log
-                .iter()
-                .map(|r| std::array::from_fn(|i| r[i] - mech.legs[i].fixed_length_m))
-                .collect();
-            let twin_use = workspace::usage(&states, Some(&actuators), cfg, mech);
-            match &run.ideal_ticks {
-                Some(ticks) => {
-                    let mut per = vestibular::Perception::new(&cfg.vestibular.model(), ts)
-                        .map_err(|e| EvalError::Vestibular(e.to_string()))?;
-                    let perceived = ticks
-                        .iter()
-                        .map(|t| {
-                            let c = t.cue;
-                            let (f, w) = per.step([c[0], c[1], c[2]], [c[3], c[4], c[5]]);
-                            [f[0], f[1], f[2], w[0], w[1], w[2]]
-                        })
-                        .collect();
-                    let ideal_states: Vec<_> = ticks.iter().map(|t| t.state).collect();
-                    (
-                        Some(perceived),
-                        Some(sim),
-                        Some(workspace::usage(&ideal_states, None, cfg, mech)),
-                        Some(twin_use),
-                    )
-                }
-                None => (None, Some(sim), None, Some(twin_use)),
-            }
-        }
-    };
-    let fidelity = Fidelity::of(
-        &Signals {
-            ts_s: ts,
-            vehicle,
-            ideal,
-            twin: twin_sig,
-        },
-        thresholds,
-    );
+    let (signals, ideal_states) = signals(result, twin, cfg)?;
+    let twin_use = twin.map(|run| {
+        let actuators: Vec<[f64; 6]> = run
+            .leg_log
+            .iter()
+            .map(|r| std::array::from_fn(|i| r[i] - mech.legs[i].fixed_length_m))
+            .collect();
+        let states: Vec<_> = result.ticks.iter().map(|t| t.platform).collect();
+        workspace::usage(&states, Some(&actuators), cfg, mech)
+    });
     Ok((
-        fidelity,
+        Fidelity::of(&signals, thresholds),
         Workspace {
-            ideal: ideal_use,
+            ideal: ideal_states.map(|s| workspace::usage(&s, None, cfg, mech)),
             twin: twin_use,
         },
     ))
 }
 
 /// Runs one case on both plants (the twin in the loop, the ideal plant beside it) and judges
-/// it; `duration_s` shortens the scenario. Failures to run become an errored result.
-pub fn run_case(case: &Case, mech: &Mechanism, duration_s: Option<f64>) -> CaseResult {
+/// it; `duration_s` shortens the scenario; with `out`, the case's recording goes to
+/// `out/<case id>/run.mcap`. Failures to run become an errored result.
+pub fn run_case(
+    case: &Case,
+    mech: &Mechanism,
+    duration_s: Option<f64>,
+    out: Option<&Path>,
+) -> CaseResult {
     let start = Instant::now();
-    match run_case_inner(case, mech, duration_s) {
+    match run_case_inner(case, mech, duration_s, out) {
         Ok((failures, outcome)) => {
             CaseResult::judge(case, failures, outcome, start.elapsed().as_secs_f64())
         }
@@ -149,6 +171,7 @@ fn run_case_inner(
     case: &Case,
     mech: &Mechanism,
     duration_s: Option<f64>,
+    out: Option<&Path>,
 ) -> Result<(Vec<Failure>, Outcome), EvalError> {
     let scen = scenario::Scenario::load(&case.file)?;
     let cfg = CueingConfig::from_table(&case.cueing)?;
@@ -171,6 +194,23 @@ fn run_case_inner(
     let (result, run) = twin::run_closed_loop(&trace, &cfg, mech, &faults, true, &mut |_, _| {})?;
     let (fidelity, workspace) =
         evaluate(&result, Some(&run), &cfg, mech, case.criteria.thresholds)?;
+    if let Some(dir) = out {
+        let (signals, ideal_states) = signals(&result, Some(&run), &cfg)?;
+        recording::record_run(
+            &dir.join(&case.id).join("run.mcap"),
+            &recording::RunRecording {
+                scenario: &case.id,
+                scenario_file: &case.file,
+                plant: "twin",
+                cfg: &cfg,
+                result: &result,
+                twin: Some(&run),
+                signals: &signals,
+                ideal_states: ideal_states.as_deref(),
+                mech,
+            },
+        )?;
+    }
     let summary = result.summary();
     let outcome = Outcome {
         collisions: run.collisions,

@@ -1,6 +1,8 @@
 //! Inverse and forward kinematics, the leg Jacobian, and reachability.
 
-use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
+use nalgebra::{
+    Isometry3, Matrix3, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::model::Mechanism;
@@ -235,6 +237,71 @@ impl Mechanism {
     }
 
     /// Every violated limit of an 8-DOF pose (empty when reachable).
+    /// World pose (base frame of the URDF's root, x forward, y left, z up) of every URDF link
+    /// at an 8-DOF pose, by walking the joint tree: rails and the platform's floating joint
+    /// from the pose, each leg's U-joint angles and actuator from its inverse kinematics.
+    /// Loop-closing joints are not walked (they close, they do not place). Parents come first.
+    pub fn link_poses(&self, pose: &Pose8) -> Vec<(String, Isometry3<f64>)> {
+        let legs = self.inverse(&pose.hexapod);
+        let mut value = std::collections::HashMap::new();
+        value.insert("rail_x".to_string(), pose.rail_x);
+        value.insert("rail_y".to_string(), pose.rail_y);
+        for (i, leg) in self.legs.iter().enumerate() {
+            let u = leg.ujoint_frame.inverse() * legs.directions[i];
+            value.insert(format!("{}_ujoint_x", leg.name), (-u.y).atan2(u.z));
+            value.insert(
+                format!("{}_ujoint_y", leg.name),
+                u.x.clamp(-1.0, 1.0).asin(),
+            );
+            value.insert(format!("{}_actuator", leg.name), legs.actuator_m[i]);
+        }
+        let root = self
+            .robot
+            .links
+            .iter()
+            .find(|l| !self.robot.joints.iter().any(|j| j.child.link == l.name));
+        let mut out: Vec<(String, Isometry3<f64>)> = root
+            .map(|l| (l.name.clone(), Isometry3::identity()))
+            .into_iter()
+            .collect();
+        let mut k = 0;
+        while k < out.len() {
+            let (parent, at) = out[k].clone();
+            for j in self.robot.joints.iter().filter(|j| j.parent.link == parent) {
+                let o = &j.origin;
+                let origin = Isometry3::from_parts(
+                    Translation3::new(o.xyz[0], o.xyz[1], o.xyz[2]),
+                    UnitQuaternion::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]),
+                );
+                let axis = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
+                let q = value.get(&j.name).copied().unwrap_or(0.0);
+                let motion = match j.joint_type {
+                    urdf_rs::JointType::Prismatic => Isometry3::from_parts(
+                        Translation3::from(axis * q),
+                        UnitQuaternion::identity(),
+                    ),
+                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                        Isometry3::from_parts(
+                            Translation3::identity(),
+                            UnitQuaternion::from_scaled_axis(axis * q),
+                        )
+                    }
+                    urdf_rs::JointType::Floating => {
+                        let h = &pose.hexapod;
+                        Isometry3::from_parts(
+                            Translation3::new(h.x, h.y, h.z),
+                            UnitQuaternion::from_rotation_matrix(&h.rotation()),
+                        )
+                    }
+                    _ => Isometry3::identity(),
+                };
+                out.push((j.child.link.clone(), at * origin * motion));
+            }
+            k += 1;
+        }
+        out
+    }
+
     pub fn violations(&self, pose: &Pose8) -> Vec<Violation> {
         let mut out = Vec::new();
         let legs = self.inverse(&pose.hexapod);

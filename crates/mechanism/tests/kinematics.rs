@@ -374,3 +374,41 @@ fn leg_speed_and_force_limits_allow_table_i_motion_with_the_cabin_mass() {
         }
     }
 }
+
+#[test]
+fn link_poses_close_every_leg_loop_and_place_the_head() {
+    // The tree walk places each upper leg from its U-joint angles and stroke; its spherical
+    // anchor must land on the platform's (the loop closes) at any reachable pose.
+    let m = mech();
+    let poses = [
+        Pose8::default(),
+        Pose8 {
+            rail_x: 1.2,
+            rail_y: -0.7,
+            hexapod: Pose6 {
+                x: 0.1,
+                y: -0.08,
+                z: 0.05,
+                roll: 0.1,
+                pitch: -0.12,
+                yaw: 0.2,
+            },
+        },
+    ];
+    for pose in poses {
+        let links: std::collections::HashMap<_, _> = m.link_poses(&pose).into_iter().collect();
+        assert_eq!(links.len(), m.robot.links.len(), "every link placed once");
+        for lp in &m.loops {
+            let a = links[&lp.parent_link] * nalgebra::Point3::from(lp.parent_xyz_m);
+            let b = links[&lp.child_link] * nalgebra::Point3::from(lp.child_xyz_m);
+            assert!((a - b).norm() < 1e-9, "{}: gap {}", lp.name, (a - b).norm());
+        }
+        let base = links["hexapod_base"].translation.vector;
+        let h = pose.hexapod;
+        let head = base
+            + m.platform_neutral_m
+            + nalgebra::Vector3::new(h.x, h.y, h.z)
+            + h.rotation() * m.head_in_platform_m;
+        assert!((links["head"].translation.vector - head).norm() < 1e-12);
+    }
+}

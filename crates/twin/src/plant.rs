@@ -24,6 +24,8 @@ pub struct TwinPlant {
     pub max_tracking_error_m: f64,
     /// Per tick: the six leg lengths (m) then the six actuator forces (N).
     pub leg_log: Vec<[f64; 12]>,
+    /// Per tick, the world pose of every link (in the order of `Twin::link_poses`).
+    pub link_log: Vec<Vec<nalgebra::Isometry3<f64>>>,
     /// Twin time at which the run started (after settling), s.
     start_s: f64,
 }
@@ -49,6 +51,7 @@ impl TwinPlant {
             max_loop_gap_m: last.loop_gap_m,
             max_tracking_error_m: 0.0,
             leg_log: Vec::new(),
+            link_log: Vec::new(),
             start_s,
             last,
             last_cmd: [0.0; 8],
@@ -138,6 +141,8 @@ impl Plant for TwinPlant {
         row[..6].copy_from_slice(&m.leg_lengths_m);
         row[6..].copy_from_slice(&forces[2..8]);
         self.leg_log.push(row);
+        self.link_log
+            .push(self.twin.link_poses().into_iter().map(|(_, p)| p).collect());
         let f = m.head_specific_force_mps2;
         let w = m.head_angular_velocity_radps;
         self.last = m;

@@ -101,6 +101,11 @@ pub struct TwinRun {
     /// Per tick: the six leg lengths (m) then the six actuator forces (N).
     #[serde(skip)]
     pub leg_log: Vec<[f64; 12]>,
+    /// Link names, and per tick every link's world pose (the twin's bodies).
+    #[serde(skip)]
+    pub link_names: Vec<String>,
+    #[serde(skip)]
+    pub link_log: Vec<Vec<nalgebra::Isometry3<f64>>>,
     /// `both`: the ideal plant's state and cue per tick, on the twin run's commands.
     #[serde(skip)]
     pub ideal_ticks: Option<Vec<PlantTick>>,
@@ -171,6 +176,14 @@ pub fn run_closed_loop(
         realtime_factor: result.ticks.len() as f64 * trace.ts_s / wall.max(1e-9),
         events,
         leg_log: std::mem::take(&mut plant.twin.leg_log),
+        link_names: plant
+            .twin
+            .twin
+            .link_poses()
+            .into_iter()
+            .map(|(n, _)| n)
+            .collect(),
+        link_log: std::mem::take(&mut plant.twin.link_log),
         ideal_ticks: both.then_some(plant.ideal_ticks),
     };
     Ok((result, run))

@@ -140,6 +140,8 @@ pub struct Twin {
     pub timing: TwinTiming,
     /// Link name of each collider (indexed by its user data).
     collider_links: Vec<String>,
+    /// Every URDF link: the body it rides on and its origin in that body's frame.
+    links: Vec<(String, RigidBodyHandle, Vector3<f64>)>,
     faults: Vec<(Fault, f64)>,
     /// Set by the setpoint generator while it holds a command other than the MCA's (the
     /// largest difference, m/s² or rad/s²).
@@ -419,6 +421,10 @@ impl Twin {
                 placement.push((format!("leg{}_{part}", i + 1), *h, Vector3::zeros()));
             }
         }
+        let (head_o, _) = joint_origin(&m, "head_mount");
+        let mut links = placement.clone();
+        links.push(("head".into(), platform, head_o));
+        links.push(("world".into(), ground, Vector3::zeros()));
         let mut collider_links = Vec::new();
         for (link_name, body, offset) in &placement {
             let Some(link) = m.robot.links.iter().find(|l| &l.name == link_name) else {
@@ -475,12 +481,33 @@ impl Twin {
             monitor: Monitor::default(),
             timing: TwinTiming::default(),
             collider_links,
+            links,
             faults: Vec::new(),
             stale_command: None,
             head_velocity: Vector3::zeros(),
             head_specific_force: Vector3::new(0.0, 0.0, G_MPS2),
         };
         Ok(twin)
+    }
+
+    /// World pose of every URDF link, from the bodies as simulated (leg links included, so a
+    /// recording shows the legs as they bend and stretch).
+    pub fn link_poses(&self) -> Vec<(String, nalgebra::Isometry3<f64>)> {
+        self.links
+            .iter()
+            .map(|(name, body, offset)| {
+                let b = &self.world.bodies[*body];
+                let r = nrot(b.rotation());
+                let t = nv(b.translation()) + r * offset;
+                (
+                    name.clone(),
+                    nalgebra::Isometry3::from_parts(
+                        t.into(),
+                        UnitQuaternion::from_rotation_matrix(&r),
+                    ),
+                )
+            })
+            .collect()
     }
 
     pub fn time_s(&self) -> f64 {

@@ -404,3 +404,32 @@ fn a_carriage_overrunning_into_a_misplaced_end_stop_raises_a_collision_event() {
     let x = t.measure().pose.rail_x;
     assert!(x < 2.36 && x > 2.3, "rail_x = {x}");
 }
+
+#[test]
+fn simulated_link_frames_match_the_urdf_kinematics() {
+    // Bodies sit in the URDF's link frames: after settling at a pose, every link's simulated
+    // pose equals the mechanism's tree walk at the measured pose, to the servos' sag.
+    let mut t = twin();
+    let pose = Pose8 {
+        rail_x: 0.4,
+        rail_y: -0.3,
+        hexapod: Pose6 {
+            x: 0.05,
+            z: 0.04,
+            pitch: 0.08,
+            yaw: -0.1,
+            ..Pose6::default()
+        },
+    };
+    let m = hold(&mut t, &pose, 3.0);
+    let kin: std::collections::HashMap<_, _> =
+        t.mechanism.link_poses(&m.pose).into_iter().collect();
+    let sim = t.link_poses();
+    assert_eq!(sim.len(), kin.len(), "every link placed");
+    for (name, p) in sim {
+        let k = kin[&name];
+        let dt = (p.translation.vector - k.translation.vector).norm();
+        let dr = p.rotation.angle_to(&k.rotation);
+        assert!(dt < 1e-3 && dr < 1e-3, "{name}: {dt} m, {dr} rad");
+    }
+}
