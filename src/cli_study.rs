@@ -106,6 +106,13 @@ pub struct BenchArgs {
     /// The mechanism for --plant twin.
     #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
     urdf: PathBuf,
+    /// Instead of timing the MCA: frames per second of render + H.264 encode at 1280x720 (a
+    /// recorded twin run of --scenario, ghost, HUD and strip charts on).
+    #[arg(long)]
+    render: bool,
+    /// With --render: frames to render.
+    #[arg(long, default_value_t = 150)]
+    frames: usize,
     #[command(flatten)]
     tuning: Tuning,
 }
@@ -310,6 +317,9 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
     }
     if let Some(dir) = &args.export_qps {
         return export_qps(&args, dir);
+    }
+    if args.render {
+        return crate::cli_render::bench_render(&args.scenario, args.frames, &args.urdf, args.json);
     }
     match args.plant.as_str() {
         "ideal" => {}

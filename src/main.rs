@@ -1,6 +1,7 @@
 //! `cuetwin`: the command line. Parsing and wiring only; the work lives in the crates.
 
 mod cli_mechanism;
+mod cli_render;
 mod cli_study;
 mod cli_twin;
 
@@ -49,6 +50,9 @@ enum Command {
         /// command_freeze or rail_brake:x|y (repeatable).
         #[arg(long = "fault", value_name = "KIND@TIME")]
         faults: Vec<String>,
+        /// Render the finished run too (DIR/review.mp4, iso camera, 30 fps, 1280x720).
+        #[arg(long)]
+        render: bool,
     },
     /// Reproduce the paper's studies.
     Study {
@@ -63,6 +67,9 @@ enum Command {
     /// Safety suite: every scenario (and variant) on both plants against its [check] criteria;
     /// exits 0 only when all pass. `check merge` joins shard results.
     Check(cli_twin::CheckArgs),
+    /// Render a finished run: PNG frames and/or an H.264 MP4 review video (needs the `render`
+    /// feature, on by default).
+    Render(cli_render::RenderArgs),
     /// A recording's channels, schemas, message counts and time range, read back and validated.
     Inspect {
         /// A run.mcap written by `run` or `check`.
@@ -238,11 +245,24 @@ fn main() {
             urdf,
             plant,
             faults,
-        } => cmd_run(&scenario, &tuning, &out, &urdf, check_reach, plant, &faults),
+            render,
+        } => cmd_run(&scenario, &tuning, &out, &urdf, check_reach, plant, &faults).and_then(|_| {
+            if render {
+                let opts = cli_render::RenderOpts {
+                    urdf: urdf.clone(),
+                    ghost: plant == PlantArg::Both,
+                    ..Default::default()
+                };
+                cli_render::render_dir(&out, &opts)
+            } else {
+                Ok(())
+            }
+        }),
         Command::Study { study } => cli_study::run_study(study),
         Command::Bench(args) => cli_study::run_bench(args),
         Command::Mechanism(args) => cli_mechanism::run(args),
         Command::Inspect { file } => cmd_inspect(&file),
+        Command::Render(args) => cli_render::render_dir(&args.dir, &args.opts),
         Command::Check(args) => match cli_twin::run_check(args) {
             Ok(true) => Ok(()),
             Ok(false) => std::process::exit(1),

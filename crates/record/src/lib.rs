@@ -398,3 +398,105 @@ pub fn inspect(path: &Path) -> Result<Inspection, RecordError> {
             .collect(),
     })
 }
+
+/// A recording read back for playback: link poses per tick (transforms carried forward, so a
+/// static link recorded once is present at every tick) and the JSON messages of every topic.
+#[derive(Debug, Clone, Default)]
+pub struct Playback {
+    /// Tick times, s (the times of the `/tf` messages).
+    pub times_s: Vec<f64>,
+    /// Frame names (`child_frame_id`), indexing `poses`.
+    pub frames: Vec<String>,
+    /// Per tick, the pose of every frame seen so far (`None` before its first transform).
+    pub poses: Vec<Vec<Option<Isometry3<f64>>>>,
+    /// Per topic other than `/tf`, (time s, message).
+    pub topics: BTreeMap<String, Vec<(f64, Value)>>,
+}
+
+impl Playback {
+    pub fn read(path: &Path) -> Result<Self, RecordError> {
+        let buf = std::fs::read(path).map_err(|e| RecordError::Io {
+            path: path.to_path_buf(),
+            problem: e.to_string(),
+            fix: "render a run folder written by `cuetwin run` or `cuetwin check` (it holds run.mcap)".into(),
+        })?;
+        let invalid = |problem: String| RecordError::Invalid {
+            path: path.to_path_buf(),
+            problem,
+        };
+        let mut p = Playback::default();
+        let mut index: HashMap<String, usize> = HashMap::new();
+        let mut current: Vec<Option<Isometry3<f64>>> = Vec::new();
+        let mut t_now: Option<u64> = None;
+        for m in mcap::MessageStream::new(&buf).map_err(|e| invalid(e.to_string()))? {
+            let m = m.map_err(|e| invalid(e.to_string()))?;
+            let v: Value = serde_json::from_slice(&m.data).map_err(|e| invalid(e.to_string()))?;
+            let t = m.log_time as f64 * 1e-9;
+            if m.channel.topic != "/tf" {
+                p.topics
+                    .entry(m.channel.topic.clone())
+                    .or_default()
+                    .push((t, v));
+                continue;
+            }
+            if t_now != Some(m.log_time) {
+                if t_now.is_some() {
+                    p.poses.push(current.clone());
+                }
+                t_now = Some(m.log_time);
+                p.times_s.push(t);
+            }
+            let name = v["child_frame_id"].as_str().unwrap_or_default().to_string();
+            let k = *index.entry(name.clone()).or_insert_with(|| {
+                p.frames.push(name);
+                current.push(None);
+                p.frames.len() - 1
+            });
+            let f = |a: &Value, k: &str| a[k].as_f64().unwrap_or(0.0);
+            let (tr, q) = (&v["translation"], &v["rotation"]);
+            current[k] = Some(Isometry3::from_parts(
+                nalgebra::Translation3::new(f(tr, "x"), f(tr, "y"), f(tr, "z")),
+                nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                    f(q, "w"),
+                    f(q, "x"),
+                    f(q, "y"),
+                    f(q, "z"),
+                )),
+            ));
+        }
+        if t_now.is_some() {
+            p.poses.push(current);
+        }
+        for row in &mut p.poses {
+            row.resize(p.frames.len(), None);
+        }
+        Ok(p)
+    }
+
+    /// The frames at tick `k` whose names start with `prefix` (prefix removed); an empty
+    /// prefix gives the unprefixed frames only.
+    pub fn frames_at(&self, k: usize, prefix: &str) -> HashMap<String, Isometry3<f64>> {
+        let Some(row) = self.poses.get(k) else {
+            return HashMap::new();
+        };
+        self.frames
+            .iter()
+            .zip(row)
+            .filter_map(|(n, p)| {
+                let name = n.strip_prefix(prefix)?;
+                // without a prefix, only unprefixed frames (not `ideal/…`)
+                let keep = !prefix.is_empty() || !name.contains('/');
+                keep.then_some((name.to_string(), (*p)?))
+            })
+            .collect()
+    }
+
+    /// A number series of `topic` at JSON `field` (e.g. `/cues/twin_perceived`, `fx`).
+    pub fn series(&self, topic: &str, field: &str) -> Option<Vec<f64>> {
+        self.topics.get(topic).map(|v| {
+            v.iter()
+                .map(|(_, m)| m[field].as_f64().unwrap_or(f64::NAN))
+                .collect()
+        })
+    }
+}

@@ -1,0 +1,687 @@
+//! The wgpu renderer: shadow pass from the key light, MSAA 4× main pass (opaque, ground grid,
+//! translucent ghost), resolve to sRGB, read back.
+
+use std::collections::HashMap;
+
+use bytemuck::{Pod, Zeroable};
+use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector3};
+
+use crate::camera::Camera;
+use crate::scene::{mesh, Shape};
+use crate::RenderError;
+
+const COLOR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+const SHADOW_SIZE: u32 = 2048;
+const SHAPES: [Shape; 3] = [Shape::Box, Shape::Cylinder, Shape::Sphere];
+
+/// The adapter a renderer runs on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AdapterSummary {
+    pub name: String,
+    pub backend: String,
+    pub device_type: String,
+    pub driver: String,
+}
+
+impl std::fmt::Display for AdapterSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} ({}, {}, {})",
+            self.name, self.backend, self.device_type, self.driver
+        )
+    }
+}
+
+/// One drawn instance of a unit mesh.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct Instance {
+    model: [[f32; 4]; 4],
+    normal: [[f32; 4]; 3],
+    color: [f32; 4],
+}
+
+impl Instance {
+    pub fn new(model: &Matrix4<f32>, normal: &Matrix3<f32>, color: [f32; 4]) -> Self {
+        let c = |j: usize| [normal[(0, j)], normal[(1, j)], normal[(2, j)], 0.0];
+        Self {
+            model: std::array::from_fn(|j| {
+                [model[(0, j)], model[(1, j)], model[(2, j)], model[(3, j)]]
+            }),
+            normal: [c(0), c(1), c(2)],
+            color,
+        }
+    }
+}
+
+/// What one frame draws.
+#[derive(Debug, Clone, Default)]
+pub struct DrawList {
+    pub opaque: Vec<(Shape, Instance)>,
+    /// Drawn translucent after the opaque pass (no depth writes).
+    pub ghost: Vec<(Shape, Instance)>,
+    /// Ground grid height, m; `None` draws no ground.
+    pub ground_z_m: Option<f64>,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Globals {
+    view_proj: [f32; 16],
+    light_vp: [f32; 16],
+    light_dir: [f32; 4],
+    eye: [f32; 4],
+    ground: [f32; 4],
+}
+
+struct GpuMesh {
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    count: u32,
+}
+
+/// An RGBA8 (sRGB) image.
+pub type Frame = image::RgbaImage;
+
+/// A headless renderer of a fixed size.
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pub adapter: AdapterSummary,
+    pub width: u32,
+    pub height: u32,
+    /// Samples per pixel: 4 (MSAA 4×, the default) or 1.
+    pub samples: u32,
+    meshes: HashMap<Shape, GpuMesh>,
+    opaque: wgpu::RenderPipeline,
+    ghost: wgpu::RenderPipeline,
+    ground: wgpu::RenderPipeline,
+    shadow: wgpu::RenderPipeline,
+    globals: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+    shadow_bind: wgpu::BindGroup,
+    shadow_view: wgpu::TextureView,
+    msaa_view: wgpu::TextureView,
+    depth_view: wgpu::TextureView,
+    resolve: wgpu::Texture,
+    resolve_view: wgpu::TextureView,
+    readback: wgpu::Buffer,
+    padded_row: u32,
+}
+
+fn instance_layout() -> wgpu::VertexBufferLayout<'static> {
+    const ATTRS: [wgpu::VertexAttribute; 8] = wgpu::vertex_attr_array![
+        2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4,
+        6 => Float32x4, 7 => Float32x4, 8 => Float32x4, 9 => Float32x4
+    ];
+    wgpu::VertexBufferLayout {
+        array_stride: std::mem::size_of::<Instance>() as u64,
+        step_mode: wgpu::VertexStepMode::Instance,
+        attributes: &ATTRS,
+    }
+}
+
+fn vertex_layout() -> wgpu::VertexBufferLayout<'static> {
+    const ATTRS: [wgpu::VertexAttribute; 2] =
+        wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
+    wgpu::VertexBufferLayout {
+        array_stride: 24,
+        step_mode: wgpu::VertexStepMode::Vertex,
+        attributes: &ATTRS,
+    }
+}
+
+impl Renderer {
+    /// A renderer with MSAA 4× on the first adapter found: Vulkan first (lavapipe on CPU
+    /// machines), GL as the fallback.
+    pub fn new(width: u32, height: u32) -> Result<Self, RenderError> {
+        Self::with_samples(width, height, 4)
+    }
+
+    /// `samples` per pixel, 4 or 1 (measured on 2 lavapipe cores at 1280×720: MSAA 4× costs
+    /// 33 ms of a 57 ms frame).
+    pub fn with_samples(width: u32, height: u32, samples: u32) -> Result<Self, RenderError> {
+        if samples != 1 && samples != 4 {
+            return Err(RenderError::Size(format!(
+                "{samples} samples: fix: use 4 (MSAA 4×) or 1"
+            )));
+        }
+        if width == 0 || height == 0 || width > 8192 || height > 8192 {
+            return Err(RenderError::Size(format!(
+                "{width}x{height}: fix: give a size between 1x1 and 8192x8192, e.g. 1280x720"
+            )));
+        }
+        let mut last_err = String::new();
+        for backends in [wgpu::Backends::VULKAN, wgpu::Backends::GL] {
+            let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+                backends,
+                ..wgpu::InstanceDescriptor::new_without_display_handle()
+            });
+            match pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: false,
+                compatible_surface: None,
+                ..Default::default()
+            })) {
+                Ok(adapter) => return Self::on(adapter, width, height, samples),
+                Err(e) => last_err = format!("{backends:?}: {e}"),
+            }
+        }
+        Err(RenderError::NoAdapter(last_err))
+    }
+
+    fn on(
+        adapter: wgpu::Adapter,
+        width: u32,
+        height: u32,
+        samples: u32,
+    ) -> Result<Self, RenderError> {
+        let info = adapter.get_info();
+        let adapter_summary = AdapterSummary {
+            name: info.name.clone(),
+            backend: format!("{:?}", info.backend),
+            device_type: format!("{:?}", info.device_type),
+            driver: format!("{} {}", info.driver, info.driver_info)
+                .trim()
+                .to_string(),
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("cuetwin"),
+            required_features: wgpu::Features::empty(),
+            required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::NoAdapter(format!("{adapter_summary}: {e}")))?;
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("cuetwin shader"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("shader.wgsl").into()),
+        });
+        let mut meshes = HashMap::new();
+        for shape in SHAPES {
+            let (p, n, idx) = mesh(shape);
+            let verts: Vec<[f32; 6]> = p
+                .iter()
+                .zip(&n)
+                .map(|(a, b)| [a[0], a[1], a[2], b[0], b[1], b[2]])
+                .collect();
+            let vertices = wgpu::util::DeviceExt::create_buffer_init(
+                &device,
+                &wgpu::util::BufferInitDescriptor {
+                    label: None,
+                    contents: bytemuck::cast_slice(&verts),
+                    usage: wgpu::BufferUsages::VERTEX,
+                },
+            );
+            let indices = wgpu::util::DeviceExt::create_buffer_init(
+                &device,
+                &wgpu::util::BufferInitDescriptor {
+                    label: None,
+                    contents: bytemuck::cast_slice(&idx),
+                    usage: wgpu::BufferUsages::INDEX,
+                },
+            );
+            meshes.insert(
+                shape,
+                GpuMesh {
+                    vertices,
+                    indices,
+                    count: idx.len() as u32,
+                },
+            );
+        }
+        let globals = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("globals"),
+            size: std::mem::size_of::<Globals>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let tex = |label, w, h, format, samples, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let att = wgpu::TextureUsages::RENDER_ATTACHMENT;
+        let shadow_tex = tex(
+            "shadow",
+            SHADOW_SIZE,
+            SHADOW_SIZE,
+            DEPTH,
+            1,
+            att | wgpu::TextureUsages::TEXTURE_BINDING,
+        );
+        let shadow_view = shadow_tex.create_view(&Default::default());
+        let msaa = tex("msaa", width, height, COLOR, samples, att);
+        let depth = tex("depth", width, height, DEPTH, samples, att);
+        let resolve = tex(
+            "resolve",
+            width,
+            height,
+            COLOR,
+            1,
+            att | wgpu::TextureUsages::COPY_SRC,
+        );
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("shadow"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            compare: Some(wgpu::CompareFunction::LessEqual),
+            ..Default::default()
+        });
+        let uniform_entry = wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("main"),
+            entries: &[
+                uniform_entry,
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Depth,
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                    count: None,
+                },
+            ],
+        });
+        let shadow_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("shadow"),
+            entries: &[uniform_entry],
+        });
+        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("main"),
+            layout: &layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: globals.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&shadow_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&sampler),
+                },
+            ],
+        });
+        let shadow_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("shadow"),
+            layout: &shadow_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: globals.as_entire_binding(),
+            }],
+        });
+        let main_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("main"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let shadow_pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("shadow"),
+            bind_group_layouts: &[Some(&shadow_layout)],
+            immediate_size: 0,
+        });
+        let buffers = [Some(vertex_layout()), Some(instance_layout())];
+        let depth_state = |write: bool| wgpu::DepthStencilState {
+            format: DEPTH,
+            depth_write_enabled: Some(write),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: Default::default(),
+            bias: Default::default(),
+        };
+        let pipeline = |label: &str,
+                        vs: &str,
+                        fs: &str,
+                        with_buffers: bool,
+                        blend: Option<wgpu::BlendState>,
+                        write: bool| {
+            let targets = [Some(wgpu::ColorTargetState {
+                format: COLOR,
+                blend,
+                write_mask: wgpu::ColorWrites::ALL,
+            })];
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&main_layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some(vs),
+                    compilation_options: Default::default(),
+                    buffers: if with_buffers { &buffers } else { &[] },
+                },
+                primitive: wgpu::PrimitiveState {
+                    cull_mode: None,
+                    ..Default::default()
+                },
+                depth_stencil: Some(depth_state(write)),
+                multisample: wgpu::MultisampleState {
+                    count: samples,
+                    ..Default::default()
+                },
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &targets,
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let opaque = pipeline("opaque", "vs_main", "fs_main", true, None, true);
+        let ghost = pipeline(
+            "ghost",
+            "vs_main",
+            "fs_main",
+            true,
+            Some(wgpu::BlendState::ALPHA_BLENDING),
+            false,
+        );
+        let ground = pipeline("ground", "vs_ground", "fs_ground", false, None, true);
+        let shadow = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("shadow"),
+            layout: Some(&shadow_pl),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_shadow"),
+                compilation_options: Default::default(),
+                buffers: &buffers,
+            },
+            primitive: wgpu::PrimitiveState {
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                bias: wgpu::DepthBiasState {
+                    constant: 2,
+                    slope_scale: 2.0,
+                    clamp: 0.0,
+                },
+                ..depth_state(true)
+            }),
+            multisample: Default::default(),
+            fragment: None,
+            multiview_mask: None,
+            cache: None,
+        });
+        let padded_row = (width * 4).div_ceil(256) * 256;
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: padded_row as u64 * height as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        Ok(Self {
+            adapter: adapter_summary,
+            width,
+            height,
+            samples,
+            meshes,
+            opaque,
+            ghost,
+            ground,
+            shadow,
+            globals,
+            bind,
+            shadow_bind,
+            shadow_view,
+            msaa_view: msaa.create_view(&Default::default()),
+            depth_view: depth.create_view(&Default::default()),
+            resolve_view: resolve.create_view(&Default::default()),
+            resolve,
+            readback,
+            padded_row,
+            device,
+            queue,
+        })
+    }
+
+    fn instances(
+        &self,
+        list: &[(Shape, Instance)],
+    ) -> Option<(wgpu::Buffer, Vec<(Shape, u32, u32)>)> {
+        if list.is_empty() {
+            return None;
+        }
+        let mut sorted: Vec<Instance> = Vec::with_capacity(list.len());
+        let mut ranges = Vec::new();
+        for shape in SHAPES {
+            let start = sorted.len() as u32;
+            sorted.extend(list.iter().filter(|(s, _)| *s == shape).map(|(_, i)| *i));
+            let end = sorted.len() as u32;
+            if end > start {
+                ranges.push((shape, start, end));
+            }
+        }
+        let buf = wgpu::util::DeviceExt::create_buffer_init(
+            &self.device,
+            &wgpu::util::BufferInitDescriptor {
+                label: Some("instances"),
+                contents: bytemuck::cast_slice(&sorted),
+                usage: wgpu::BufferUsages::VERTEX,
+            },
+        );
+        Some((buf, ranges))
+    }
+
+    /// Renders one frame and reads it back.
+    pub fn render(&mut self, camera: &Camera, draw: &DrawList) -> Result<Frame, RenderError> {
+        let (w, h) = (self.width, self.height);
+        let vp = camera.projection(w as f64 / h as f64) * camera.view();
+        // key light from the front left, above; an orthographic frustum around the machine
+        let light_dir = Vector3::new(-0.45, 0.35, -1.0).normalize();
+        let centre = Point3::new(0.0, 0.0, 1.0);
+        let light_eye = centre - light_dir * 15.0;
+        let light_view = Isometry3::look_at_rh(&light_eye, &centre, &Vector3::x()).to_homogeneous();
+        let r = 9.0;
+        let (n, f) = (0.1, 40.0);
+        let ortho = Matrix4::new(
+            1.0 / r,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            1.0 / r,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            -1.0 / (f - n),
+            -n / (f - n),
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+        );
+        let light_vp = ortho * light_view;
+        let mut g = Globals {
+            view_proj: [0.0; 16],
+            light_vp: [0.0; 16],
+            light_dir: [
+                light_dir.x as f32,
+                light_dir.y as f32,
+                light_dir.z as f32,
+                0.0,
+            ],
+            eye: [
+                camera.eye.x as f32,
+                camera.eye.y as f32,
+                camera.eye.z as f32,
+                1.0,
+            ],
+            ground: [draw.ground_z_m.unwrap_or(0.0) as f32, 1.0, 0.0, 0.0],
+        };
+        g.view_proj.copy_from_slice(vp.cast::<f32>().as_slice());
+        g.light_vp
+            .copy_from_slice(light_vp.cast::<f32>().as_slice());
+        self.queue
+            .write_buffer(&self.globals, 0, bytemuck::bytes_of(&g));
+        let opaque = self.instances(&draw.opaque);
+        let ghost = self.instances(&draw.ghost);
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("shadow"),
+                color_attachments: &[],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.shadow_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            if let Some((buf, ranges)) = &opaque {
+                pass.set_pipeline(&self.shadow);
+                pass.set_bind_group(0, &self.shadow_bind, &[]);
+                pass.set_vertex_buffer(1, buf.slice(..));
+                for (shape, a, b) in ranges {
+                    let m = &self.meshes[shape];
+                    pass.set_vertex_buffer(0, m.vertices.slice(..));
+                    pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
+                    pass.draw_indexed(0..m.count, 0, *a..*b);
+                }
+            }
+        }
+        {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("main"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: if self.samples > 1 {
+                        &self.msaa_view
+                    } else {
+                        &self.resolve_view
+                    },
+                    depth_slice: None,
+                    resolve_target: (self.samples > 1).then_some(&self.resolve_view),
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: 0.55,
+                            g: 0.62,
+                            b: 0.70,
+                            a: 1.0,
+                        }),
+                        store: if self.samples > 1 {
+                            wgpu::StoreOp::Discard
+                        } else {
+                            wgpu::StoreOp::Store
+                        },
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, &self.bind, &[]);
+            let draw_list =
+                |pass: &mut wgpu::RenderPass<'_>,
+                 pipe: &wgpu::RenderPipeline,
+                 inst: &Option<(wgpu::Buffer, Vec<(Shape, u32, u32)>)>| {
+                    if let Some((buf, ranges)) = inst {
+                        pass.set_pipeline(pipe);
+                        pass.set_vertex_buffer(1, buf.slice(..));
+                        for (shape, a, b) in ranges {
+                            let m = &self.meshes[shape];
+                            pass.set_vertex_buffer(0, m.vertices.slice(..));
+                            pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
+                            pass.draw_indexed(0..m.count, 0, *a..*b);
+                        }
+                    }
+                };
+            draw_list(&mut pass, &self.opaque, &opaque);
+            if draw.ground_z_m.is_some() {
+                pass.set_pipeline(&self.ground);
+                pass.draw(0..6, 0..1);
+            }
+            draw_list(&mut pass, &self.ghost, &ghost);
+        }
+        enc.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.resolve,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.padded_row),
+                    rows_per_image: Some(h),
+                },
+            },
+            wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.queue.submit([enc.finish()]);
+        let slice = self.readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| RenderError::Gpu(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| RenderError::Gpu(e.to_string()))?
+            .map_err(|e| RenderError::Gpu(e.to_string()))?;
+        let mut pixels = Vec::with_capacity((w * h * 4) as usize);
+        {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| RenderError::Gpu(e.to_string()))?;
+            for row in 0..h as usize {
+                let start = row * self.padded_row as usize;
+                pixels.extend_from_slice(&data[start..start + (w * 4) as usize]);
+            }
+        }
+        self.readback.unmap();
+        Frame::from_raw(w, h, pixels).ok_or_else(|| RenderError::Gpu("readback size".into()))
+    }
+}

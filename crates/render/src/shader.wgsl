@@ -1,0 +1,115 @@
+struct Globals {
+    view_proj: mat4x4<f32>,
+    light_vp: mat4x4<f32>,
+    // direction the key light travels, world frame
+    light_dir: vec4<f32>,
+    eye: vec4<f32>,
+    // x: ground height (m); y: 1 to draw the grid
+    ground: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> g: Globals;
+@group(0) @binding(1) var shadow_map: texture_depth_2d;
+@group(0) @binding(2) var shadow_sampler: sampler_comparison;
+
+struct VIn {
+    @location(0) pos: vec3<f32>,
+    @location(1) nrm: vec3<f32>,
+    @location(2) m0: vec4<f32>,
+    @location(3) m1: vec4<f32>,
+    @location(4) m2: vec4<f32>,
+    @location(5) m3: vec4<f32>,
+    @location(6) n0: vec4<f32>,
+    @location(7) n1: vec4<f32>,
+    @location(8) n2: vec4<f32>,
+    @location(9) color: vec4<f32>,
+};
+
+struct VOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+    @location(1) nrm: vec3<f32>,
+    @location(2) color: vec4<f32>,
+};
+
+fn world_of(v: VIn) -> vec4<f32> {
+    let m = mat4x4<f32>(v.m0, v.m1, v.m2, v.m3);
+    return m * vec4<f32>(v.pos, 1.0);
+}
+
+@vertex
+fn vs_main(v: VIn) -> VOut {
+    let world = world_of(v);
+    let nm = mat3x3<f32>(v.n0.xyz, v.n1.xyz, v.n2.xyz);
+    var o: VOut;
+    o.clip = g.view_proj * world;
+    o.world = world.xyz;
+    o.nrm = normalize(nm * v.nrm);
+    o.color = v.color;
+    return o;
+}
+
+@vertex
+fn vs_shadow(v: VIn) -> @builtin(position) vec4<f32> {
+    return g.light_vp * world_of(v);
+}
+
+fn lit(world: vec3<f32>, n: vec3<f32>) -> f32 {
+    let lp = g.light_vp * vec4<f32>(world + n * 0.01, 1.0);
+    let uv = vec2<f32>(lp.x * 0.5 + 0.5, 0.5 - lp.y * 0.5);
+    if (uv.x < 0.0 || uv.x > 1.0 || uv.y < 0.0 || uv.y > 1.0 || lp.z > 1.0) {
+        return 1.0;
+    }
+    // one comparison tap: the linear comparison sampler filters 2×2 texels (hardware PCF);
+    // a 3×3 loop of taps cost 3× the frame time on lavapipe
+    return textureSampleCompareLevel(shadow_map, shadow_sampler, uv, lp.z - 0.0015);
+}
+
+// Blinn-Phong: ambient, key-light diffuse and specular, the key light shadowed.
+fn shade(world: vec3<f32>, n_in: vec3<f32>, base: vec3<f32>) -> vec3<f32> {
+    let l = normalize(-g.light_dir.xyz);
+    let v = normalize(g.eye.xyz - world);
+    var n = n_in;
+    if (dot(n, v) < 0.0) {
+        n = -n;
+    }
+    let h = normalize(l + v);
+    let diff = max(dot(n, l), 0.0);
+    let spec = pow(max(dot(n, h), 0.0), 48.0) * 0.2;
+    let s = lit(world, n);
+    return base * (0.25 + 0.8 * diff * s) + vec3<f32>(spec * s);
+}
+
+@fragment
+fn fs_main(i: VOut) -> @location(0) vec4<f32> {
+    return vec4<f32>(shade(i.world, normalize(i.nrm), i.color.rgb), i.color.a);
+}
+
+struct GOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+};
+
+@vertex
+fn vs_ground(@builtin(vertex_index) k: u32) -> GOut {
+    var corners = array<vec2<f32>, 6>(
+        vec2<f32>(-30.0, -30.0), vec2<f32>(30.0, -30.0), vec2<f32>(30.0, 30.0),
+        vec2<f32>(-30.0, -30.0), vec2<f32>(30.0, 30.0), vec2<f32>(-30.0, 30.0));
+    let c = corners[k];
+    let world = vec3<f32>(c.x, c.y, g.ground.x + 0.002);
+    var o: GOut;
+    o.clip = g.view_proj * vec4<f32>(world, 1.0);
+    o.world = world;
+    return o;
+}
+
+// Ground grid: a line on every metre, anti-aliased by the screen-space derivative.
+@fragment
+fn fs_ground(i: GOut) -> @location(0) vec4<f32> {
+    let c = i.world.xy;
+    let w = max(fwidth(c), vec2<f32>(1e-4, 1e-4));
+    let d = abs(fract(c - 0.5) - 0.5) / w;
+    let line = 1.0 - min(min(d.x, d.y), 1.0);
+    let base = mix(vec3<f32>(0.32, 0.33, 0.35), vec3<f32>(0.08, 0.08, 0.09), line * g.ground.y);
+    return vec4<f32>(shade(i.world, vec3<f32>(0.0, 0.0, 1.0), base), 1.0);
+}

@@ -1,0 +1,227 @@
+//! Wiring for `render`, `run --render` and `bench --render` (the `render` feature).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+
+/// `cuetwin render DIR`.
+#[derive(clap::Args, Clone)]
+pub struct RenderArgs {
+    /// A run folder (written by `cuetwin run` or `cuetwin check`): run.mcap, summary.json, events.json.
+    pub dir: PathBuf,
+    #[command(flatten)]
+    pub opts: RenderOpts,
+}
+
+#[derive(clap::Args, Clone)]
+pub struct RenderOpts {
+    /// H.264 MP4 video (default DIR/review.mp4 unless only --frames is given).
+    #[arg(long)]
+    pub video: Option<PathBuf>,
+    /// Numbered PNG frames into this folder.
+    #[arg(long)]
+    pub frames: Option<PathBuf>,
+    /// iso, side, front, top, follow, or "eye=x,y,z target=x,y,z fov=deg".
+    #[arg(long, default_value = "iso")]
+    pub camera: String,
+    #[arg(long, default_value_t = 30)]
+    pub fps: u32,
+    /// WIDTHxHEIGHT in pixels.
+    #[arg(long, default_value = "1280x720")]
+    pub size: String,
+    /// Draw the ideal plant's pose as a translucent ghost over the twin.
+    #[arg(long)]
+    pub ghost: bool,
+    /// Samples per pixel: 4 (MSAA 4×) or 1 (about twice as fast on lavapipe).
+    #[arg(long, default_value_t = 4)]
+    pub msaa: u32,
+    /// The mechanism (its visual geometry).
+    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
+    pub urdf: PathBuf,
+}
+
+impl Default for RenderOpts {
+    fn default() -> Self {
+        Self {
+            video: None,
+            frames: None,
+            camera: "iso".into(),
+            fps: 30,
+            size: "1280x720".into(),
+            ghost: false,
+            msaa: 4,
+            urdf: crate::cli_mechanism::DEFAULT_URDF.into(),
+        }
+    }
+}
+
+pub fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once('x')
+        .with_context(|| format!("--size `{s}`: write WIDTHxHEIGHT, e.g. 1280x720"))?;
+    let parse = |v: &str| v.trim().parse::<u32>().ok().filter(|n| *n > 0);
+    match (parse(w), parse(h)) {
+        (Some(w), Some(h)) => Ok((w, h)),
+        _ => bail!("--size `{s}`: write WIDTHxHEIGHT with positive integers, e.g. 1280x720"),
+    }
+}
+
+#[cfg(feature = "render")]
+pub fn render_dir(dir: &Path, o: &RenderOpts) -> Result<()> {
+    let (w, h) = parse_size(&o.size)?;
+    anyhow::ensure!(o.fps > 0 && o.fps <= 240, "--fps {}: give 1…240", o.fps);
+    let camera: render::CameraSpec = o.camera.parse()?;
+    let mech = crate::cli_mechanism::load(&o.urdf)?;
+    let scene = render::Scene::from_mechanism(&mech)?;
+    let run = render::review::load_run(dir)?;
+    let mut r = render::Renderer::with_samples(w, h, o.msaa)?;
+    eprintln!("adapter: {}", r.adapter);
+    let video = match (&o.video, &o.frames) {
+        (Some(v), _) => Some(v.clone()),
+        (None, None) => Some(dir.join("review.mp4")),
+        (None, Some(_)) => None,
+    };
+    let n = (run.duration_s() * o.fps as f64).round() as u64;
+    let pb = crate::progress_bar(n, "render");
+    let stats = render::review::render_run(
+        &mut r,
+        &scene,
+        &run,
+        &render::review::ReviewOptions {
+            camera,
+            ghost: o.ghost,
+            hud: true,
+        },
+        o.fps,
+        video.as_deref(),
+        o.frames.as_deref(),
+        &mut |k, _| pb.set_position(k as u64),
+    )?;
+    pb.finish_and_clear();
+    std::fs::write(dir.join("adapter.txt"), format!("{}\n", r.adapter))
+        .with_context(|| format!("writing {}", dir.join("adapter.txt").display()))?;
+    println!(
+        "rendered {} frames at {w}x{h} on {} ({:.1} fps render, {:.1} fps with encoding){}{}",
+        stats.frames,
+        r.adapter,
+        stats.frames as f64 / stats.render_s.max(1e-9),
+        stats.frames as f64 / (stats.render_s + stats.encode_s).max(1e-9),
+        stats
+            .video
+            .map(|v| format!(", video {}", v.display()))
+            .unwrap_or_default(),
+        stats
+            .frames_dir
+            .map(|v| format!(", frames in {}", v.display()))
+            .unwrap_or_default(),
+    );
+    Ok(())
+}
+
+#[cfg(not(feature = "render"))]
+pub fn render_dir(_dir: &Path, _o: &RenderOpts) -> Result<()> {
+    bail!("this cuetwin was built without the `render` feature; fix: build with default features (cargo build --release)")
+}
+
+/// `bench --render`: render + encode frames per second of a recorded run.
+#[cfg(feature = "render")]
+pub fn bench_render(scenario: &Path, frames: usize, urdf: &Path, json: bool) -> Result<()> {
+    let mut rows = Vec::new();
+    let mut dir_done = None;
+    for samples in [4, 1] {
+        let (adapter, stats) = bench_render_once(scenario, frames, urdf, samples, &mut dir_done)?;
+        rows.push((samples, adapter, stats));
+    }
+    if let Some(d) = dir_done {
+        let _ = std::fs::remove_dir_all(d);
+    }
+    if json {
+        let v: Vec<_> = rows
+            .iter()
+            .map(|(s, a, st)| serde_json::json!({"samples": s, "adapter": a, "width": 1280, "height": 720, "frames": st.frames,
+                "render_s": st.render_s, "encode_s": st.encode_s,
+                "fps_render": st.frames as f64 / st.render_s.max(1e-9),
+                "fps_render_and_encode": st.frames as f64 / (st.render_s + st.encode_s).max(1e-9)}))
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    println!(
+        "Render + encode at 1280x720, {} frames (ghost, HUD, strip charts) on {}\n",
+        rows[0].2.frames, rows[0].1
+    );
+    println!("| samples | render + overlays + readback [ms/frame] | H.264 + MP4 [ms/frame] | fps, render + encode |\n|---|---|---|---|");
+    for (s, _, st) in &rows {
+        let n = st.frames as f64;
+        println!(
+            "| {s} | {:.1} | {:.1} | {:.1} |",
+            1e3 * st.render_s / n,
+            1e3 * st.encode_s / n,
+            n / (st.render_s + st.encode_s).max(1e-9)
+        );
+    }
+    Ok(())
+}
+
+#[cfg(feature = "render")]
+fn bench_render_once(
+    scenario: &Path,
+    frames: usize,
+    urdf: &Path,
+    samples: u32,
+    recorded: &mut Option<PathBuf>,
+) -> Result<(String, render::review::RenderStats)> {
+    let dir = std::env::temp_dir().join(format!("cuetwin-bench-render-{}", std::process::id()));
+    let mech = crate::cli_mechanism::load(urdf)?;
+    if recorded.is_none() {
+        let scen = scenario::Scenario::load(scenario)?;
+        let cfg = cueing::CueingConfig::from_table(&scen.cueing)?;
+        let trace = scen.vehicle.window(frames as f64 / 30.0 + 0.1);
+        let (result, run) = twin::run_closed_loop(&trace, &cfg, &mech, &[], true, &mut |_, _| {})?;
+        std::fs::create_dir_all(&dir)?;
+        std::fs::write(
+            dir.join("summary.json"),
+            serde_json::json!({"scenario": scen.name, "plant": "twin", "summary": {"strategy": cfg.strategy.name()}}).to_string(),
+        )?;
+        let (signals, ideal) = eval::signals(&result, Some(&run), &cfg)?;
+        eval::recording::record_run(
+            &dir.join("run.mcap"),
+            &eval::recording::RunRecording {
+                scenario: &scen.name,
+                scenario_file: &scen.path,
+                plant: "twin",
+                cfg: &cfg,
+                result: &result,
+                twin: Some(&run),
+                signals: &signals,
+                ideal_states: ideal.as_deref(),
+                mech: &mech,
+            },
+        )?;
+        *recorded = Some(dir.clone());
+    }
+    let view = render::review::load_run(&dir)?;
+    let scene = render::Scene::from_mechanism(&mech)?;
+    let mut r = render::Renderer::with_samples(1280, 720, samples)?;
+    let o = render::review::ReviewOptions {
+        camera: render::CameraSpec::Iso,
+        ghost: true,
+        hud: true,
+    };
+    let stats = render::review::render_run(
+        &mut r,
+        &scene,
+        &view,
+        &o,
+        30,
+        Some(&dir.join("bench.mp4")),
+        None,
+        &mut |_, _| {},
+    )?;
+    Ok((r.adapter.to_string(), stats))
+}
+
+#[cfg(not(feature = "render"))]
+pub fn bench_render(_: &Path, _: usize, _: &Path, _: bool) -> Result<()> {
+    bail!("this cuetwin was built without the `render` feature; fix: build with default features")
+}
