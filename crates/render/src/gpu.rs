@@ -111,6 +111,26 @@ pub struct Renderer {
     padded_row: u32,
 }
 
+type InstanceRanges = Option<(wgpu::Buffer, Vec<(Shape, u32, u32)>)>;
+
+fn draw_instances(
+    pass: &mut wgpu::RenderPass<'_>,
+    meshes: &HashMap<Shape, GpuMesh>,
+    pipe: &wgpu::RenderPipeline,
+    inst: &InstanceRanges,
+) {
+    if let Some((buf, ranges)) = inst {
+        pass.set_pipeline(pipe);
+        pass.set_vertex_buffer(1, buf.slice(..));
+        for (shape, a, b) in ranges {
+            let m = &meshes[shape];
+            pass.set_vertex_buffer(0, m.vertices.slice(..));
+            pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..m.count, 0, *a..*b);
+        }
+    }
+}
+
 fn instance_layout() -> wgpu::VertexBufferLayout<'static> {
     const ATTRS: [wgpu::VertexAttribute; 8] = wgpu::vertex_attr_array![
         2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4,
@@ -566,17 +586,8 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            if let Some((buf, ranges)) = &opaque {
-                pass.set_pipeline(&self.shadow);
-                pass.set_bind_group(0, &self.shadow_bind, &[]);
-                pass.set_vertex_buffer(1, buf.slice(..));
-                for (shape, a, b) in ranges {
-                    let m = &self.meshes[shape];
-                    pass.set_vertex_buffer(0, m.vertices.slice(..));
-                    pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
-                    pass.draw_indexed(0..m.count, 0, *a..*b);
-                }
-            }
+            pass.set_bind_group(0, &self.shadow_bind, &[]);
+            draw_instances(&mut pass, &self.meshes, &self.shadow, &opaque);
         }
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -616,27 +627,12 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(0, &self.bind, &[]);
-            let draw_list =
-                |pass: &mut wgpu::RenderPass<'_>,
-                 pipe: &wgpu::RenderPipeline,
-                 inst: &Option<(wgpu::Buffer, Vec<(Shape, u32, u32)>)>| {
-                    if let Some((buf, ranges)) = inst {
-                        pass.set_pipeline(pipe);
-                        pass.set_vertex_buffer(1, buf.slice(..));
-                        for (shape, a, b) in ranges {
-                            let m = &self.meshes[shape];
-                            pass.set_vertex_buffer(0, m.vertices.slice(..));
-                            pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
-                            pass.draw_indexed(0..m.count, 0, *a..*b);
-                        }
-                    }
-                };
-            draw_list(&mut pass, &self.opaque, &opaque);
+            draw_instances(&mut pass, &self.meshes, &self.opaque, &opaque);
             if draw.ground_z_m.is_some() {
                 pass.set_pipeline(&self.ground);
                 pass.draw(0..6, 0..1);
             }
-            draw_list(&mut pass, &self.ghost, &ghost);
+            draw_instances(&mut pass, &self.meshes, &self.ghost, &ghost);
         }
         enc.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
