@@ -45,9 +45,12 @@ pub struct CheckArgs {
     /// The mechanism of the twin.
     #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
     pub urdf: PathBuf,
-    /// Folder for the cases' recordings (`DIR/<case>/run.mcap`).
+    /// Folder for the cases' recordings (`DIR/<case>/run.mcap`, `summary.json`, `events.json`).
     #[arg(long, default_value = "out/check")]
     pub out: PathBuf,
+    /// Render a review video and write a report for every failing case (in its folder).
+    #[arg(long)]
+    pub render_failures: bool,
 }
 
 #[derive(clap::Args)]
@@ -120,6 +123,19 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
         .collect();
     pb.finish_and_clear();
     results.sort_by(|a, b| a.id.cmp(&b.id));
+    if args.render_failures {
+        for c in results.iter().filter(|c| !c.passed && c.error.is_none()) {
+            let dir = args.out.join(&c.id);
+            let opts = crate::cli_render::RenderOpts {
+                urdf: args.urdf.clone(),
+                ghost: true,
+                ..Default::default()
+            };
+            crate::cli_render::render_dir(&dir, &opts)?;
+            let r = report::write_report(&dir, &mech)?;
+            println!("{}: {}", c.id, r.path.display());
+        }
+    }
     let suite = SuiteResult {
         schema: eval::suite::SCHEMA.into(),
         shard: args.shard,

@@ -70,6 +70,15 @@ enum Command {
     /// Render a finished run: PNG frames and/or an H.264 MP4 review video (needs the `render`
     /// feature, on by default).
     Render(cli_render::RenderArgs),
+    /// Write DIR/report.html for a finished run (or a `check --out` case folder): configuration,
+    /// check verdict, fidelity and workspace tables, plots, events with key frames, the video.
+    Report {
+        /// The run folder.
+        dir: PathBuf,
+        /// The mechanism (leg limits, key frames).
+        #[arg(long, default_value = cli_mechanism::DEFAULT_URDF)]
+        urdf: PathBuf,
+    },
     /// A recording's channels, schemas, message counts and time range, read back and validated.
     Inspect {
         /// A run.mcap written by `run` or `check`.
@@ -263,6 +272,7 @@ fn main() {
         Command::Mechanism(args) => cli_mechanism::run(args),
         Command::Inspect { file } => cmd_inspect(&file),
         Command::Render(args) => cli_render::render_dir(&args.dir, &args.opts),
+        Command::Report { dir, urdf } => cmd_report(&dir, &urdf),
         Command::Check(args) => match cli_twin::run_check(args) {
             Ok(true) => Ok(()),
             Ok(false) => std::process::exit(1),
@@ -342,15 +352,25 @@ fn cmd_run(
         .as_ref()
         .filter(|_| check_reach)
         .map(|m| cli_mechanism::check_reach(m, &result));
-    let thresholds =
-        eval::Criteria::parse(&scen.check, &scen.path.display().to_string())?.thresholds;
+    let criteria = eval::suite::criteria_for(&scen)?;
     let (fidelity, workspace) = eval::evaluate(
         &result,
         twin_report.as_ref(),
         &cfg,
         &mech_for_eval,
-        thresholds,
+        criteria.thresholds,
     )?;
+    let failures = criteria.failures(&eval::outcome(
+        &result,
+        twin_report.as_ref(),
+        fidelity.clone(),
+        workspace.clone(),
+    ));
+    let verdict = serde_json::json!({
+        "passed": failures.is_empty(),
+        "criteria": criteria.criteria,
+        "failures": failures,
+    });
     let mut doc = serde_json::json!({
         "scenario": scen.name,
         "scenario_file": scen.path,
@@ -359,6 +379,7 @@ fn cmd_run(
         "reach": reach,
         "fidelity": fidelity,
         "workspace": workspace,
+        "check": verdict,
     });
     // the twin's figures sit beside the summary: collisions, breaches, max_tracking_error_m,
     // max_loop_closure_error_m, realtime_factor, time_*_s
@@ -414,6 +435,20 @@ fn cmd_run(
         csv_path.display(),
         json_path.display(),
         mcap_path.display()
+    );
+    Ok(())
+}
+
+fn cmd_report(dir: &Path, urdf: &Path) -> Result<()> {
+    let mech = cli_mechanism::load(urdf)?;
+    let r = report::write_report(dir, &mech)?;
+    println!(
+        "wrote {}: {} plots, {} key frames, video {}, adapter {}",
+        r.path.display(),
+        r.plots,
+        r.key_frames,
+        if r.video_embedded { "embedded" } else { "absent" },
+        r.adapter.as_deref().unwrap_or("none")
     );
     Ok(())
 }

@@ -149,6 +149,23 @@ pub fn evaluate(
     ))
 }
 
+/// What the criteria judge of a run: its twin figures (zero on the ideal plant), QP counts
+/// and deadline misses, fidelity and workspace use.
+pub fn outcome(result: &RunResult, twin: Option<&TwinRun>, fidelity: Fidelity, workspace: Workspace) -> Outcome {
+    let summary = result.summary();
+    Outcome {
+        collisions: twin.map_or(0, |r| r.collisions),
+        breaches: twin.map(|r| r.breaches.clone()).unwrap_or_default(),
+        deadline_misses: summary.deadline_misses,
+        infeasible_qps: summary.qp.infeasible,
+        max_tracking_error_m: twin.map_or(0.0, |r| r.max_tracking_error_m),
+        max_loop_closure_error_m: twin.map_or(0.0, |r| r.max_loop_closure_error_m),
+        realtime_factor: twin.map_or(f64::NAN, |r| r.realtime_factor),
+        fidelity,
+        workspace,
+    }
+}
+
 /// Runs one case on both plants (the twin in the loop, the ideal plant beside it) and judges
 /// it; `duration_s` shortens the scenario; with `out`, the case's recording goes to
 /// `out/<case id>/run.mcap`. Failures to run become an errored result.
@@ -211,17 +228,33 @@ fn run_case_inner(
             },
         )?;
     }
-    let summary = result.summary();
-    let outcome = Outcome {
-        collisions: run.collisions,
-        breaches: run.breaches.clone(),
-        deadline_misses: summary.deadline_misses,
-        infeasible_qps: summary.qp.infeasible,
-        max_tracking_error_m: run.max_tracking_error_m,
-        max_loop_closure_error_m: run.max_loop_closure_error_m,
-        realtime_factor: run.realtime_factor,
-        fidelity,
-        workspace,
-    };
-    Ok((case.criteria.failures(&outcome), outcome))
+    let outcome = outcome(&result, Some(&run), fidelity, workspace);
+    let failures = case.criteria.failures(&outcome);
+    if let Some(dir) = out {
+        // what `cuetwin render` and `cuetwin report` read beside run.mcap
+        let dir = dir.join(&case.id);
+        let write = |name: &str, v: &serde_json::Value| {
+            let p = dir.join(name);
+            std::fs::write(&p, serde_json::to_string_pretty(v).expect("JSON values serialise"))
+                .map_err(|e| EvalError::Io { path: p, problem: e.to_string() })
+        };
+        write(
+            "summary.json",
+            &serde_json::json!({
+                "scenario": case.id,
+                "scenario_file": case.file,
+                "plant": "twin",
+                "summary": result.summary(),
+                "fidelity": outcome.fidelity,
+                "workspace": outcome.workspace,
+                "check": {"passed": failures.is_empty(), "criteria": case.criteria.criteria, "failures": failures,
+                          "expect_fail": case.criteria.expect_fail, "faults": case.criteria.faults},
+                "collisions": outcome.collisions,
+                "breaches": outcome.breaches,
+                "max_tracking_error_m": outcome.max_tracking_error_m,
+            }),
+        )?;
+        write("events.json", &serde_json::to_value(&run.events).expect("events serialise"))?;
+    }
+    Ok((failures, outcome))
 }

@@ -103,6 +103,25 @@ fn suite_for(file: &Path) -> Result<Option<(PathBuf, SuiteFile)>, EvalError> {
     Ok(None)
 }
 
+fn criteria_with(
+    file: &Path,
+    scen: &scenario::Scenario,
+    suite: Option<&(PathBuf, SuiteFile)>,
+) -> Result<Criteria, EvalError> {
+    let mut check = suite.map(|(_, s)| s.check.clone()).unwrap_or_default();
+    merge(&mut check, &scen.check);
+    let source = match suite {
+        Some((p, _)) => format!("{} (over {})", file.display(), p.display()),
+        None => file.display().to_string(),
+    };
+    Criteria::parse(&check, &source)
+}
+
+/// The criteria of one scenario: its `[check]` over the nearest `suite.toml`'s defaults.
+pub fn criteria_for(scen: &scenario::Scenario) -> Result<Criteria, EvalError> {
+    criteria_with(&scen.path, scen, suite_for(&scen.path)?.as_ref())
+}
+
 /// Every case of the scenarios found under `paths` (files or folders, recursively; `suite.toml`
 /// files are defaults, not scenarios), sorted by id.
 pub fn discover(paths: &[PathBuf]) -> Result<Vec<Case>, EvalError> {
@@ -116,16 +135,7 @@ pub fn discover(paths: &[PathBuf]) -> Result<Vec<Case>, EvalError> {
     for file in files {
         let scen = scenario::Scenario::load(&file)?;
         let suite = suite_for(&file)?;
-        let mut check = suite
-            .as_ref()
-            .map(|(_, s)| s.check.clone())
-            .unwrap_or_default();
-        merge(&mut check, &scen.check);
-        let source = match &suite {
-            Some((p, _)) => format!("{} (over {})", file.display(), p.display()),
-            None => file.display().to_string(),
-        };
-        let criteria = Criteria::parse(&check, &source)?;
+        let criteria = criteria_with(&file, &scen, suite.as_ref())?;
         let variants = if scen.variants.is_empty() {
             suite.map(|(_, s)| s.variant).unwrap_or_default()
         } else {
@@ -145,7 +155,7 @@ pub fn discover(paths: &[PathBuf]) -> Result<Vec<Case>, EvalError> {
                 .get("name")
                 .and_then(|n| n.as_str())
                 .ok_or_else(|| EvalError::Check {
-                    origin: source.clone(),
+                    origin: file.display().to_string(),
                     field: format!("variant[{i}].name"),
                     problem: "is missing".into(),
                     fix: "give every [[variant]] a name = \"…\"".into(),

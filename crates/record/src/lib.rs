@@ -500,3 +500,21 @@ impl Playback {
         })
     }
 }
+
+/// The bytes of the attachment called `name`, if the recording has one.
+pub fn attachment(path: &Path, name: &str) -> Result<Option<Vec<u8>>, RecordError> {
+    let buf = std::fs::read(path).map_err(|e| RecordError::Io {
+        path: path.to_path_buf(),
+        problem: e.to_string(),
+        fix: "name a run.mcap written by `cuetwin run` or `cuetwin check`".into(),
+    })?;
+    let invalid = |problem: String| RecordError::Invalid { path: path.to_path_buf(), problem };
+    let summary = mcap::Summary::read(&buf)
+        .map_err(|e| invalid(e.to_string()))?
+        .ok_or_else(|| invalid("no summary section (an unfinished recording)".into()))?;
+    for idx in summary.attachment_indexes.iter().filter(|a| a.name == name) {
+        let a = mcap::read::attachment(&buf, idx).map_err(|e| invalid(e.to_string()))?;
+        return Ok(Some(a.data.into_owned()));
+    }
+    Ok(None)
+}
