@@ -55,6 +55,7 @@ impl Default for RenderOpts {
     }
 }
 
+#[cfg_attr(not(feature = "render"), allow(dead_code))]
 pub fn parse_size(s: &str) -> Result<(u32, u32)> {
     let (w, h) = s
         .split_once('x')

@@ -447,7 +447,11 @@ fn cmd_report(dir: &Path, urdf: &Path) -> Result<()> {
         r.path.display(),
         r.plots,
         r.key_frames,
-        if r.video_embedded { "embedded" } else { "absent" },
+        if r.video_embedded {
+            "embedded"
+        } else {
+            "absent"
+        },
         r.adapter.as_deref().unwrap_or("none")
     );
     Ok(())

@@ -701,3 +701,70 @@ fn a_run_recording_holds_the_urdf_links_cues_events_and_config() {
         "{text}"
     );
 }
+
+#[test]
+fn run_render_and_report_make_a_video_and_a_self_contained_page() {
+    let out = tmp("report");
+    let o = cuetwin()
+        .args([
+            "run",
+            "scenarios/step_surge.toml",
+            "--plant",
+            "both",
+            "--duration",
+            "3",
+        ])
+        .args(["--fault", "leg_stall:3@2", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = cuetwin()
+        .arg("render")
+        .arg(&out)
+        .args([
+            "--size", "320x180", "--fps", "10", "--camera", "follow", "--ghost",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("rendered 30 frames"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let o = cuetwin().arg("report").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    // self-contained: plots inline, key frames and the video as data URIs, nothing fetched
+    assert!(
+        html.matches("<svg").count() >= 15,
+        "plots of cues, DOFs, legs, solve times"
+    );
+    assert!(html.contains("data:image/png;base64,") && html.contains("data:video/mp4;base64,"));
+    assert!(!html.contains("src=\"http") && !html.contains("href=\"http"));
+    assert!(
+        html.contains("actuator_fault") && html.contains("Check verdict"),
+        "the stall and the verdict"
+    );
+    assert!(
+        html.contains("llvmpipe") || html.contains("Vulkan") || html.contains("Gl"),
+        "adapter logged"
+    );
+}
+
+#[test]
+fn a_camera_or_size_that_makes_no_sense_is_a_clear_error() {
+    for (flag, value, needle) in [
+        ("--camera", "eye=1,2 target=0,0,0", "eye=x,y,z"),
+        ("--size", "1280by720", "WIDTHxHEIGHT"),
+    ] {
+        let o = cuetwin()
+            .args(["render", "scenarios", flag, value])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1));
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(needle), "{e}");
+    }
+}

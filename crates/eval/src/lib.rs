@@ -151,7 +151,12 @@ pub fn evaluate(
 
 /// What the criteria judge of a run: its twin figures (zero on the ideal plant), QP counts
 /// and deadline misses, fidelity and workspace use.
-pub fn outcome(result: &RunResult, twin: Option<&TwinRun>, fidelity: Fidelity, workspace: Workspace) -> Outcome {
+pub fn outcome(
+    result: &RunResult,
+    twin: Option<&TwinRun>,
+    fidelity: Fidelity,
+    workspace: Workspace,
+) -> Outcome {
     let summary = result.summary();
     Outcome {
         collisions: twin.map_or(0, |r| r.collisions),
@@ -235,8 +240,14 @@ fn run_case_inner(
         let dir = dir.join(&case.id);
         let write = |name: &str, v: &serde_json::Value| {
             let p = dir.join(name);
-            std::fs::write(&p, serde_json::to_string_pretty(v).expect("JSON values serialise"))
-                .map_err(|e| EvalError::Io { path: p, problem: e.to_string() })
+            std::fs::write(
+                &p,
+                serde_json::to_string_pretty(v).expect("JSON values serialise"),
+            )
+            .map_err(|e| EvalError::Io {
+                path: p,
+                problem: e.to_string(),
+            })
         };
         write(
             "summary.json",
@@ -254,7 +265,10 @@ fn run_case_inner(
                 "max_tracking_error_m": outcome.max_tracking_error_m,
             }),
         )?;
-        write("events.json", &serde_json::to_value(&run.events).expect("events serialise"))?;
+        write(
+            "events.json",
+            &serde_json::to_value(&run.events).expect("events serialise"),
+        )?;
     }
     Ok((failures, outcome))
 }

@@ -508,7 +508,10 @@ pub fn attachment(path: &Path, name: &str) -> Result<Option<Vec<u8>>, RecordErro
         problem: e.to_string(),
         fix: "name a run.mcap written by `cuetwin run` or `cuetwin check`".into(),
     })?;
-    let invalid = |problem: String| RecordError::Invalid { path: path.to_path_buf(), problem };
+    let invalid = |problem: String| RecordError::Invalid {
+        path: path.to_path_buf(),
+        problem,
+    };
     let summary = mcap::Summary::read(&buf)
         .map_err(|e| invalid(e.to_string()))?
         .ok_or_else(|| invalid("no summary section (an unfinished recording)".into()))?;

@@ -76,7 +76,7 @@ fn blocks_view(pose: &Isometry3<f64>, local: &nalgebra::Matrix4<f64>, camera: &C
 }
 
 /// The draw list of a scene at link poses; `highlight` recolours links, `ghost` adds the
-/// translucent ideal plant (moving links only: the environment is shared); with `camera`, thin
+/// translucent ideal plant (links more than 5 mm or 0.5° off the twin); with `camera`, thin
 /// slabs between its eye and its target (walls) are cut away.
 pub fn draw_list(
     scene: &Scene,
@@ -103,9 +103,11 @@ pub fn draw_list(
             d.opaque.push((v.shape, Instance::new(&m, &n, color)));
         }
         if let Some(g) = ghost.and_then(|g| g.get(&v.link)) {
+            // only where the plants part by more than the monitor's tracking limits (5 mm,
+            // 0.5°): a ghost over a coincident link only flickers
             let moved = poses.get(&v.link).is_none_or(|p| {
-                (p.translation.vector - g.translation.vector).norm() > 1e-9
-                    || p.rotation.angle_to(&g.rotation) > 1e-9
+                (p.translation.vector - g.translation.vector).norm() > 5e-3
+                    || p.rotation.angle_to(&g.rotation) > 0.5f64.to_radians()
             });
             if moved {
                 let (m, n) = scene::model_matrices(g, &v.local);

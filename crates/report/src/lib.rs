@@ -13,7 +13,11 @@ use serde_json::Value;
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
     #[error("{}: {problem}; fix: {fix}", path.display())]
-    Input { path: PathBuf, problem: String, fix: String },
+    Input {
+        path: PathBuf,
+        problem: String,
+        fix: String,
+    },
     #[error("plot: {0}")]
     Plot(String),
     #[cfg(feature = "render")]
@@ -32,7 +36,10 @@ pub struct ReportStats {
 }
 
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 fn num(v: &Value) -> String {
@@ -54,11 +61,25 @@ fn line_plot(
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (560, 220)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| ReportError::Plot(e.to_string()))?;
-        let (x0, x1) = (x.first().copied().unwrap_or(0.0), x.last().copied().unwrap_or(1.0).max(1e-3));
-        let finite = traces.iter().flat_map(|t| t.1.iter()).chain(limits).filter(|v| v.is_finite());
-        let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
-        let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (-1.0, 1.0) };
+        root.fill(&WHITE)
+            .map_err(|e| ReportError::Plot(e.to_string()))?;
+        let (x0, x1) = (
+            x.first().copied().unwrap_or(0.0),
+            x.last().copied().unwrap_or(1.0).max(1e-3),
+        );
+        let finite = traces
+            .iter()
+            .flat_map(|t| t.1.iter())
+            .chain(limits)
+            .filter(|v| v.is_finite());
+        let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+        let (lo, hi) = if lo.is_finite() {
+            (lo, hi)
+        } else {
+            (-1.0, 1.0)
+        };
         let pad = ((hi - lo) * 0.08).max(1e-6);
         let mut c = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 14))
@@ -74,15 +95,21 @@ fn line_plot(
             .draw()
             .map_err(|e| ReportError::Plot(e.to_string()))?;
         for l in limits {
-            c.draw_series(LineSeries::new([(x0, *l), (x1, *l)], RGBColor(200, 0, 0).stroke_width(1)))
-                .map_err(|e| ReportError::Plot(e.to_string()))?;
+            c.draw_series(LineSeries::new(
+                [(x0, *l), (x1, *l)],
+                RGBColor(200, 0, 0).stroke_width(1),
+            ))
+            .map_err(|e| ReportError::Plot(e.to_string()))?;
         }
         for (label, y, color) in traces {
             let color = *color;
-            c.draw_series(LineSeries::new(x.iter().copied().zip(y.iter().copied()), color.stroke_width(1)))
-                .map_err(|e| ReportError::Plot(e.to_string()))?
-                .label(*label)
-                .legend(move |(a, b)| PathElement::new([(a, b), (a + 16, b)], color));
+            c.draw_series(LineSeries::new(
+                x.iter().copied().zip(y.iter().copied()),
+                color.stroke_width(1),
+            ))
+            .map_err(|e| ReportError::Plot(e.to_string()))?
+            .label(*label)
+            .legend(move |(a, b)| PathElement::new([(a, b), (a + 16, b)], color));
         }
         c.configure_series_labels()
             .background_style(WHITE.mix(0.8))
@@ -97,13 +124,15 @@ fn histogram(title: &str, values_ms: &[f64], budget_ms: f64) -> Result<String, R
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (560, 220)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| ReportError::Plot(e.to_string()))?;
+        root.fill(&WHITE)
+            .map_err(|e| ReportError::Plot(e.to_string()))?;
         // log-spaced bins from 1 µs to 100 ms: solve times span decades
         let bins = 50;
         let edge = |i: usize| 10f64.powf(-3.0 + 5.0 * i as f64 / bins as f64);
         let mut counts = vec![0usize; bins];
         for v in values_ms.iter().filter(|v| **v > 0.0) {
-            let i = (((v.log10() + 3.0) / 5.0 * bins as f64).floor().max(0.0) as usize).min(bins - 1);
+            let i =
+                (((v.log10() + 3.0) / 5.0 * bins as f64).floor().max(0.0) as usize).min(bins - 1);
             counts[i] += 1;
         }
         let top = counts.iter().copied().max().unwrap_or(1).max(1) as f64;
@@ -120,14 +149,23 @@ fn histogram(title: &str, values_ms: &[f64], budget_ms: f64) -> Result<String, R
             .draw()
             .map_err(|e| ReportError::Plot(e.to_string()))?;
         c.draw_series(counts.iter().enumerate().map(|(i, n)| {
-            Rectangle::new([(edge(i), 0.0), (edge(i + 1), *n as f64)], RGBColor(60, 110, 200).filled())
+            Rectangle::new(
+                [(edge(i), 0.0), (edge(i + 1), *n as f64)],
+                RGBColor(60, 110, 200).filled(),
+            )
         }))
         .map_err(|e| ReportError::Plot(e.to_string()))?;
-        c.draw_series(LineSeries::new([(budget_ms, 0.0), (budget_ms, top * 1.1)], RGBColor(200, 0, 0).stroke_width(2)))
-            .map_err(|e| ReportError::Plot(e.to_string()))?
-            .label(format!("budget {budget_ms} ms"))
-            .legend(|(a, b)| PathElement::new([(a, b), (a + 16, b)], RGBColor(200, 0, 0)));
-        c.configure_series_labels().border_style(BLACK).draw().map_err(|e| ReportError::Plot(e.to_string()))?;
+        c.draw_series(LineSeries::new(
+            [(budget_ms, 0.0), (budget_ms, top * 1.1)],
+            RGBColor(200, 0, 0).stroke_width(2),
+        ))
+        .map_err(|e| ReportError::Plot(e.to_string()))?
+        .label(format!("budget {budget_ms} ms"))
+        .legend(|(a, b)| PathElement::new([(a, b), (a + 16, b)], RGBColor(200, 0, 0)));
+        c.configure_series_labels()
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| ReportError::Plot(e.to_string()))?;
     }
     Ok(svg)
 }
@@ -154,8 +192,9 @@ pub fn write_report(dir: &Path, mech: &Mechanism) -> Result<ReportStats, ReportE
         fix: "report on a folder written by `cuetwin run` or `cuetwin check --out`".into(),
     };
     let sp = dir.join("summary.json");
-    let summary: Value = serde_json::from_str(&std::fs::read_to_string(&sp).map_err(|e| input(&sp, e.to_string()))?)
-        .map_err(|e| input(&sp, e.to_string()))?;
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(&sp).map_err(|e| input(&sp, e.to_string()))?)
+            .map_err(|e| input(&sp, e.to_string()))?;
     let mp = dir.join("run.mcap");
     let play = record::Playback::read(&mp).map_err(|e| input(&mp, e.to_string()))?;
     let config = record::attachment(&mp, "cueing_config.json")
@@ -193,52 +232,109 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
     let check = &summary["check"];
     if check.is_object() {
         let passed = check["passed"].as_bool().unwrap_or(false);
-        let _ = write!(h, "<h2>Check verdict: <span class=\"{}\">{}</span></h2>", if passed { "pass" } else { "fail" }, if passed { "PASS" } else { "FAIL" });
+        let _ = write!(
+            h,
+            "<h2>Check verdict: <span class=\"{}\">{}</span></h2>",
+            if passed { "pass" } else { "fail" },
+            if passed { "PASS" } else { "FAIL" }
+        );
         if let Some(want) = check["expect_fail"].as_str() {
             let _ = write!(h, "<p>expected to fail: <code>{}</code></p>", esc(want));
         }
         let fails = check["failures"].as_array().cloned().unwrap_or_default();
         if !fails.is_empty() {
-            h += "<table><tr><th>criterion</th><th>measured</th><th>bound</th><th>message</th></tr>";
+            h +=
+                "<table><tr><th>criterion</th><th>measured</th><th>bound</th><th>message</th></tr>";
             for f in &fails {
-                let _ = write!(h, "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>", esc(f["criterion"].as_str().unwrap_or("")), num(&f["measured"]), num(&f["bound"]), esc(f["message"].as_str().unwrap_or("")));
+                let _ = write!(
+                    h,
+                    "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                    esc(f["criterion"].as_str().unwrap_or("")),
+                    num(&f["measured"]),
+                    num(&f["bound"]),
+                    esc(f["message"].as_str().unwrap_or(""))
+                );
             }
             h += "</table>";
         }
-        let _ = write!(h, "<p>criteria: <code>{}</code></p>", esc(&check["criteria"].to_string()));
+        let _ = write!(
+            h,
+            "<p>criteria: <code>{}</code></p>",
+            esc(&check["criteria"].to_string())
+        );
     }
     // fidelity
     h += "<h2>Cue fidelity (perceived)</h2><table><tr><th>axis</th><th>pair</th><th>RMSE</th><th>peak error</th><th>correlation</th><th>delay [s]</th><th>false cues [s]</th></tr>";
-    for a in summary["fidelity"]["axes"].as_array().cloned().unwrap_or_default() {
+    for a in summary["fidelity"]["axes"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default()
+    {
         for pair in ["ideal_vs_vehicle", "twin_vs_vehicle", "twin_vs_ideal"] {
             let m = &a[pair];
             if m.is_null() {
                 continue;
             }
-            let bound = if m["delay_at_search_bound"].as_bool() == Some(true) { " (bound)" } else { "" };
+            let bound = if m["delay_at_search_bound"].as_bool() == Some(true) {
+                " (bound)"
+            } else {
+                ""
+            };
             let _ = write!(h, "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}{}</td><td>{}</td></tr>",
                 esc(a["axis"].as_str().unwrap_or("")), pair.replace('_', " "), num(&m["rmse"]), num(&m["peak_abs_error"]), num(&m["correlation"]), num(&m["delay_s"]), bound, num(&m["false_cue_duration_s"]));
         }
     }
     h += "</table>";
-    let _ = write!(h, "<p>delay resolution {} s, searched ±{} s; thresholds {}</p>", num(&summary["fidelity"]["delay_resolution_s"]), num(&summary["fidelity"]["delay_search_s"]), esc(&summary["fidelity"]["thresholds"].to_string()));
+    let _ = write!(
+        h,
+        "<p>delay resolution {} s, searched ±{} s; thresholds {}</p>",
+        num(&summary["fidelity"]["delay_resolution_s"]),
+        num(&summary["fidelity"]["delay_search_s"]),
+        esc(&summary["fidelity"]["thresholds"].to_string())
+    );
     // workspace
     h += "<h2>Workspace use (fraction of the limit)</h2><table><tr><th>DOF / leg</th><th>ideal peak</th><th>ideal RMS</th><th>twin peak</th><th>twin RMS</th></tr>";
     let ws = &summary["workspace"];
-    let rows = ws["twin"].as_array().or(ws["ideal"].as_array()).cloned().unwrap_or_default();
+    let rows = ws["twin"]
+        .as_array()
+        .or(ws["ideal"].as_array())
+        .cloned()
+        .unwrap_or_default();
     for (i, u) in rows.iter().enumerate() {
         let g = |p: &str, k: &str| num(&ws[p][i][k]);
-        let _ = write!(h, "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>", esc(u["name"].as_str().unwrap_or("")), g("ideal", "peak_fraction"), g("ideal", "rms_fraction"), g("twin", "peak_fraction"), g("twin", "rms_fraction"));
+        let _ = write!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            esc(u["name"].as_str().unwrap_or("")),
+            g("ideal", "peak_fraction"),
+            g("ideal", "rms_fraction"),
+            g("twin", "peak_fraction"),
+            g("twin", "rms_fraction")
+        );
     }
     h += "</table>";
     // plots
     let t = &play.topics;
-    let times: Vec<f64> = t.get("/cues/vehicle_perceived").map(|v| v.iter().map(|(t, _)| *t).collect()).unwrap_or_default();
+    let times: Vec<f64> = t
+        .get("/cues/vehicle_perceived")
+        .map(|v| v.iter().map(|(t, _)| *t).collect())
+        .unwrap_or_default();
     let mut plots = 0;
     h += "<h2>Perceived cues: vehicle, ideal, twin</h2><div class=\"plots\">";
-    for (axis, unit) in [("fx", "m/s²"), ("fy", "m/s²"), ("fz", "m/s²"), ("wx", "rad/s"), ("wy", "rad/s"), ("wz", "rad/s")] {
+    for (axis, unit) in [
+        ("fx", "m/s²"),
+        ("fy", "m/s²"),
+        ("fz", "m/s²"),
+        ("wx", "rad/s"),
+        ("wy", "rad/s"),
+        ("wz", "rad/s"),
+    ] {
         let mut traces = Vec::new();
-        for (topic, label, c) in [("/cues/vehicle_perceived", "vehicle", RGBColor(30, 30, 30)), ("/cues/ideal_perceived", "ideal", RGBColor(30, 120, 220)), ("/cues/twin_perceived", "twin", RGBColor(230, 120, 0))] {
+        for (topic, label, c) in [
+            ("/cues/vehicle_perceived", "vehicle", RGBColor(30, 30, 30)),
+            ("/cues/ideal_perceived", "ideal", RGBColor(30, 120, 220)),
+            ("/cues/twin_perceived", "twin", RGBColor(230, 120, 0)),
+        ] {
             if let Some(v) = play.series(topic, axis) {
                 traces.push((label, v, c));
             }
@@ -247,15 +343,32 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
         plots += 1;
     }
     h += "</div><h2>DOFs against Table I</h2><div class=\"plots\">";
-    let dof_topic = if t.contains_key("/dofs/twin") { "/dofs/twin" } else { "/dofs/ideal" };
+    let dof_topic = if t.contains_key("/dofs/twin") {
+        "/dofs/twin"
+    } else {
+        "/dofs/ideal"
+    };
     for dof in ["rail_x", "rail_y", "x", "y", "z", "roll", "pitch", "yaw"] {
         let Some(msgs) = t.get(dof_topic) else { break };
-        let y: Vec<f64> = msgs.iter().map(|(_, m)| m["position"][dof].as_f64().unwrap_or(f64::NAN)).collect();
+        let y: Vec<f64> = msgs
+            .iter()
+            .map(|(_, m)| m["position"][dof].as_f64().unwrap_or(f64::NAN))
+            .collect();
         let lim = config["limits"][dof]["position"].as_f64();
         let limits: Vec<f64> = lim.map(|l| vec![-l, l]).unwrap_or_default();
-        let unit = if ["roll", "pitch", "yaw"].contains(&dof) { "rad" } else { "m" };
+        let unit = if ["roll", "pitch", "yaw"].contains(&dof) {
+            "rad"
+        } else {
+            "m"
+        };
         let x: Vec<f64> = msgs.iter().map(|(t, _)| *t).collect();
-        h += &line_plot(&format!("{dof} ({})", dof_topic.trim_start_matches("/dofs/")), unit, &x, &[(dof, y, RGBColor(30, 120, 220))], &limits)?;
+        h += &line_plot(
+            &format!("{dof} ({})", dof_topic.trim_start_matches("/dofs/")),
+            unit,
+            &x,
+            &[(dof, y, RGBColor(30, 120, 220))],
+            &limits,
+        )?;
         plots += 1;
     }
     h += "</div>";
@@ -268,24 +381,46 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
             for (i, leg) in mech.legs.iter().enumerate() {
                 if let Some(l) = col(&format!("twin_leg{}_length_m", i + 1)) {
                     let q: Vec<f64> = l.iter().map(|v| v - leg.fixed_length_m).collect();
-                    h += &line_plot(&format!("{} actuator", leg.name), "m", &x, &[("stroke", q, RGBColor(30, 120, 220))], &[leg.stroke_m.0, leg.stroke_m.1])?;
+                    h += &line_plot(
+                        &format!("{} actuator", leg.name),
+                        "m",
+                        &x,
+                        &[("stroke", q, RGBColor(30, 120, 220))],
+                        &[leg.stroke_m.0, leg.stroke_m.1],
+                    )?;
                     plots += 1;
                 }
             }
             h += "</div>";
         }
         let solve: Vec<f64> = (0..x.len())
-            .map(|k| ["longitudinal", "lateral", "vertical", "yaw"].iter().filter_map(|c| col(&format!("{c}_solve_ms")).map(|v| v[k])).filter(|v| v.is_finite()).sum())
+            .map(|k| {
+                ["longitudinal", "lateral", "vertical", "yaw"]
+                    .iter()
+                    .filter_map(|c| col(&format!("{c}_solve_ms")).map(|v| v[k]))
+                    .filter(|v| v.is_finite())
+                    .sum()
+            })
             .collect();
-        let budget = summary["summary"]["tick_budget_ms"].as_f64().unwrap_or(10.0);
+        let budget = summary["summary"]["tick_budget_ms"]
+            .as_f64()
+            .unwrap_or(10.0);
         h += "<h2>MPC solve time per tick</h2>";
         h += &histogram("four channel QPs per tick", &solve, budget)?;
-        let _ = write!(h, "<p>deadline misses: {}</p>", summary["summary"]["deadline_misses"]);
+        let _ = write!(
+            h,
+            "<p>deadline misses: {}</p>",
+            summary["summary"]["deadline_misses"]
+        );
         plots += 1;
     }
     // events with key frames
+    #[cfg_attr(not(feature = "render"), allow(unused_mut))]
     let mut key_frames = 0;
-    let mut adapter = std::fs::read_to_string(dir.join("adapter.txt")).ok().map(|s| s.trim().to_string());
+    #[cfg_attr(not(feature = "render"), allow(unused_mut))]
+    let mut adapter = std::fs::read_to_string(dir.join("adapter.txt"))
+        .ok()
+        .map(|s| s.trim().to_string());
     let _ = write!(h, "<h2>Events ({})</h2>", events.len());
     if !events.is_empty() {
         #[cfg(feature = "render")]
@@ -303,7 +438,7 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
                 img = keys.frame(e["start_s"].as_f64().unwrap_or(0.0), e)?;
                 key_frames += 1;
             }
-            if i >= 24 && i == 24 {
+            if i == 24 {
                 img = "(key frames for the first 24 events)".into();
             }
             let _ = write!(h, "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{img}</td></tr>",
@@ -317,11 +452,27 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
     if let Ok(bytes) = std::fs::read(&video) {
         let _ = write!(h, "<h2>Review video</h2><video controls width=\"960\" src=\"data:video/mp4;base64,{}\"></video>", base64::engine::general_purpose::STANDARD.encode(bytes));
     }
-    let _ = write!(h, "<h2>Run configuration</h2><pre>{}</pre>", esc(&serde_json::to_string_pretty(&config).unwrap_or_default()));
-    let _ = write!(h, "<p>renderer adapter: {}</p></body></html>", esc(adapter.as_deref().unwrap_or("none (no render feature or nothing rendered)")));
+    let _ = write!(
+        h,
+        "<h2>Run configuration</h2><pre>{}</pre>",
+        esc(&serde_json::to_string_pretty(&config).unwrap_or_default())
+    );
+    let _ = write!(
+        h,
+        "<p>renderer adapter: {}</p></body></html>",
+        esc(adapter
+            .as_deref()
+            .unwrap_or("none (no render feature or nothing rendered)"))
+    );
     let path = dir.join("report.html");
     std::fs::write(&path, h).map_err(|e| input(&path, e.to_string()))?;
-    Ok(ReportStats { path, plots, key_frames, video_embedded, adapter })
+    Ok(ReportStats {
+        path,
+        plots,
+        key_frames,
+        video_embedded,
+        adapter,
+    })
 }
 
 #[cfg(feature = "render")]
@@ -352,12 +503,19 @@ impl KeyFrames {
             }],
             ..self.run.clone()
         };
-        let o = render::review::ReviewOptions { camera: render::CameraSpec::Iso, ghost: false, hud: true };
+        let o = render::review::ReviewOptions {
+            camera: render::CameraSpec::Iso,
+            ghost: false,
+            hud: true,
+        };
         let img = render::review::frame_at(&mut self.renderer, &self.scene, &one, t_s, &o)?;
         let mut png = Vec::new();
         image::DynamicImage::ImageRgba8(img)
             .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
             .map_err(|e| ReportError::Plot(e.to_string()))?;
-        Ok(format!("<img class=\"key\" src=\"data:image/png;base64,{}\">", base64::engine::general_purpose::STANDARD.encode(png)))
+        Ok(format!(
+            "<img class=\"key\" src=\"data:image/png;base64,{}\">",
+            base64::engine::general_purpose::STANDARD.encode(png)
+        ))
     }
 }
