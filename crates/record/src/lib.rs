@@ -515,9 +515,11 @@ pub fn attachment(path: &Path, name: &str) -> Result<Option<Vec<u8>>, RecordErro
     let summary = mcap::Summary::read(&buf)
         .map_err(|e| invalid(e.to_string()))?
         .ok_or_else(|| invalid("no summary section (an unfinished recording)".into()))?;
-    for idx in summary.attachment_indexes.iter().filter(|a| a.name == name) {
-        let a = mcap::read::attachment(&buf, idx).map_err(|e| invalid(e.to_string()))?;
-        return Ok(Some(a.data.into_owned()));
+    match summary.attachment_indexes.iter().find(|a| a.name == name) {
+        Some(idx) => {
+            let a = mcap::read::attachment(&buf, idx).map_err(|e| invalid(e.to_string()))?;
+            Ok(Some(a.data.into_owned()))
+        }
+        None => Ok(None),
     }
-    Ok(None)
 }

@@ -487,10 +487,7 @@ impl Renderer {
         })
     }
 
-    fn instances(
-        &self,
-        list: &[(Shape, Instance)],
-    ) -> Option<(wgpu::Buffer, Vec<(Shape, u32, u32)>)> {
+    fn instances(&self, list: &[(Shape, Instance)]) -> InstanceRanges {
         if list.is_empty() {
             return None;
         }

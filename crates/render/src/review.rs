@@ -62,9 +62,12 @@ pub struct RunView {
     /// Per tick, the ideal plant's (beside the twin).
     pub ghost: Option<Vec<HashMap<String, Isometry3<f64>>>>,
     pub events: Vec<EventSpan>,
-    /// Strip chart: (title, traces (label, per-tick values, colour)).
-    pub charts: Vec<(String, Vec<(String, Vec<f64>, [u8; 4])>)>,
+    /// Strip charts: (title, traces).
+    pub charts: Vec<(String, Vec<ChartTrace>)>,
 }
+
+/// One strip-chart trace: label, per-tick values, colour (sRGB + alpha).
+pub type ChartTrace = (String, Vec<f64>, [u8; 4]);
 
 /// How frames look.
 #[derive(Debug, Clone, Copy, PartialEq)]

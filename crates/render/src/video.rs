@@ -47,7 +47,7 @@ impl VideoWriter {
             path: path.to_path_buf(),
             problem,
         };
-        if width % 2 != 0 || height % 2 != 0 || fps == 0 {
+        if !width.is_multiple_of(2) || !height.is_multiple_of(2) || fps == 0 {
             return Err(err(format!("{width}x{height} at {fps} fps: fix: H.264 needs an even width and height and fps ≥ 1")));
         }
         let config = EncoderConfig::new()
