@@ -42,12 +42,20 @@ pub struct Criteria {
     pub thresholds: Thresholds,
 }
 
+/// JSON writes a NaN (an undefined figure, e.g. the correlation of a constant signal) as
+/// `null`; read it back as NaN so shard results merge.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
 /// A failed criterion with its figures.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Failure {
     /// `collisions`, `breaches.<kind>`, `min_correlation_fx`, …
     pub criterion: String,
+    #[serde(deserialize_with = "nan_if_null")]
     pub measured: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub bound: f64,
     pub message: String,
 }
@@ -61,6 +69,8 @@ pub struct Outcome {
     pub infeasible_qps: usize,
     pub max_tracking_error_m: f64,
     pub max_loop_closure_error_m: f64,
+    /// Simulated per wall-clock second of the twin run (NaN on the ideal plant).
+    #[serde(deserialize_with = "nan_if_null")]
     pub realtime_factor: f64,
     pub fidelity: Fidelity,
     pub workspace: Workspace,
@@ -264,12 +274,14 @@ impl Criteria {
                 Criterion::MinCorrelation(a, min) => {
                     let r = twin_axis(*a).and_then(|m| m.correlation);
                     if r.is_none_or(|r| r < *min) {
-                        let r = r.unwrap_or(f64::NAN);
+                        let shown = r.map_or("undefined (a constant signal)".into(), |r| {
+                            format!("{r:.3}")
+                        });
                         fail(
                             format!("min_correlation_{}", AXES[*a]),
-                            r,
+                            r.unwrap_or(f64::NAN),
                             *min,
-                            format!("min_correlation_{}: {r:.3} < {min}", AXES[*a]),
+                            format!("min_correlation_{}: {shown} < {min}", AXES[*a]),
                         );
                     }
                 }

@@ -137,3 +137,37 @@ fn a_bad_check_table_names_the_file_the_field_and_the_fix() {
         );
     }
 }
+
+#[test]
+fn an_undefined_figure_survives_the_json_round_trip_of_a_shard() {
+    // the correlation of a constant signal is undefined: JSON writes the NaN as null, and the
+    // shard file must still read back for `check merge`
+    let c = eval::CaseResult {
+        id: "flat".into(),
+        file: "flat.toml".into(),
+        variant: None,
+        passed: false,
+        expect_fail: None,
+        failures: vec![eval::Failure {
+            criterion: "min_correlation_fx".into(),
+            measured: f64::NAN,
+            bound: 0.8,
+            message: "min_correlation_fx: undefined (a constant signal) < 0.8".into(),
+        }],
+        error: None,
+        wall_s: 0.1,
+        outcome: None,
+    };
+    let shard = eval::SuiteResult {
+        schema: eval::suite::SCHEMA.into(),
+        shard: Some(eval::Shard { index: 1, count: 1 }),
+        total_cases: 1,
+        cases: vec![c],
+    };
+    let text = serde_json::to_string(&shard).unwrap();
+    let back: eval::SuiteResult = serde_json::from_str(&text).unwrap();
+    assert!(back.cases[0].failures[0].measured.is_nan());
+    let merged = eval::SuiteResult::merge(vec![("s1.json".into(), back)]).unwrap();
+    assert!(!merged.passed());
+    assert!(merged.junit().contains("undefined (a constant signal)"));
+}
