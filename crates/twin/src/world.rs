@@ -62,6 +62,8 @@ impl Default for TwinConfig {
     fn default() -> Self {
         Self {
             physics_dt_s: 1e-3,
+            // the fewest that hold the 0.1 mm static hold: 6 left 0.12 mm of sag under the
+            // cabin's weight, 4 left 0.27 mm (closed loops then ran clean at 18× real time)
             solver_iterations: 8,
             // ≈ 45 Hz on ~250 kg per leg, ζ ≈ 0.85. At 6e6 N/m (≈ 25 Hz) the MPC's measured-
             // state feedback through the servo lag went unstable at urban's first braking.
