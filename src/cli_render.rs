@@ -21,9 +21,9 @@ pub struct RenderOpts {
     /// Numbered PNG frames into this folder.
     #[arg(long)]
     pub frames: Option<PathBuf>,
-    /// iso, side, front, top, follow, or "eye=x,y,z target=x,y,z fov=deg".
-    #[arg(long, default_value = "iso")]
-    pub camera: String,
+    /// iso, side, front, top, follow, or eye=x,y,z target=x,y,z fov=deg (one to three words).
+    #[arg(long, num_args = 1..=3, default_values_t = ["iso".to_string()])]
+    pub camera: Vec<String>,
     #[arg(long, default_value_t = 30)]
     pub fps: u32,
     /// WIDTHxHEIGHT in pixels.
@@ -45,7 +45,7 @@ impl Default for RenderOpts {
         Self {
             video: None,
             frames: None,
-            camera: "iso".into(),
+            camera: vec!["iso".into()],
             fps: 30,
             size: "1280x720".into(),
             ghost: false,
@@ -71,7 +71,7 @@ pub fn parse_size(s: &str) -> Result<(u32, u32)> {
 pub fn render_dir(dir: &Path, o: &RenderOpts) -> Result<()> {
     let (w, h) = parse_size(&o.size)?;
     anyhow::ensure!(o.fps > 0 && o.fps <= 240, "--fps {}: give 1…240", o.fps);
-    let camera: render::CameraSpec = o.camera.parse()?;
+    let camera: render::CameraSpec = o.camera.join(" ").parse()?;
     let mech = crate::cli_mechanism::load(&o.urdf)?;
     let scene = render::Scene::from_mechanism(&mech)?;
     let run = render::review::load_run(dir)?;

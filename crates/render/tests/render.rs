@@ -282,3 +282,30 @@ fn a_rendered_video_has_duration_times_fps_frames_and_decodes() {
     assert!(diff < 4.0, "mean absolute difference {diff} per channel");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn every_camera_preset_sees_the_cabin_and_follow_tracks_it() {
+    let head = Point3::new(0.0, 0.35, 2.3);
+    for spec in [
+        "iso",
+        "side",
+        "front",
+        "top",
+        "follow",
+        "eye=6,-5,3 target=0,0,1.2 fov=50",
+    ] {
+        let cam = spec.parse::<render::CameraSpec>().unwrap().camera(head);
+        let (x, y) = cam
+            .project(head, 1280, 720)
+            .unwrap_or_else(|| panic!("{spec}: head behind the camera"));
+        assert!(
+            (0.0..1280.0).contains(&x) && (0.0..720.0).contains(&y),
+            "{spec}: head at ({x}, {y})"
+        );
+    }
+    let follow = render::CameraSpec::Follow;
+    let moved = Point3::new(1.0, -0.5, 2.4);
+    let (a, b) = (follow.camera(head), follow.camera(moved));
+    assert!(((b.eye - a.eye) - (moved - head)).norm() < 1e-12 && b.target == moved);
+    assert!("spin".parse::<render::CameraSpec>().is_err());
+}
