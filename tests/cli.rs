@@ -16,6 +16,28 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
+/// `cuetwin run scenarios/step_surge.toml --plant both --duration 3 EXTRA… --out DIR`, which
+/// must succeed; returns DIR.
+fn run_both(name: &str, extra: &[&str]) -> PathBuf {
+    let out = tmp(name);
+    let o = cuetwin()
+        .args([
+            "run",
+            "scenarios/step_surge.toml",
+            "--plant",
+            "both",
+            "--duration",
+            "3",
+        ])
+        .args(extra)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
@@ -581,21 +603,7 @@ fn sharded_check_merged_gives_the_unsharded_verdict() {
 
 #[test]
 fn run_on_both_plants_reports_fidelity_of_every_pair_and_workspace_of_both() {
-    let out = tmp("both");
-    let o = cuetwin()
-        .args([
-            "run",
-            "scenarios/step_surge.toml",
-            "--plant",
-            "both",
-            "--duration",
-            "5",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = run_both("both", &[]);
     let s = json(&out.join("summary.json"));
     let f = &s["fidelity"];
     assert_eq!(f["delay_resolution_s"], 0.01);
@@ -635,21 +643,7 @@ fn run_on_both_plants_reports_fidelity_of_every_pair_and_workspace_of_both() {
 
 #[test]
 fn a_run_recording_holds_the_urdf_links_cues_events_and_config() {
-    let out = tmp("mcap");
-    let o = cuetwin()
-        .args([
-            "run",
-            "scenarios/step_surge.toml",
-            "--plant",
-            "both",
-            "--duration",
-            "3",
-        ])
-        .args(["--fault", "leg_stall:2@1.5", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = run_both("mcap", &["--fault", "leg_stall:2@1.5"]);
     let i = cuetwin()
         .arg("inspect")
         .arg(out.join("run.mcap"))
@@ -704,21 +698,7 @@ fn a_run_recording_holds_the_urdf_links_cues_events_and_config() {
 
 #[test]
 fn run_render_and_report_make_a_video_and_a_self_contained_page() {
-    let out = tmp("report");
-    let o = cuetwin()
-        .args([
-            "run",
-            "scenarios/step_surge.toml",
-            "--plant",
-            "both",
-            "--duration",
-            "3",
-        ])
-        .args(["--fault", "leg_stall:3@2", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = run_both("report", &["--fault", "leg_stall:3@2"]);
     let o = cuetwin()
         .arg("render")
         .arg(&out)

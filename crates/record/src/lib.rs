@@ -320,22 +320,34 @@ pub struct Inspection {
     pub metadata: Vec<String>,
 }
 
-/// Reads a recording back: the summary section must exist, every chunk index must lead to a
-/// chunk whose messages (CRC-checked) match its index, and the statistics must equal what the
-/// messages count.
-pub fn inspect(path: &Path) -> Result<Inspection, RecordError> {
+/// The file's bytes and its summary section (refused when absent: an unfinished recording).
+fn read_with_summary(path: &Path) -> Result<(Vec<u8>, mcap::Summary), RecordError> {
     let buf = std::fs::read(path).map_err(|e| RecordError::Io {
         path: path.to_path_buf(),
         problem: e.to_string(),
         fix: "name a run.mcap written by `cuetwin run` or `cuetwin check`".into(),
     })?;
+    let summary = mcap::Summary::read(&buf)
+        .map_err(|e| RecordError::Invalid {
+            path: path.to_path_buf(),
+            problem: e.to_string(),
+        })?
+        .ok_or_else(|| RecordError::Invalid {
+            path: path.to_path_buf(),
+            problem: "no summary section (an unfinished recording)".into(),
+        })?;
+    Ok((buf, summary))
+}
+
+/// Reads a recording back: the summary section must exist, every chunk index must lead to a
+/// chunk whose messages (CRC-checked) match its index, and the statistics must equal what the
+/// messages count.
+pub fn inspect(path: &Path) -> Result<Inspection, RecordError> {
+    let (buf, summary) = read_with_summary(path)?;
     let invalid = |problem: String| RecordError::Invalid {
         path: path.to_path_buf(),
         problem,
     };
-    let summary = mcap::Summary::read(&buf)
-        .map_err(|e| invalid(e.to_string()))?
-        .ok_or_else(|| invalid("no summary section (an unfinished recording)".into()))?;
     let stats = summary
         .stats
         .clone()
@@ -503,18 +515,11 @@ impl Playback {
 
 /// The bytes of the attachment called `name`, if the recording has one.
 pub fn attachment(path: &Path, name: &str) -> Result<Option<Vec<u8>>, RecordError> {
-    let buf = std::fs::read(path).map_err(|e| RecordError::Io {
-        path: path.to_path_buf(),
-        problem: e.to_string(),
-        fix: "name a run.mcap written by `cuetwin run` or `cuetwin check`".into(),
-    })?;
+    let (buf, summary) = read_with_summary(path)?;
     let invalid = |problem: String| RecordError::Invalid {
         path: path.to_path_buf(),
         problem,
     };
-    let summary = mcap::Summary::read(&buf)
-        .map_err(|e| invalid(e.to_string()))?
-        .ok_or_else(|| invalid("no summary section (an unfinished recording)".into()))?;
     match summary.attachment_indexes.iter().find(|a| a.name == name) {
         Some(idx) => {
             let a = mcap::read::attachment(&buf, idx).map_err(|e| invalid(e.to_string()))?;
