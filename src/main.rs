@@ -353,7 +353,7 @@ fn cmd_run(
         .filter(|_| check_reach)
         .map(|m| cli_mechanism::check_reach(m, &result));
     let criteria = eval::suite::criteria_for(&scen)?;
-    let (fidelity, workspace) = eval::evaluate(
+    let ev = eval::evaluate(
         &result,
         twin_report.as_ref(),
         &cfg,
@@ -363,8 +363,8 @@ fn cmd_run(
     let failures = criteria.failures(&eval::outcome(
         &result,
         twin_report.as_ref(),
-        fidelity.clone(),
-        workspace.clone(),
+        ev.fidelity.clone(),
+        ev.workspace.clone(),
     ));
     let verdict = serde_json::json!({
         "passed": failures.is_empty(),
@@ -377,8 +377,8 @@ fn cmd_run(
         "plant": summary.plant,
         "summary": summary,
         "reach": reach,
-        "fidelity": fidelity,
-        "workspace": workspace,
+        "fidelity": ev.fidelity,
+        "workspace": ev.workspace,
         "check": verdict,
     });
     // the twin's figures sit beside the summary: collisions, breaches, max_tracking_error_m,
@@ -390,7 +390,6 @@ fn cmd_run(
     }
     std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?)
         .with_context(|| format!("writing {}", json_path.display()))?;
-    let (signals, ideal_states) = eval::signals(&result, twin_report.as_ref(), &cfg)?;
     let mcap_path = eval::recording::record_run(
         &out.join("run.mcap"),
         &eval::recording::RunRecording {
@@ -400,8 +399,8 @@ fn cmd_run(
             cfg: &cfg,
             result: &result,
             twin: twin_report.as_ref(),
-            signals: &signals,
-            ideal_states: ideal_states.as_deref(),
+            signals: &ev.signals,
+            ideal_states: ev.ideal_states.as_deref(),
             mech: &mech_for_eval,
         },
     )?;
@@ -411,7 +410,8 @@ fn cmd_run(
             "twin: {} collisions, breaches {:?}, max tracking error {:.4} m, max loop-closure error {:.2e} m, {:.1}× real time",
             t.collisions, t.breaches, t.max_tracking_error_m, t.max_loop_closure_error_m, t.realtime_factor
         );
-        let r: Vec<f64> = fidelity
+        let r: Vec<f64> = ev
+            .fidelity
             .axes
             .iter()
             .filter_map(|a| a.twin_vs_ideal.map(|m| m.rmse))

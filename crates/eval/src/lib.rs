@@ -122,6 +122,15 @@ pub fn signals(
     })
 }
 
+/// A run's verdict inputs, and the signals they came from (for its recording).
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    pub fidelity: Fidelity,
+    pub workspace: Workspace,
+    pub signals: Signals,
+    pub ideal_states: Option<Vec<cueing::PlatformState>>,
+}
+
 /// Fidelity and workspace use of a run (see [`signals`] for what is compared).
 pub fn evaluate(
     result: &RunResult,
@@ -129,7 +138,7 @@ pub fn evaluate(
     cfg: &CueingConfig,
     mech: &Mechanism,
     thresholds: Thresholds,
-) -> Result<(Fidelity, Workspace), EvalError> {
+) -> Result<Evaluation, EvalError> {
     let (signals, ideal_states) = signals(result, twin, cfg)?;
     let twin_use = twin.map(|run| {
         let actuators: Vec<[f64; 6]> = run
@@ -140,13 +149,17 @@ pub fn evaluate(
         let states: Vec<_> = result.ticks.iter().map(|t| t.platform).collect();
         workspace::usage(&states, Some(&actuators), cfg, mech)
     });
-    Ok((
-        Fidelity::of(&signals, thresholds),
-        Workspace {
-            ideal: ideal_states.map(|s| workspace::usage(&s, None, cfg, mech)),
+    Ok(Evaluation {
+        fidelity: Fidelity::of(&signals, thresholds),
+        workspace: Workspace {
+            ideal: ideal_states
+                .as_ref()
+                .map(|s| workspace::usage(s, None, cfg, mech)),
             twin: twin_use,
         },
-    ))
+        signals,
+        ideal_states,
+    })
 }
 
 /// What the criteria judge of a run: its twin figures (zero on the ideal plant), QP counts
@@ -214,10 +227,8 @@ fn run_case_inner(
             fix: "see `cuetwin run --help`".into(),
         })?;
     let (result, run) = twin::run_closed_loop(&trace, &cfg, mech, &faults, true, &mut |_, _| {})?;
-    let (fidelity, workspace) =
-        evaluate(&result, Some(&run), &cfg, mech, case.criteria.thresholds)?;
+    let ev = evaluate(&result, Some(&run), &cfg, mech, case.criteria.thresholds)?;
     if let Some(dir) = out {
-        let (signals, ideal_states) = signals(&result, Some(&run), &cfg)?;
         recording::record_run(
             &dir.join(&case.id).join("run.mcap"),
             &recording::RunRecording {
@@ -227,13 +238,13 @@ fn run_case_inner(
                 cfg: &cfg,
                 result: &result,
                 twin: Some(&run),
-                signals: &signals,
-                ideal_states: ideal_states.as_deref(),
+                signals: &ev.signals,
+                ideal_states: ev.ideal_states.as_deref(),
                 mech,
             },
         )?;
     }
-    let outcome = outcome(&result, Some(&run), fidelity, workspace);
+    let outcome = outcome(&result, Some(&run), ev.fidelity, ev.workspace);
     let failures = case.criteria.failures(&outcome);
     if let Some(dir) = out {
         // what `cuetwin render` and `cuetwin report` read beside run.mcap
