@@ -302,8 +302,8 @@ fn cmd_run(
     if !faults.is_empty() && plant == PlantArg::Ideal {
         bail!("--fault needs the twin: add --plant twin or --plant both");
     }
-    let mech_for_eval = cli_mechanism::load(urdf)?;
-    let mech = (check_reach || plant != PlantArg::Ideal).then(|| mech_for_eval.clone());
+    // the twin runs on it, --check-reach checks against it, fidelity needs its legs
+    let mech = cli_mechanism::load(urdf)?;
     let cfg = tuning.config_for(&scen)?;
     let trace = tuning.trace(&scen)?;
     let pb = progress_bar(trace.len() as u64, &scen.name);
@@ -312,19 +312,19 @@ fn cmd_run(
             pb.set_position(k as u64)
         }
     };
-    let (result, twin_report) = match (plant, &mech) {
-        (PlantArg::Twin | PlantArg::Both, Some(m)) => {
+    let (result, twin_report) = match plant {
+        PlantArg::Twin | PlantArg::Both => {
             let (r, rep) = twin::run_closed_loop(
                 &trace,
                 &cfg,
-                m,
+                &mech,
                 &faults,
                 plant == PlantArg::Both,
                 &mut progress,
             )?;
             (r, Some(rep))
         }
-        _ => (cueing::run(&trace, &cfg, &mut progress)?, None),
+        PlantArg::Ideal => (cueing::run(&trace, &cfg, &mut progress)?, None),
     };
     pb.finish_and_clear();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -348,16 +348,13 @@ fn cmd_run(
     }
     let summary = result.summary();
     let json_path = out.join("summary.json");
-    let reach = mech
-        .as_ref()
-        .filter(|_| check_reach)
-        .map(|m| cli_mechanism::check_reach(m, &result));
+    let reach = check_reach.then(|| cli_mechanism::check_reach(&mech, &result));
     let criteria = eval::suite::criteria_for(&scen)?;
     let ev = eval::evaluate(
         &result,
         twin_report.as_ref(),
         &cfg,
-        &mech_for_eval,
+        &mech,
         criteria.thresholds,
     )?;
     let failures = criteria.failures(&eval::outcome(
@@ -401,7 +398,7 @@ fn cmd_run(
             twin: twin_report.as_ref(),
             signals: &ev.signals,
             ideal_states: ev.ideal_states.as_deref(),
-            mech: &mech_for_eval,
+            mech: &mech,
         },
     )?;
     print_summary(&scen.name, &summary);

@@ -9,6 +9,13 @@ fn cuetwin() -> Command {
     c
 }
 
+/// Runs the command, which must exit 0 (else the test fails with its stderr).
+fn succeeds(c: &mut Command) -> std::process::Output {
+    let o = c.output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("cuetwin-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -20,21 +27,20 @@ fn tmp(name: &str) -> PathBuf {
 /// must succeed; returns DIR.
 fn run_both(name: &str, extra: &[&str]) -> PathBuf {
     let out = tmp(name);
-    let o = cuetwin()
-        .args([
-            "run",
-            "scenarios/step_surge.toml",
-            "--plant",
-            "both",
-            "--duration",
-            "3",
-        ])
-        .args(extra)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(
+        cuetwin()
+            .args([
+                "run",
+                "scenarios/step_surge.toml",
+                "--plant",
+                "both",
+                "--duration",
+                "3",
+            ])
+            .args(extra)
+            .arg("--out")
+            .arg(&out),
+    );
     out
 }
 
@@ -45,20 +51,19 @@ fn json(path: &Path) -> serde_json::Value {
 #[test]
 fn run_writes_timeseries_and_summary_for_a_bundled_scenario() {
     let out = tmp("run");
-    let o = cuetwin()
-        .args([
-            "run",
-            "scenarios/step_surge.toml",
-            "--strategy",
-            "braking",
-            "--duration",
-            "3",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(
+        cuetwin()
+            .args([
+                "run",
+                "scenarios/step_surge.toml",
+                "--strategy",
+                "braking",
+                "--duration",
+                "3",
+                "--out",
+            ])
+            .arg(&out),
+    );
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         stdout.contains("| fx [m/s²]") && stdout.contains("QPs:"),
@@ -92,18 +97,17 @@ fn run_writes_timeseries_and_summary_for_a_bundled_scenario() {
 #[test]
 fn classical_run_has_no_qp_and_reports_workspace() {
     let out = tmp("classical");
-    let o = cuetwin()
-        .args([
-            "run",
-            "scenarios/emergency_braking.toml",
-            "--mca",
-            "classical",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(
+        cuetwin()
+            .args([
+                "run",
+                "scenarios/emergency_braking.toml",
+                "--mca",
+                "classical",
+                "--out",
+            ])
+            .arg(&out),
+    );
     let s = json(&out.join("summary.json"));
     assert_eq!(s["summary"]["mca"], "classical");
     assert!(s["summary"]["strategy"].is_null());
@@ -139,11 +143,7 @@ fn malformed_scenario_is_a_clear_error_not_a_panic() {
 
 #[test]
 fn feasibility_study_json_has_every_strategy_scenario_and_plant() {
-    let o = cuetwin()
-        .args(["study", "feasibility", "--duration", "0.3", "--json"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(cuetwin().args(["study", "feasibility", "--duration", "0.3", "--json"]));
     let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let rows = rows.as_array().unwrap();
     // (6 strategies + classical) × 3 scenarios × (exact, lagged)
@@ -176,11 +176,7 @@ fn feasibility_study_json_has_every_strategy_scenario_and_plant() {
 
 #[test]
 fn horizon_study_covers_the_four_coarse_steps() {
-    let o = cuetwin()
-        .args(["study", "horizon", "--duration", "0.2", "--json"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(cuetwin().args(["study", "horizon", "--duration", "0.2", "--json"]));
     let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let np: Vec<u64> = rows
         .as_array()
@@ -193,11 +189,7 @@ fn horizon_study_covers_the_four_coarse_steps() {
 
 #[test]
 fn bench_reports_both_backends_with_sizes_iterations_and_budget_ratio() {
-    let o = cuetwin()
-        .args(["bench", "--duration", "0.2", "--json"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(cuetwin().args(["bench", "--duration", "0.2", "--json"]));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let channels = doc["channels"].as_array().unwrap();
     // 3 scenarios × 4 channels × 2 backends
@@ -232,13 +224,12 @@ fn bench_reports_both_backends_with_sizes_iterations_and_budget_ratio() {
 #[test]
 fn export_qps_writes_a_self_describing_sequence() {
     let out = tmp("export");
-    let o = cuetwin()
-        .args(["bench", "--export-qps"])
-        .arg(&out)
-        .args(["--duration", "0.1"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(
+        cuetwin()
+            .args(["bench", "--export-qps"])
+            .arg(&out)
+            .args(["--duration", "0.1"]),
+    );
     let doc = json(&out.join("qps.json"));
     assert_eq!(doc["format"], "cuetwin-qp-sequence/1");
     let problems = doc["problems"].as_array().unwrap();
@@ -279,11 +270,7 @@ fn crosscheck_command_agrees_on_a_short_window() {
 
 #[test]
 fn mechanism_reports_ranges_and_reachable_share_in_si() {
-    let o = cuetwin()
-        .args(["mechanism", "--json", "--samples", "5000"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(cuetwin().args(["mechanism", "--json", "--samples", "5000"]));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let single = doc["single_dof"].as_array().unwrap();
     assert_eq!(single.len(), 6);
@@ -297,18 +284,14 @@ fn mechanism_reports_ranges_and_reachable_share_in_si() {
 
 #[test]
 fn mechanism_pose_gives_legs_rates_and_violations() {
-    let o = cuetwin()
-        .args([
-            "mechanism",
-            "--pose",
-            "x=0.1 y=0 z=0.05 roll=0 pitch=5 yaw=0 rail_x=0.5 rail_y=0",
-            "--twist",
-            "vx=0.1 wy=5",
-            "--json",
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(cuetwin().args([
+        "mechanism",
+        "--pose",
+        "x=0.1 y=0 z=0.05 roll=0 pitch=5 yaw=0 rail_x=0.5 rail_y=0",
+        "--twist",
+        "vx=0.1 wy=5",
+        "--json",
+    ]));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(doc["legs_m"].as_array().unwrap().len(), 6);
     assert_eq!(doc["leg_velocities_mps"].as_array().unwrap().len(), 6);
@@ -334,19 +317,18 @@ fn mechanism_pose_gives_legs_rates_and_violations() {
 #[test]
 fn run_check_reach_counts_unreachable_ticks() {
     let out = tmp("reach");
-    let o = cuetwin()
-        .args([
-            "run",
-            "scenarios/slalom.toml",
-            "--strategy",
-            "normal",
-            "--check-reach",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(
+        cuetwin()
+            .args([
+                "run",
+                "scenarios/slalom.toml",
+                "--strategy",
+                "normal",
+                "--check-reach",
+                "--out",
+            ])
+            .arg(&out),
+    );
     let s = json(&out.join("summary.json"));
     let reach = &s["reach"];
     assert_eq!(reach["ticks"], 5001);
@@ -360,20 +342,19 @@ fn run_check_reach_counts_unreachable_ticks() {
 #[test]
 fn run_on_the_twin_closes_the_loop_without_breaching_table_i() {
     let out = tmp("twin");
-    let o = cuetwin()
-        .args([
-            "run",
-            "scenarios/step_surge.toml",
-            "--plant",
-            "twin",
-            "--duration",
-            "4",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(
+        cuetwin()
+            .args([
+                "run",
+                "scenarios/step_surge.toml",
+                "--plant",
+                "twin",
+                "--duration",
+                "4",
+                "--out",
+            ])
+            .arg(&out),
+    );
     let s = json(&out.join("summary.json"));
     assert_eq!(s["summary"]["plant"], "twin");
     assert_eq!(s["summary"]["limit_violation_ticks"], 0);
@@ -392,22 +373,21 @@ fn run_on_the_twin_closes_the_loop_without_breaching_table_i() {
 #[test]
 fn an_injected_fault_shows_in_events_json() {
     let out = tmp("fault");
-    let o = cuetwin()
-        .args([
-            "run",
-            "scenarios/step_surge.toml",
-            "--plant",
-            "twin",
-            "--duration",
-            "3",
-            "--fault",
-            "leg_stall:2@1.5",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(
+        cuetwin()
+            .args([
+                "run",
+                "scenarios/step_surge.toml",
+                "--plant",
+                "twin",
+                "--duration",
+                "3",
+                "--fault",
+                "leg_stall:2@1.5",
+                "--out",
+            ])
+            .arg(&out),
+    );
     let events = json(&out.join("events.json"));
     let first = events
         .as_array()
@@ -644,12 +624,7 @@ fn run_on_both_plants_reports_fidelity_of_every_pair_and_workspace_of_both() {
 #[test]
 fn a_run_recording_holds_the_urdf_links_cues_events_and_config() {
     let out = run_both("mcap", &["--fault", "leg_stall:2@1.5"]);
-    let i = cuetwin()
-        .arg("inspect")
-        .arg(out.join("run.mcap"))
-        .output()
-        .unwrap();
-    assert!(i.status.success(), "{}", String::from_utf8_lossy(&i.stderr));
+    let i = succeeds(cuetwin().arg("inspect").arg(out.join("run.mcap")));
     let text = String::from_utf8_lossy(&i.stdout);
     let count = |topic: &str| -> u64 {
         let line = text
@@ -699,22 +674,15 @@ fn a_run_recording_holds_the_urdf_links_cues_events_and_config() {
 #[test]
 fn run_render_and_report_make_a_video_and_a_self_contained_page() {
     let out = run_both("report", &["--fault", "leg_stall:3@2"]);
-    let o = cuetwin()
-        .arg("render")
-        .arg(&out)
-        .args([
-            "--size", "320x180", "--fps", "10", "--camera", "follow", "--ghost",
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(cuetwin().arg("render").arg(&out).args([
+        "--size", "320x180", "--fps", "10", "--camera", "follow", "--ghost",
+    ]));
     assert!(
         String::from_utf8_lossy(&o.stdout).contains("rendered 30 frames"),
         "{}",
         String::from_utf8_lossy(&o.stdout)
     );
-    let o = cuetwin().arg("report").arg(&out).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeeds(cuetwin().arg("report").arg(&out));
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     // self-contained: plots inline, key frames and the video as data URIs, nothing fetched
     assert!(

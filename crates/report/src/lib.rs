@@ -494,21 +494,22 @@ impl KeyFrames {
 
     /// The frame at an event's start, the event's links highlighted, as an `<img>`.
     fn frame(&mut self, t_s: f64, e: &Value) -> Result<String, ReportError> {
-        let one = render::review::RunView {
-            events: vec![render::review::EventSpan {
-                kind: e["kind"].as_str().unwrap_or("").into(),
-                element: e["element"].as_str().unwrap_or("").into(),
-                start_s: t_s,
-                end_s: e["end_s"].as_f64(),
-            }],
-            ..self.run.clone()
-        };
+        // only this event highlighted: swap it in for the run's events (no copy of the poses)
+        let one = vec![render::review::EventSpan {
+            kind: e["kind"].as_str().unwrap_or("").into(),
+            element: e["element"].as_str().unwrap_or("").into(),
+            start_s: t_s,
+            end_s: e["end_s"].as_f64(),
+        }];
+        let all = std::mem::replace(&mut self.run.events, one);
         let o = render::review::ReviewOptions {
             camera: render::CameraSpec::Iso,
             ghost: false,
             hud: true,
         };
-        let img = render::review::frame_at(&mut self.renderer, &self.scene, &one, t_s, &o)?;
+        let img = render::review::frame_at(&mut self.renderer, &self.scene, &self.run, t_s, &o);
+        self.run.events = all;
+        let img = img?;
         let mut png = Vec::new();
         image::DynamicImage::ImageRgba8(img)
             .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)

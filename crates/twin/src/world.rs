@@ -593,6 +593,8 @@ impl Twin {
         let dt = self.config.physics_dt_s;
         let steps = (duration_s / dt).round().max(1.0) as usize;
         let v_start = self.head_velocity_now();
+        let mut targets = [0.0; 8];
+        let mut target_rates = [0.0; 8];
         for n in 1..=steps {
             let t0 = std::time::Instant::now();
             let t = if moving { n as f64 * dt } else { 0.0 };
@@ -603,18 +605,21 @@ impl Twin {
                 v[d] = vel[d] + acc[d] * t;
             }
             let pose = Pose8::from_dofs(&p);
-            let h = pose.hexapod;
-            let legs = self.mechanism.inverse(&h);
-            let twist = mechanism::Twist {
-                linear: [v[2], v[3], v[4]],
-                angular: euler_rates_to_omega(&h, [v[5], v[6], v[7]]),
-            };
-            let leg_rates = self.mechanism.leg_velocities(&h, &twist);
-            let mut targets = [p[0], p[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-            let mut target_rates = [v[0], v[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-            for i in 0..6 {
-                targets[2 + i] = legs.actuator_m[i];
-                target_rates[2 + i] = leg_rates[i];
+            // a fixed target needs its inverse kinematics once, a moving one every step
+            if moving || n == 1 {
+                let h = pose.hexapod;
+                let legs = self.mechanism.inverse(&h);
+                let twist = mechanism::Twist {
+                    linear: [v[2], v[3], v[4]],
+                    angular: euler_rates_to_omega(&h, [v[5], v[6], v[7]]),
+                };
+                let leg_rates = self.mechanism.leg_velocities(&h, &twist);
+                targets = [p[0], p[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+                target_rates = [v[0], v[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+                for i in 0..6 {
+                    targets[2 + i] = legs.actuator_m[i];
+                    target_rates[2 + i] = leg_rates[i];
+                }
             }
             self.servo_step(&targets, &target_rates, dt);
             let t1 = std::time::Instant::now();
