@@ -20,6 +20,9 @@ pub enum ReportError {
     },
     #[error("plot: {0}")]
     Plot(String),
+    /// `run.mcap` could not be read or failed verification (see `record::verify`).
+    #[error(transparent)]
+    Record(#[from] record::RecordError),
     #[cfg(feature = "render")]
     #[error(transparent)]
     Render(#[from] render::RenderError),
@@ -42,12 +45,46 @@ fn esc(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
+/// What the report shows for a figure that is missing, `null` (how JSON writes a non-finite
+/// number) or not a number: never `NaN` or `inf` as if it were a measurement.
+const NA: &str = "n/a";
+
 fn num(v: &Value) -> String {
     match v.as_f64() {
+        Some(x) if !x.is_finite() => NA.into(),
         Some(x) if x.abs() >= 1e4 || (x != 0.0 && x.abs() < 1e-3) => format!("{x:.3e}"),
         Some(x) => format!("{x:.4}"),
-        None => "—".into(),
+        None => NA.into(),
     }
+}
+
+/// A count (ticks, deadline misses), or "n/a".
+fn count(v: &Value) -> String {
+    v.as_u64().map_or_else(|| NA.into(), |n| n.to_string())
+}
+
+/// A JSON value shown as text (criteria, thresholds), or "n/a" when absent.
+fn json_text(v: &Value) -> String {
+    if v.is_null() {
+        NA.into()
+    } else {
+        v.to_string()
+    }
+}
+
+/// The runs of consecutive finite points of a trace: a gap where a value is not finite, so no
+/// NaN or infinity reaches the SVG.
+fn finite_runs(x: &[f64], y: &[f64]) -> Vec<Vec<(f64, f64)>> {
+    let mut runs = vec![Vec::new()];
+    for (a, b) in x.iter().zip(y) {
+        if a.is_finite() && b.is_finite() {
+            runs.last_mut().expect("one run at least").push((*a, *b));
+        } else if !runs.last().expect("one run at least").is_empty() {
+            runs.push(Vec::new());
+        }
+    }
+    runs.retain(|r| !r.is_empty());
+    runs
 }
 
 /// An SVG line plot: traces of (label, x, y, colour), optional horizontal limit lines.
@@ -63,10 +100,17 @@ fn line_plot(
         let root = SVGBackend::with_string(&mut svg, (560, 220)).into_drawing_area();
         root.fill(&WHITE)
             .map_err(|e| ReportError::Plot(e.to_string()))?;
-        let (x0, x1) = (
-            x.first().copied().unwrap_or(0.0),
-            x.last().copied().unwrap_or(1.0).max(1e-3),
-        );
+        let (x0, x1) = x
+            .iter()
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(*v), b.max(*v))
+            });
+        let (x0, x1) = if x0.is_finite() {
+            (x0, x1.max(x0 + 1e-3))
+        } else {
+            (0.0, 1.0)
+        };
         let finite = traces
             .iter()
             .flat_map(|t| t.1.iter())
@@ -94,7 +138,7 @@ fn line_plot(
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(|e| ReportError::Plot(e.to_string()))?;
-        for l in limits {
+        for l in limits.iter().filter(|l| l.is_finite()) {
             c.draw_series(LineSeries::new(
                 [(x0, *l), (x1, *l)],
                 RGBColor(200, 0, 0).stroke_width(1),
@@ -103,13 +147,16 @@ fn line_plot(
         }
         for (label, y, color) in traces {
             let color = *color;
-            c.draw_series(LineSeries::new(
-                x.iter().copied().zip(y.iter().copied()),
-                color.stroke_width(1),
-            ))
-            .map_err(|e| ReportError::Plot(e.to_string()))?
-            .label(*label)
-            .legend(move |(a, b)| PathElement::new([(a, b), (a + 16, b)], color));
+            for (k, run) in finite_runs(x, y).into_iter().enumerate() {
+                let series = c
+                    .draw_series(LineSeries::new(run, color.stroke_width(1)))
+                    .map_err(|e| ReportError::Plot(e.to_string()))?;
+                if k == 0 {
+                    series
+                        .label(*label)
+                        .legend(move |(a, b)| PathElement::new([(a, b), (a + 16, b)], color));
+                }
+            }
         }
         c.configure_series_labels()
             .background_style(WHITE.mix(0.8))
@@ -120,7 +167,7 @@ fn line_plot(
     Ok(svg)
 }
 
-fn histogram(title: &str, values_ms: &[f64], budget_ms: f64) -> Result<String, ReportError> {
+fn histogram(title: &str, values_ms: &[f64], budget_ms: Option<f64>) -> Result<String, ReportError> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (560, 220)).into_drawing_area();
@@ -130,7 +177,7 @@ fn histogram(title: &str, values_ms: &[f64], budget_ms: f64) -> Result<String, R
         let bins = 50;
         let edge = |i: usize| 10f64.powf(-3.0 + 5.0 * i as f64 / bins as f64);
         let mut counts = vec![0usize; bins];
-        for v in values_ms.iter().filter(|v| **v > 0.0) {
+        for v in values_ms.iter().filter(|v| v.is_finite() && **v > 0.0) {
             let i =
                 (((v.log10() + 3.0) / 5.0 * bins as f64).floor().max(0.0) as usize).min(bins - 1);
             counts[i] += 1;
@@ -155,13 +202,16 @@ fn histogram(title: &str, values_ms: &[f64], budget_ms: f64) -> Result<String, R
             )
         }))
         .map_err(|e| ReportError::Plot(e.to_string()))?;
-        c.draw_series(LineSeries::new(
-            [(budget_ms, 0.0), (budget_ms, top * 1.1)],
-            RGBColor(200, 0, 0).stroke_width(2),
-        ))
-        .map_err(|e| ReportError::Plot(e.to_string()))?
-        .label(format!("budget {budget_ms} ms"))
-        .legend(|(a, b)| PathElement::new([(a, b), (a + 16, b)], RGBColor(200, 0, 0)));
+        // a budget the log axis cannot show is left out (the text below the plot says n/a)
+        if let Some(budget_ms) = budget_ms.filter(|b| b.is_finite() && *b > 0.0) {
+            c.draw_series(LineSeries::new(
+                [(budget_ms, 0.0), (budget_ms, top * 1.1)],
+                RGBColor(200, 0, 0).stroke_width(2),
+            ))
+            .map_err(|e| ReportError::Plot(e.to_string()))?
+            .label(format!("budget {budget_ms} ms"))
+            .legend(|(a, b)| PathElement::new([(a, b), (a + 16, b)], RGBColor(200, 0, 0)));
+        }
         c.configure_series_labels()
             .border_style(BLACK)
             .draw()
@@ -170,18 +220,52 @@ fn histogram(title: &str, values_ms: &[f64], budget_ms: f64) -> Result<String, R
     Ok(svg)
 }
 
-/// `timeseries.csv` as numeric columns (non-numeric cells become NaN).
-fn read_csv(path: &Path) -> Option<(Vec<String>, Vec<Vec<f64>>)> {
-    let text = std::fs::read_to_string(path).ok()?;
+const RERUN: &str =
+    "run `cuetwin run` (or `cuetwin check --out`) again to write the run folder anew";
+
+/// `timeseries.csv` as numeric columns, every one as long as `t_s` (non-numeric cells, such as
+/// the solver status columns, become NaN). Absent: `None` (the file is optional). A row whose
+/// number of fields is not the header's (a truncated file) is an error naming the line.
+fn read_csv(path: &Path) -> Result<Option<(Vec<String>, Vec<Vec<f64>>)>, ReportError> {
+    let err = |problem: String| ReportError::Input {
+        path: path.to_path_buf(),
+        problem,
+        fix: RERUN.into(),
+    };
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(err(e.to_string())),
+    };
     let mut lines = text.lines();
-    let header: Vec<String> = lines.next()?.split(',').map(str::to_string).collect();
+    let Some(first) = lines.next() else {
+        return Err(err("empty file: no header line".into()));
+    };
+    let header: Vec<String> = first.split(',').map(str::to_string).collect();
+    if !header.iter().any(|h| h == "t_s") {
+        return Err(err("line 1: the header has no `t_s` column".into()));
+    }
     let mut cols = vec![Vec::new(); header.len()];
-    for l in lines {
+    for (k, l) in lines.enumerate() {
+        let fields = l.split(',').count();
+        if fields != header.len() {
+            return Err(err(format!(
+                "line {}: {fields} fields, the header has {} (the file is truncated or damaged)",
+                k + 2,
+                header.len()
+            )));
+        }
         for (c, v) in cols.iter_mut().zip(l.split(',')) {
-            c.push(v.parse().unwrap_or(f64::NAN));
+            c.push(v.trim().parse().unwrap_or(f64::NAN));
         }
     }
-    Some((header, cols))
+    if !text.is_empty() && !text.ends_with('\n') {
+        return Err(err(format!(
+            "line {}: the last line has no line end (the file is truncated)",
+            text.lines().count()
+        )));
+    }
+    Ok(Some((header, cols)))
 }
 
 /// Writes `dir/report.html`.
@@ -195,18 +279,30 @@ pub fn write_report(dir: &Path, mech: &Mechanism) -> Result<ReportStats, ReportE
     let summary: Value =
         serde_json::from_str(&std::fs::read_to_string(&sp).map_err(|e| input(&sp, e.to_string()))?)
             .map_err(|e| input(&sp, e.to_string()))?;
+    if !summary.is_object() {
+        return Err(input(&sp, "not a JSON object".into()));
+    }
     let mp = dir.join("run.mcap");
-    let play = record::Playback::read(&mp).map_err(|e| input(&mp, e.to_string()))?;
-    let config = record::attachment(&mp, "cueing_config.json")
-        .ok()
-        .flatten()
-        .and_then(|b| serde_json::from_slice::<Value>(&b).ok())
-        .unwrap_or(Value::Null);
-    let events: Vec<Value> = std::fs::read_to_string(dir.join("events.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
-        .and_then(|v| v.as_array().cloned())
-        .unwrap_or_default();
+    // both verify the recording (record::verify); a damaged one is refused with its error
+    let play = record::Playback::read(&mp)?;
+    let config = match record::attachment(&mp, "cueing_config.json")? {
+        Some(b) => serde_json::from_slice::<Value>(&b).map_err(|e| ReportError::Input {
+            path: mp.clone(),
+            problem: format!("the attachment cueing_config.json is not JSON: {e}"),
+            fix: RERUN.into(),
+        })?,
+        None => Value::Null,
+    };
+    let ep = dir.join("events.json");
+    let events: Vec<Value> = match std::fs::read_to_string(&ep) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(e) => return Err(input(&ep, e.to_string())),
+        Ok(t) => match serde_json::from_str::<Value>(&t) {
+            Ok(Value::Array(a)) => a,
+            Ok(_) => return Err(input(&ep, "not a JSON array of events".into())),
+            Err(e) => return Err(input(&ep, e.to_string())),
+        },
+    };
     let scenario = summary["scenario"].as_str().unwrap_or("run");
     let mut h = String::new();
     let _ = write!(
@@ -225,7 +321,7 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
         "<p>plant <b>{}</b>, strategy <b>{}</b>, {} ticks, file <code>{}</code></p>",
         esc(summary["plant"].as_str().unwrap_or("-")),
         esc(strategy),
-        summary["summary"]["ticks"],
+        count(&summary["summary"]["ticks"]),
         esc(summary["scenario_file"].as_str().unwrap_or("-"))
     );
     // verdict
@@ -260,7 +356,7 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
         let _ = write!(
             h,
             "<p>criteria: <code>{}</code></p>",
-            esc(&check["criteria"].to_string())
+            esc(&json_text(&check["criteria"]))
         );
     }
     // fidelity
@@ -290,7 +386,7 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
         "<p>delay resolution {} s, searched ±{} s; thresholds {}</p>",
         num(&summary["fidelity"]["delay_resolution_s"]),
         num(&summary["fidelity"]["delay_search_s"]),
-        esc(&summary["fidelity"]["thresholds"].to_string())
+        esc(&json_text(&summary["fidelity"]["thresholds"]))
     );
     // workspace
     h += "<h2>Workspace use (fraction of the limit)</h2><table><tr><th>DOF / leg</th><th>ideal peak</th><th>ideal RMS</th><th>twin peak</th><th>twin RMS</th></tr>";
@@ -372,9 +468,9 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
         plots += 1;
     }
     h += "</div>";
-    let csv = read_csv(&dir.join("timeseries.csv"));
+    let csv = read_csv(&dir.join("timeseries.csv"))?;
     if let Some((header, cols)) = &csv {
-        let col = |name: &str| header.iter().position(|c| c == name).map(|i| &cols[i]);
+        let col = |name: &str| header.iter().position(|c| c == name).and_then(|i| cols.get(i));
         let x = col("t_s").cloned().unwrap_or_default();
         if col("twin_leg1_length_m").is_some() {
             h += "<h2>Leg strokes against their end stops</h2><div class=\"plots\">";
@@ -397,20 +493,21 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
             .map(|k| {
                 ["longitudinal", "lateral", "vertical", "yaw"]
                     .iter()
-                    .filter_map(|c| col(&format!("{c}_solve_ms")).map(|v| v[k]))
+                    .filter_map(|c| col(&format!("{c}_solve_ms")).and_then(|v| v.get(k).copied()))
                     .filter(|v| v.is_finite())
                     .sum()
             })
             .collect();
         let budget = summary["summary"]["tick_budget_ms"]
             .as_f64()
-            .unwrap_or(10.0);
+            .filter(|b| b.is_finite() && *b > 0.0);
         h += "<h2>MPC solve time per tick</h2>";
         h += &histogram("four channel QPs per tick", &solve, budget)?;
         let _ = write!(
             h,
-            "<p>deadline misses: {}</p>",
-            summary["summary"]["deadline_misses"]
+            "<p>tick budget: {} ms, deadline misses: {}</p>",
+            budget.map_or_else(|| NA.to_string(), |b| format!("{b}")),
+            count(&summary["summary"]["deadline_misses"])
         );
         plots += 1;
     }
@@ -435,8 +532,11 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
             let mut img = String::new();
             #[cfg(feature = "render")]
             if i < 24 {
-                img = keys.frame(e["start_s"].as_f64().unwrap_or(0.0), e)?;
-                key_frames += 1;
+                // an event without a start time has no key frame (its start shows n/a)
+                if let Some(t) = e["start_s"].as_f64().filter(|t| t.is_finite()) {
+                    img = keys.frame(t, e)?;
+                    key_frames += 1;
+                }
             }
             if i == 24 {
                 img = "(key frames for the first 24 events)".into();
@@ -464,8 +564,16 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
             .as_deref()
             .unwrap_or("none (no render feature or nothing rendered)"))
     );
+    // written whole under a temporary name, then renamed: report.html is never half a page
     let path = dir.join("report.html");
-    std::fs::write(&path, h).map_err(|e| input(&path, e.to_string()))?;
+    let part = dir.join("report.html.part");
+    let written = std::fs::write(&part, h)
+        .map_err(|e| input(&part, e.to_string()))
+        .and_then(|()| std::fs::rename(&part, &path).map_err(|e| input(&path, e.to_string())));
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&part);
+        return Err(e);
+    }
     Ok(ReportStats {
         path,
         plots,
