@@ -19,9 +19,38 @@
 //! type="spherical" cone_limit="…">` whose `<parent link="leg{i}_upper" xyz="…"/>` gives the
 //! upper joint centre on the rod and `<child link="platform" xyz="…"/>` the platform attachment
 //! point. Standard URDF tools ignore the `cuetwin:` elements.
+//!
+//! The twin and the renderer also rely on these names, so loading requires them too: the root
+//! link `world` (the ground, and the parent of `rail_x`); `rail_x` (`world` → `rail_x_carriage`,
+//! axis x) and `rail_y` (`rail_x_carriage` → `rail_y_carriage`, axis y); the fixed joints
+//! `hexapod_mount` (`rail_y_carriage` → `hexapod_base`), `cabin_mount`, `seat_mount` and
+//! `head_mount` (`platform` → `cabin`, `seat`, `head`); `<inertial>`s on `rail_x_carriage`,
+//! `rail_y_carriage`, `hexapod_base`, `platform` and every leg's `_cross`, `_lower` and `_upper`;
+//! leg joints with the U-joint axes x then y and the actuator along z. The twin builds its bodies
+//! from translations only, so those joints' `rpy` must be zero (except the `leg{i}_ujoint_x`
+//! frames). Every number in the file is finite and within the ranges below ([`MAX_EXTENT_M`],
+//! …); every joint type is one of [`JOINT_TYPES`]; the joints form one tree.
 
 mod kinematics;
 mod model;
+mod validate;
+
+pub use validate::JOINT_TYPES;
+
+/// Largest |coordinate| of an origin, size of a geometry, or travel of a prismatic joint, m.
+/// The simulator hall is ≈ 14 m across; 100 m catches unit slips (mm written as m).
+pub const MAX_EXTENT_M: f64 = 100.0;
+/// Largest |angle| of an `rpy` or a revolute joint limit, rad (two turns: beyond that it is a
+/// typo or degrees written as radians).
+pub const MAX_ANGLE_RAD: f64 = 4.0 * std::f64::consts::PI;
+/// Largest mass of one link, kg (the ULTIMATE's heaviest, the X carriage, is 2.5 t).
+pub const MAX_MASS_KG: f64 = 1.0e5;
+/// Largest |inertia component| of one link, kg·m².
+pub const MAX_INERTIA_KGM2: f64 = 1.0e6;
+/// Largest joint speed limit, m/s or rad/s.
+pub const MAX_JOINT_SPEED: f64 = 100.0;
+/// Largest joint effort limit, N or N·m.
+pub const MAX_EFFORT: f64 = 1.0e7;
 
 pub use kinematics::{DofRange, LegState, Pose6, Pose8, Twist, Violation, ViolationKind};
 pub use model::{Leg, LoopJoint, Mechanism, RailLimits};

@@ -112,6 +112,8 @@ impl Mechanism {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
+        // every element, number, joint type and the tree, with errors that name the element
+        crate::validate::Checker { path, doc: &doc }.check()?;
         let robot = urdf_rs::read_from_string(text).map_err(|e| MechanismError::Urdf {
             path: path.to_path_buf(),
             message: e.to_string(),
@@ -125,35 +127,31 @@ impl Mechanism {
         let line = |n: roxmltree::Node| doc.text_pos_at(n.range().start).row;
         let link_exists = |name: &str| robot.links.iter().any(|l| l.name == name);
 
-        // Inertia of every link that declares one: positive mass, positive-definite and
-        // physically consistent (triangle inequality) principal moments.
-        for l in root
-            .children()
-            .filter(|n| n.is_element() && n.tag_name().name() == "link")
-        {
-            let name = l.attribute("name").unwrap_or("?");
-            let Some(inertial) = l.children().find(|n| n.tag_name().name() == "inertial") else {
-                continue;
-            };
-            let link = robot
-                .links
-                .iter()
-                .find(|x| x.name == name)
-                .expect("urdf-rs read the same links");
-            let m = link.inertial.mass.value;
-            let i = &link.inertial.inertia;
-            let ok = m > 0.0
-                && i.ixx > 0.0
-                && i.iyy > 0.0
-                && i.izz > 0.0
-                && i.ixx + i.iyy >= i.izz
-                && i.iyy + i.izz >= i.ixx
-                && i.ixx + i.izz >= i.iyy;
-            if !ok {
+        // What the twin, the renderer and the recorder look up by name.
+        let mut needs_inertial = vec![
+            "rail_x_carriage".to_string(),
+            "rail_y_carriage".into(),
+            "hexapod_base".into(),
+            "platform".into(),
+        ];
+        for i in 1..=LEGS {
+            for part in ["cross", "lower", "upper"] {
+                needs_inertial.push(format!("leg{i}_{part}"));
+            }
+        }
+        for name in &needs_inertial {
+            let Some(node) = element_of("link", name) else {
                 return Err(err(
-                    format!("link `{name}` <inertial> (line {})", line(inertial)),
-                    format!("mass {m} kg, principal moments ({}, {}, {}) kg·m² are not physical", i.ixx, i.iyy, i.izz),
-                    "give a positive mass and moments that are positive and satisfy the triangle inequality",
+                    format!("link `{name}`"),
+                    "is missing: the twin simulates it as a rigid body".into(),
+                    "declare it as in assets/urdf/ultimate8.urdf (see the mechanism crate docs)",
+                ));
+            };
+            if !node.children().any(|n| n.tag_name().name() == "inertial") {
+                return Err(err(
+                    format!("link `{name}` (line {})", line(node)),
+                    "has no <inertial>: the twin simulates it as a rigid body".into(),
+                    "add <inertial> with its <mass> and <inertia> in SI units",
                 ));
             }
         }
@@ -177,6 +175,181 @@ impl Mechanism {
                 }
                 Ok(j)
             };
+        // A joint between named links; `axis` when the twin assumes it; `zero_rpy` when the twin
+        // places the child by the joint's translation only.
+        let need_chain = |name: &str,
+                          kind: urdf_rs::JointType,
+                          parent: &str,
+                          child: &str,
+                          axis: Option<[f64; 3]>,
+                          zero_rpy: bool,
+                          why: &str|
+         -> Result<&urdf_rs::Joint, MechanismError> {
+            let kind_name = format!("{kind:?}").to_lowercase();
+            let j = need_joint(name, kind).map_err(|e| match e {
+                MechanismError::Model {
+                    path,
+                    element,
+                    problem,
+                    ..
+                } if problem == "is missing" => MechanismError::Model {
+                    path,
+                    element,
+                    problem: format!("is missing ({why})"),
+                    fix: format!(
+                        "declare <joint name=\"{name}\" type=\"{kind_name}\"> from `{parent}` to `{child}` as in assets/urdf/ultimate8.urdf (see the mechanism crate docs)"
+                    ),
+                },
+                other => other,
+            })?;
+            if j.parent.link != parent || j.child.link != child {
+                return Err(err(
+                    format!("joint `{name}`"),
+                    format!("connects `{}` to `{}` ({why})", j.parent.link, j.child.link),
+                    &format!("make it go from `{parent}` to `{child}`"),
+                ));
+            }
+            if let Some(a) = axis {
+                if v3(&j.axis.xyz) != Vector3::from(a) {
+                    return Err(err(
+                        format!("joint `{name}` <axis>"),
+                        format!(
+                            "is ({}, {}, {}), the twin assumes ({}, {}, {})",
+                            j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2], a[0], a[1], a[2]
+                        ),
+                        &format!("write <axis xyz=\"{} {} {}\"/> and orient the frame with the origin's rpy", a[0], a[1], a[2]),
+                    ));
+                }
+            }
+            if zero_rpy && v3(&j.origin.rpy) != Vector3::zeros() {
+                return Err(err(
+                    format!("joint `{name}` <origin>"),
+                    format!(
+                        "rpy is ({}, {}, {}); the twin places `{child}` by the translation only",
+                        j.origin.rpy[0], j.origin.rpy[1], j.origin.rpy[2]
+                    ),
+                    "write rpy=\"0 0 0\" (rotate the child's geometry inside its link instead)",
+                ));
+            }
+            Ok(j)
+        };
+        {
+            use urdf_rs::JointType::{Fixed, Floating, Prismatic};
+            need_chain(
+                "rail_x",
+                Prismatic,
+                "world",
+                "rail_x_carriage",
+                Some([1.0, 0.0, 0.0]),
+                true,
+                "the X rail",
+            )?;
+            need_chain(
+                "rail_y",
+                Prismatic,
+                "rail_x_carriage",
+                "rail_y_carriage",
+                Some([0.0, 1.0, 0.0]),
+                true,
+                "the Y rail",
+            )?;
+            need_chain(
+                "hexapod_mount",
+                Fixed,
+                "rail_y_carriage",
+                "hexapod_base",
+                None,
+                true,
+                "the twin mounts the hexapod on the Y carriage by it",
+            )?;
+            need_chain(
+                "platform_float",
+                Floating,
+                "hexapod_base",
+                "platform",
+                None,
+                true,
+                "the platform's neutral pose",
+            )?;
+            need_chain(
+                "cabin_mount",
+                Fixed,
+                "platform",
+                "cabin",
+                None,
+                true,
+                "the twin places the cabin's collision geometry by it",
+            )?;
+            need_chain(
+                "seat_mount",
+                Fixed,
+                "platform",
+                "seat",
+                None,
+                true,
+                "the twin places the seat's collision geometry by it",
+            )?;
+            need_chain(
+                "head_mount",
+                Fixed,
+                "platform",
+                "head",
+                None,
+                true,
+                "the driver's head point, where the twin measures the cues",
+            )?;
+            for i in 1..=LEGS {
+                use urdf_rs::JointType::Revolute;
+                if joint(&format!("leg{i}_ujoint_x")).is_none() {
+                    break; // reported below as a missing leg
+                }
+                let why = format!("leg{i}'s chain");
+                need_chain(
+                    &format!("leg{i}_ujoint_x"),
+                    Revolute,
+                    "hexapod_base",
+                    &format!("leg{i}_cross"),
+                    Some([1.0, 0.0, 0.0]),
+                    false,
+                    &why,
+                )?;
+                need_chain(
+                    &format!("leg{i}_ujoint_y"),
+                    Revolute,
+                    &format!("leg{i}_cross"),
+                    &format!("leg{i}_lower"),
+                    Some([0.0, 1.0, 0.0]),
+                    true,
+                    &why,
+                )?;
+                need_chain(
+                    &format!("leg{i}_actuator"),
+                    Prismatic,
+                    &format!("leg{i}_lower"),
+                    &format!("leg{i}_upper"),
+                    Some([0.0, 0.0, 1.0]),
+                    true,
+                    &why,
+                )?;
+            }
+        }
+        // only now the tree (a missing joint above shows as a second root otherwise)
+        crate::validate::Checker { path, doc: &doc }.check_tree()?;
+        {
+            let root_link = robot
+                .links
+                .iter()
+                .find(|l| !robot.joints.iter().any(|j| j.child.link == l.name))
+                .map(|l| l.name.as_str())
+                .unwrap_or("");
+            if root_link != "world" {
+                return Err(err(
+                    format!("link `{root_link}`"),
+                    "is the root link but is not named `world`".into(),
+                    "name the root link `world`: the twin anchors the rails and the hall's fixed links (walls, floor, stops) to it by that name",
+                ));
+            }
+        }
         // urdf-rs fills a missing <limit> with zeros: look at the XML itself.
         let need_limit = |name: &str| -> Result<(), MechanismError> {
             let node = element_of("joint", name).expect("joint exists");
@@ -223,7 +396,9 @@ impl Mechanism {
         let head_in_platform_m = robot
             .joints
             .iter()
-            .find(|j| j.child.link == "head" && j.parent.link == "platform")
+            .find(|j| {
+                j.name == "head_mount" && j.child.link == "head" && j.parent.link == "platform"
+            })
             .map(|j| v3(&j.origin.xyz))
             .ok_or_else(|| {
                 err(
@@ -240,6 +415,21 @@ impl Mechanism {
         }) {
             let name = n.attribute("name").unwrap_or("").to_string();
             let at = format!("<cuetwin:loop_joint name=\"{name}\"> (line {})", line(n));
+            if loops.iter().any(|l: &LoopJoint| l.name == name) {
+                return Err(err(
+                    at,
+                    "is declared twice".into(),
+                    "give every loop joint a unique name",
+                ));
+            }
+            let kind = n.attribute("type").unwrap_or("spherical");
+            if kind != "spherical" {
+                return Err(err(
+                    at,
+                    format!("type=\"{kind}\" is not supported"),
+                    "loop closures are spherical joints: type=\"spherical\"",
+                ));
+            }
             let end = |tag: &str| -> Result<(String, Vector3<f64>), MechanismError> {
                 let e = n
                     .children()
@@ -259,24 +449,30 @@ impl Mechanism {
                         "name a link declared in this file",
                     ));
                 }
-                let xyz = parse_xyz(e.attribute("xyz").unwrap_or("0 0 0")).ok_or_else(|| {
-                    err(
-                        at.clone(),
-                        format!("<{tag}> xyz is not three numbers"),
-                        "write xyz=\"x y z\" in metres",
-                    )
-                })?;
+                let text = e.attribute("xyz").unwrap_or("0 0 0");
+                let xyz = parse_xyz(text)
+                    .filter(|v| v.amax() <= crate::MAX_EXTENT_M)
+                    .ok_or_else(|| {
+                        err(
+                            at.clone(),
+                            format!(
+                                "<{tag}> xyz=\"{text}\" is not three finite numbers within ±{} m",
+                                crate::MAX_EXTENT_M
+                            ),
+                            "write xyz=\"x y z\" in metres",
+                        )
+                    })?;
                 Ok((link, xyz))
             };
             let (parent_link, parent_xyz_m) = end("parent")?;
             let (child_link, child_xyz_m) = end("child")?;
             let cone_limit_rad = match n.attribute("cone_limit") {
-                Some(s) => s.parse::<f64>().ok().filter(|x| *x > 0.0 && x.is_finite()).ok_or_else(|| err(at.clone(), format!("cone_limit `{s}` is not a positive angle"), "give the joint's cone half-angle in radians"))?,
+                Some(s) => s.parse::<f64>().ok().filter(|x| *x > 0.0 && *x <= std::f64::consts::PI).ok_or_else(|| err(at.clone(), format!("cone_limit=\"{s}\" is not an angle in 0 < x <= π rad"), "give the joint's cone half-angle in radians"))?,
                 None => return Err(err(at.clone(), "has no cone_limit".into(), "give the spherical joint's cone half-angle in radians, e.g. cone_limit=\"0.61\"")),
             };
             loops.push(LoopJoint {
                 name,
-                kind: n.attribute("type").unwrap_or("spherical").to_string(),
+                kind: kind.to_string(),
                 parent_link,
                 parent_xyz_m,
                 child_link,
@@ -344,6 +540,22 @@ impl Mechanism {
                 spherical_cone_limit_rad: lp.cone_limit_rad,
             });
         }
+        // one loop closure per leg, in leg order (the twin pairs loops[i] with leg i + 1)
+        if let Some(extra) = loops
+            .iter()
+            .find(|l| !(1..=LEGS).any(|i| l.name == format!("leg{i}_spherical")))
+        {
+            return Err(err(
+                format!("<cuetwin:loop_joint name=\"{}\">", extra.name),
+                "closes no leg: the mechanism has one loop per leg, leg1_spherical … leg6_spherical".into(),
+                "remove it or name it after its leg",
+            ));
+        }
+        loops.sort_by_key(|l| {
+            (1..=LEGS)
+                .position(|i| l.name == format!("leg{i}_spherical"))
+                .unwrap_or(LEGS)
+        });
         let mech = Self {
             path: path.to_path_buf(),
             robot,

@@ -1,20 +1,46 @@
 //! CSV telemetry: `t,f_x,f_y,f_z,w_x,w_y,w_z` in SI units, vehicle head frame.
+//!
+//! The file is read line by line: rows are counted as they come and a file longer than
+//! [`MAX_SAMPLES`] rows (or with a line longer than [`MAX_LINE_BYTES`]) is refused before it is
+//! all in memory. Every value is finite and inside its documented range; the time column starts
+//! at 0 and steps uniformly at the scenario's sample period (so it is strictly increasing).
 
+use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
-use crate::{ScenarioError, VehicleTrace};
+use crate::check::Range;
+use crate::{
+    ScenarioError, VehicleTrace, MAX_ANGULAR_RATE_RADPS, MAX_DURATION_S, MAX_SAMPLES,
+    MAX_SPECIFIC_FORCE_MPS2, MIN_SAMPLES,
+};
 
 const COLUMNS: [&str; 7] = ["t", "f_x", "f_y", "f_z", "w_x", "w_y", "w_z"];
+
+/// Longest accepted line of a CSV trace, bytes (seven numbers need well under 200).
+pub const MAX_LINE_BYTES: usize = 4096;
+
+/// Tolerance on the time column against `k · ts`, s.
+const TIME_TOLERANCE_S: f64 = 1e-6;
+
+fn range_of(column: usize) -> Range {
+    match column {
+        0 => Range::closed(0.0, MAX_DURATION_S, "s"),
+        1..=3 => Range::symmetric(MAX_SPECIFIC_FORCE_MPS2, "m/s²"),
+        _ => Range::symmetric(MAX_ANGULAR_RATE_RADPS, "rad/s"),
+    }
+}
 
 pub(crate) fn read(
     path: &Path,
     ts_s: f64,
     duration_s: Option<f64>,
 ) -> Result<VehicleTrace, ScenarioError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+    let io = |source| ScenarioError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let mut reader = BufReader::new(file);
     let csv_err = |line: usize, column: &str, problem: String, fix: &str| ScenarioError::Csv {
         path: path.to_path_buf(),
         line,
@@ -22,11 +48,39 @@ pub(crate) fn read(
         problem,
         fix: fix.to_string(),
     };
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
-    let Some((hline, header)) = lines.next() else {
+
+    // the next line that is neither blank nor a comment, with its 1-based number
+    let mut line_no = 0usize;
+    let mut buf = String::new();
+    let mut next_line = |buf: &mut String| -> Result<Option<usize>, ScenarioError> {
+        loop {
+            buf.clear();
+            let read = (&mut reader)
+                .take(MAX_LINE_BYTES as u64 + 1)
+                .read_line(buf)
+                .map_err(io)?;
+            if read == 0 {
+                return Ok(None);
+            }
+            line_no += 1;
+            if buf.len() > MAX_LINE_BYTES {
+                return Err(csv_err(
+                    line_no,
+                    "t",
+                    format!("the line is longer than {MAX_LINE_BYTES} bytes"),
+                    "write one sample per line: t,f_x,f_y,f_z,w_x,w_y,w_z",
+                ));
+            }
+            let l = buf.trim_end_matches(['\n', '\r']);
+            if !l.trim().is_empty() && !l.starts_with('#') {
+                let l = l.to_string();
+                *buf = l;
+                return Ok(Some(line_no));
+            }
+        }
+    };
+
+    let Some(hline) = next_line(&mut buf)? else {
         return Err(csv_err(
             1,
             "t",
@@ -34,12 +88,13 @@ pub(crate) fn read(
             "write a header t,f_x,f_y,f_z,w_x,w_y,w_z and one row per sample",
         ));
     };
+    let header = buf.clone();
     let names: Vec<&str> = header.split(',').map(str::trim).collect();
     let mut index = [0usize; 7];
     for (slot, col) in index.iter_mut().zip(COLUMNS) {
         *slot = names.iter().position(|n| *n == col).ok_or_else(|| {
             csv_err(
-                hline + 1,
+                hline,
                 col,
                 format!("is missing from the header `{header}`"),
                 "the header must name t,f_x,f_y,f_z,w_x,w_y,w_z (SI, head frame)",
@@ -52,64 +107,76 @@ pub(crate) fn read(
         angular_rate_radps: Vec::new(),
         speed_mps: Vec::new(),
     };
-    let mut t_prev: Option<f64> = None;
-    for (ln, line) in lines {
-        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+    while let Some(ln) = next_line(&mut buf)? {
+        let k = trace.specific_force_mps2.len();
+        if k >= MAX_SAMPLES {
+            return Err(csv_err(
+                ln,
+                "t",
+                format!("the trace has more than {MAX_SAMPLES} rows"),
+                "split or resample the trace: at most one hour at 100 Hz",
+            ));
+        }
+        let cells: Vec<&str> = buf.split(',').map(str::trim).collect();
         let mut row = [0.0; 7];
         for (c, (&i, name)) in index.iter().zip(COLUMNS).enumerate() {
             let cell = cells.get(i).copied().unwrap_or("");
             let value: f64 = cell.parse().map_err(|_| {
                 csv_err(
-                    ln + 1,
+                    ln,
                     name,
                     format!("`{cell}` is not a number"),
                     "write plain decimal numbers",
                 )
             })?;
-            if !value.is_finite() {
-                return Err(csv_err(
-                    ln + 1,
-                    name,
-                    format!("is {value}"),
-                    "remove or repair the sample: telemetry must be finite",
-                ));
+            let range = range_of(c);
+            if !range.contains(value) {
+                let fix = if value.is_finite() {
+                    format!(
+                        "keep {name} in {} (SI units, head frame); repair or remove the sample",
+                        range.describe()
+                    )
+                } else {
+                    "remove or repair the sample: telemetry must be finite".to_string()
+                };
+                return Err(csv_err(ln, name, range.problem(value), &fix));
             }
             row[c] = value;
         }
         let t = row[0];
-        let k = trace.specific_force_mps2.len();
-        let expected = t_prev.map_or(t, |_| k as f64 * ts_s);
+        let expected = k as f64 * ts_s;
         if k == 0 && t.abs() > 1e-9 {
             return Err(csv_err(
-                ln + 1,
+                ln,
                 "t",
                 format!("the first sample is at {t} s"),
                 "start the trace at t = 0",
             ));
         }
-        if (t - expected).abs() > 1e-6 {
+        if (t - expected).abs() > TIME_TOLERANCE_S {
             return Err(csv_err(
-                ln + 1,
+                ln,
                 "t",
-                format!("sample at {t} s, expected {expected} s (uniform {ts_s} s steps)"),
+                format!(
+                    "sample at {t} s, expected {expected} s (uniform {ts_s} s steps, strictly increasing)"
+                ),
                 "resample the trace to the scenario's sample_rate_hz",
             ));
         }
-        t_prev = Some(t);
         trace.specific_force_mps2.push([row[1], row[2], row[3]]);
         trace.angular_rate_radps.push([row[4], row[5], row[6]]);
         trace.speed_mps.push(f64::NAN);
     }
-    if trace.len() < 2 {
+    if trace.len() < MIN_SAMPLES {
         return Err(csv_err(
-            hline + 1,
+            hline,
             "t",
-            "has fewer than two samples".into(),
+            format!("has fewer than {MIN_SAMPLES} samples"),
             "a trace needs at least two rows",
         ));
     }
     if let Some(d) = duration_s {
-        let available = (trace.len() - 1) as f64 * ts_s;
+        let available = trace.duration_s();
         if d > available + 1e-9 {
             return Err(ScenarioError::invalid(
                 path,

@@ -4,8 +4,25 @@ use std::path::Path;
 
 use serde::Deserialize;
 
+use crate::check::{self, Range};
 use crate::manoeuvre::{LateralSegment, LongitudinalSegment, VerticalSegment};
-use crate::{csv_trace, manoeuvre, Scenario, ScenarioError};
+use crate::{
+    csv_trace, manoeuvre, Scenario, ScenarioError, MAX_DURATION_S, MAX_SAMPLES, MAX_SAMPLE_RATE_HZ,
+    MAX_SPEED_MPS, MIN_SAMPLES, MIN_SAMPLE_RATE_HZ,
+};
+
+/// Samples of a trace of `duration_s` at `rate_hz`, both ends included; saturates (never
+/// overflows) for absurd inputs, so the caller can compare it with [`MAX_SAMPLES`].
+pub(crate) fn samples_for(duration_s: f64, rate_hz: f64) -> usize {
+    let steps = (duration_s * rate_hz).round();
+    if !(steps >= 0.0) {
+        0
+    } else if steps >= (usize::MAX - 1) as f64 {
+        usize::MAX
+    } else {
+        steps as usize + 1
+    }
+}
 
 /// The TOML layout of a scenario file, as written.
 #[derive(Debug, Clone, Deserialize)]
@@ -58,26 +75,61 @@ impl ScenarioFile {
                 "give the scenario a name, e.g. name = \"urban\"",
             ));
         }
-        if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
-            return Err(ScenarioError::invalid(
-                path,
-                "sample_rate_hz",
-                format!("must be a positive number, got {}", self.sample_rate_hz),
-                "use the cueing rate, sample_rate_hz = 100",
-            ));
-        }
+        check::field(
+            path,
+            "sample_rate_hz",
+            self.sample_rate_hz,
+            Range::closed(MIN_SAMPLE_RATE_HZ, MAX_SAMPLE_RATE_HZ, "Hz"),
+            "the cueing runs at sample_rate_hz = 100",
+        )?;
         if let Some(d) = self.duration_s {
-            if !(d.is_finite() && d > 0.0) {
+            check::field(
+                path,
+                "duration_s",
+                d,
+                Range::above(0.0, MAX_DURATION_S, "s"),
+                "e.g. duration_s = 50",
+            )?;
+            // the size of the trace, refused before anything is allocated or generated
+            let n = samples_for(d, self.sample_rate_hz);
+            if n > MAX_SAMPLES {
                 return Err(ScenarioError::invalid(
                     path,
                     "duration_s",
-                    format!("must be a positive number of seconds, got {d}"),
-                    "set e.g. duration_s = 50",
+                    format!(
+                        "{} s at sample_rate_hz = {} makes {} samples, more than the {MAX_SAMPLES} accepted",
+                        check::fmt_num(d),
+                        check::fmt_num(self.sample_rate_hz),
+                        check::fmt_num(n as f64)
+                    ),
+                    format!(
+                        "keep duration_s × sample_rate_hz <= {} (e.g. one hour at 100 Hz)",
+                        MAX_SAMPLES - 1
+                    ),
+                ));
+            }
+            if n < MIN_SAMPLES {
+                return Err(ScenarioError::invalid(
+                    path,
+                    "duration_s",
+                    format!(
+                        "{d} s is shorter than one sample period ({} s at {} Hz)",
+                        1.0 / self.sample_rate_hz,
+                        self.sample_rate_hz
+                    ),
+                    format!("give at least {} s", 1.0 / self.sample_rate_hz),
                 ));
             }
         }
         let ts_s = 1.0 / self.sample_rate_hz;
         let v = &self.vehicle;
+        check::field(
+            path,
+            "vehicle.initial_speed_mps",
+            v.initial_speed_mps,
+            Range::closed(0.0, MAX_SPEED_MPS, "m/s"),
+            "speeds are forward speeds",
+        )?;
         let has_tracks =
             !(v.longitudinal.is_empty() && v.lateral.is_empty() && v.vertical.is_empty());
         let vehicle = match (&v.csv, has_tracks) {
@@ -113,6 +165,18 @@ impl ScenarioFile {
                 manoeuvre::generate(path, v, duration_s, ts_s)?
             }
         };
+        // whatever the source, the trace the rest of the workspace sees has a usable size
+        if !(MIN_SAMPLES..=MAX_SAMPLES).contains(&vehicle.len()) {
+            return Err(ScenarioError::invalid(
+                path,
+                "vehicle",
+                format!(
+                    "gives a trace of {} samples, outside {MIN_SAMPLES}…{MAX_SAMPLES}",
+                    vehicle.len()
+                ),
+                "give a duration of at least one sample period and at most one hour at 100 Hz",
+            ));
+        }
         let duration_s = (vehicle.len() - 1) as f64 * ts_s;
         Ok(Scenario {
             name: self.name,

@@ -13,16 +13,63 @@
 //!
 //! Units: SI throughout (s, m, m/s, m/s², rad/s).
 
+mod check;
 mod csv_trace;
 mod file;
 mod manoeuvre;
 
 use std::path::{Path, PathBuf};
 
+pub use csv_trace::MAX_LINE_BYTES;
 pub use file::ScenarioFile;
 
 /// Standard gravity, m/s².
 pub const STANDARD_GRAVITY_MPS2: f64 = 9.806_65;
+
+// ---------------------------------------------------------------------------------------------
+// Accepted ranges. Every number a scenario file or a CSV trace gives is checked against one of
+// these before anything is allocated or generated; the bounds are those of a passenger car on a
+// driving simulator, with head room a demanding user should never hit.
+// ---------------------------------------------------------------------------------------------
+
+/// Most samples a trace may have: one hour at 100 Hz, both ends included (3600 s × 100 Hz + 1).
+/// At 56 bytes a sample (specific force, angular rate, speed) that is about 20 MB per trace;
+/// the cueing layer solves one MPC QP per sample, so an hour is already hours of compute.
+pub const MAX_SAMPLES: usize = 360_001;
+/// Fewest samples a loaded trace has: two (one sample period), the least a rate can be taken of.
+pub const MIN_SAMPLES: usize = 2;
+/// Lowest accepted sample rate, Hz: below 10 Hz the vestibular dynamics (≈ 0.1…1 Hz corners)
+/// and the MPC's 10 ms tick are no longer represented.
+pub const MIN_SAMPLE_RATE_HZ: f64 = 10.0;
+/// Highest accepted sample rate, Hz: beyond 1 kHz no vehicle telemetry or cueing loop runs.
+pub const MAX_SAMPLE_RATE_HZ: f64 = 1000.0;
+/// Longest scenario and longest single segment, s (one hour; see [`MAX_SAMPLES`]).
+pub const MAX_DURATION_S: f64 = 3600.0;
+/// Highest forward speed, m/s (360 km/h). Speeds are forward speeds, 0 …  this.
+pub const MAX_SPEED_MPS: f64 = 100.0;
+/// Largest |acceleration| a manoeuvre may prescribe (longitudinal, braking, slalom amplitude,
+/// the peak of a lane change or a bump), m/s² (≈ 3 g: beyond any tyre–road grip).
+pub const MAX_ACCEL_MPS2: f64 = 30.0;
+/// Highest jerk limit of a longitudinal ramp, m/s³ (a near-step: the ramp lasts ≥ 2 ms at
+/// 1 m/s²; a hard ABS brake build-up is ≈ 25 m/s³).
+pub const MAX_JERK_MPS3: f64 = 500.0;
+/// Lowest jerk limit, m/s³: slower ramps than this are not a manoeuvre but a drift.
+pub const MIN_JERK_MPS3: f64 = 0.1;
+/// Smallest turn radius, m (tighter than any car's turning circle).
+pub const MIN_RADIUS_M: f64 = 1.0;
+/// Largest turn radius, m (100 km: a straight road for every purpose).
+pub const MAX_RADIUS_M: f64 = 100_000.0;
+/// Largest lane-change offset, m (five 3.5 m lanes).
+pub const MAX_LANE_OFFSET_M: f64 = 20.0;
+/// Largest |height| of a road bump, m.
+pub const MAX_BUMP_HEIGHT_M: f64 = 0.5;
+/// Shortest slalom period, s (5 Hz: beyond a car's lateral bandwidth).
+pub const MIN_PERIOD_S: f64 = 0.2;
+/// Largest |specific force| component of a trace (CSV or generated), m/s² (≈ 10 g).
+pub const MAX_SPECIFIC_FORCE_MPS2: f64 = 100.0;
+/// Largest |angular rate| component of a trace (CSV or generated), rad/s (≈ 570 °/s; a car
+/// spinning out yaws at ≈ 3 rad/s).
+pub const MAX_ANGULAR_RATE_RADPS: f64 = 10.0;
 
 /// A bad scenario: every variant names the file, what is wrong and how to fix it.
 #[derive(Debug, thiserror::Error)]
@@ -47,6 +94,15 @@ pub enum ScenarioError {
         path: PathBuf,
         line: usize,
         column: String,
+        problem: String,
+        fix: String,
+    },
+    /// A window ([`VehicleTrace::window_checked`], [`Scenario::window_checked`]) that the trace
+    /// cannot give; `origin` names the scenario file when known.
+    #[error("{origin}: window of {} s: {problem}; fix: {fix}", check::fmt_num(*.duration_s))]
+    Window {
+        origin: String,
+        duration_s: f64,
         problem: String,
         fix: String,
     },
@@ -94,15 +150,94 @@ impl VehicleTrace {
         k as f64 * self.ts_s
     }
 
-    /// The first `duration_s` seconds (a shorter window for tests and previews).
+    /// Duration from the first to the last sample, s.
+    pub fn duration_s(&self) -> f64 {
+        self.len().saturating_sub(1) as f64 * self.ts_s
+    }
+
+    /// The first `duration_s` seconds (a shorter window for tests and previews), clamped to the
+    /// trace: a request longer than the trace gives the whole trace, and a non-finite, zero or
+    /// negative one gives the first sample only. It never panics and never gives an empty trace
+    /// out of a non-empty one. Use [`VehicleTrace::window_checked`] to refuse such requests
+    /// instead (user input, e.g. a `--duration` flag).
     pub fn window(&self, duration_s: f64) -> Self {
-        let n = ((duration_s / self.ts_s).round() as usize + 1).min(self.len());
+        let n = self.window_len(duration_s);
+        self.first(n)
+    }
+
+    /// Samples of the window of `duration_s`, clamped to `1..=len` (0 for an empty trace).
+    fn window_len(&self, duration_s: f64) -> usize {
+        let last = self.len().saturating_sub(1);
+        let steps = duration_s / self.ts_s;
+        let k = if steps == f64::INFINITY {
+            last
+        } else if steps.is_finite() && steps > 0.0 {
+            // the comparison in f64 first: `as usize` saturates, `+ 1` must not overflow
+            let k = steps.round();
+            if k >= last as f64 {
+                last
+            } else {
+                k as usize
+            }
+        } else {
+            0
+        };
+        (k + 1).min(self.len())
+    }
+
+    fn first(&self, n: usize) -> Self {
         Self {
             ts_s: self.ts_s,
             specific_force_mps2: self.specific_force_mps2[..n].to_vec(),
             angular_rate_radps: self.angular_rate_radps[..n].to_vec(),
-            speed_mps: self.speed_mps[..n].to_vec(),
+            speed_mps: self.speed_mps[..n.min(self.speed_mps.len())].to_vec(),
         }
+    }
+
+    /// The first `duration_s` seconds, or an error when the request is not a finite positive
+    /// number, is shorter than one sample period (the window would have fewer than
+    /// [`MIN_SAMPLES`] samples) or is longer than the trace (the error says the trace's
+    /// duration). For user input such as the CLI's `--duration`.
+    pub fn window_checked(&self, duration_s: f64) -> Result<VehicleTrace, ScenarioError> {
+        self.window_checked_for("vehicle trace", duration_s)
+    }
+
+    fn window_checked_for(&self, origin: &str, d: f64) -> Result<VehicleTrace, ScenarioError> {
+        let available = self.duration_s();
+        let err = |problem: String, fix: String| ScenarioError::Window {
+            origin: origin.to_string(),
+            duration_s: d,
+            problem,
+            fix,
+        };
+        if !(d.is_finite() && d > 0.0) {
+            return Err(err(
+                "the duration must be a finite number of seconds > 0".into(),
+                format!("give a duration in 0 < d <= {available} s (the trace's length)"),
+            ));
+        }
+        if d > available + 1e-9 * available.max(1.0) {
+            return Err(err(
+                format!(
+                    "is longer than the trace ({available} s, {} samples)",
+                    self.len()
+                ),
+                format!(
+                    "give at most {available} s, or leave the duration out for the whole trace"
+                ),
+            ));
+        }
+        let n = self.window_len(d);
+        if n < MIN_SAMPLES {
+            return Err(err(
+                format!(
+                    "is shorter than one sample period ({} s): the window would hold {n} sample",
+                    self.ts_s
+                ),
+                format!("give at least {} s", self.ts_s),
+            ));
+        }
+        Ok(self.first(n))
     }
 }
 
@@ -142,5 +277,12 @@ impl Scenario {
             message: e.to_string().trim_end().replace('\n', "\n  "),
         })?;
         raw.build(path)
+    }
+
+    /// The first `duration_s` seconds of the vehicle trace, or an error naming this scenario's
+    /// file (see [`VehicleTrace::window_checked`]).
+    pub fn window_checked(&self, duration_s: f64) -> Result<VehicleTrace, ScenarioError> {
+        self.vehicle
+            .window_checked_for(&self.path.display().to_string(), duration_s)
     }
 }

@@ -11,8 +11,209 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::file::VehicleSection;
-use crate::{ScenarioError, VehicleTrace, STANDARD_GRAVITY_MPS2};
+use crate::check::{self, Range};
+use crate::file::{samples_for, VehicleSection};
+use crate::{
+    ScenarioError, VehicleTrace, MAX_ACCEL_MPS2, MAX_ANGULAR_RATE_RADPS, MAX_BUMP_HEIGHT_M,
+    MAX_DURATION_S, MAX_JERK_MPS3, MAX_LANE_OFFSET_M, MAX_RADIUS_M, MAX_SAMPLES,
+    MAX_SPECIFIC_FORCE_MPS2, MAX_SPEED_MPS, MIN_JERK_MPS3, MIN_PERIOD_S, MIN_RADIUS_M,
+    STANDARD_GRAVITY_MPS2,
+};
+
+const DURATION: Range = Range::above(0.0, MAX_DURATION_S, "s");
+const JERK: Range = Range::closed(MIN_JERK_MPS3, MAX_JERK_MPS3, "m/s³");
+const ACCEL: Range = Range::symmetric(MAX_ACCEL_MPS2, "m/s²");
+const DECEL: Range = Range::above(0.0, MAX_ACCEL_MPS2, "m/s²");
+const RADIUS: Range = Range::closed(MIN_RADIUS_M, MAX_RADIUS_M, "m");
+const OFFSET: Range = Range::above(0.0, MAX_LANE_OFFSET_M, "m");
+const HEIGHT: Range = Range::symmetric(MAX_BUMP_HEIGHT_M, "m");
+const PERIOD: Range = Range::closed(MIN_PERIOD_S, MAX_DURATION_S, "s");
+
+/// Every number of every segment, in range, and what the segments derive from them (the peak
+/// of a lane change or a bump, the length of a braking) in range too.
+fn validate(path: &Path, v: &VehicleSection) -> Result<(), ScenarioError> {
+    let seg_len = "give the segment a length in seconds";
+    for (i, s) in v.longitudinal.iter().enumerate() {
+        let f = |name: &str| format!("vehicle.longitudinal[{i}].{name}");
+        match *s {
+            LongitudinalSegment::Cruise { duration_s } => {
+                check::field(path, &f("duration_s"), duration_s, DURATION, seg_len)?
+            }
+            LongitudinalSegment::Accelerate {
+                accel_mps2,
+                duration_s,
+                jerk_mps3,
+            } => {
+                check::field(
+                    path,
+                    &f("accel_mps2"),
+                    accel_mps2,
+                    ACCEL,
+                    "negative values brake",
+                )?;
+                check::field(path, &f("duration_s"), duration_s, DURATION, seg_len)?;
+                check::field(path, &f("jerk_mps3"), jerk_mps3, JERK, "e.g. 10 m/s³")?;
+            }
+            LongitudinalSegment::BrakeToStop {
+                decel_mps2,
+                jerk_mps3,
+            } => {
+                check::field(
+                    path,
+                    &f("decel_mps2"),
+                    decel_mps2,
+                    DECEL,
+                    "deceleration is a positive magnitude, e.g. 3 m/s²",
+                )?;
+                check::field(path, &f("jerk_mps3"), jerk_mps3, JERK, "e.g. 10 m/s³")?;
+                // from the fastest possible speed, the stop must fit in a scenario
+                let (len, _, _) = brake_profile(MAX_SPEED_MPS, decel_mps2, jerk_mps3);
+                if len > MAX_DURATION_S {
+                    return Err(ScenarioError::invalid(
+                        path,
+                        f("decel_mps2"),
+                        format!(
+                            "{} m/s² with jerk_mps3 = {} may take {} s to stop from {MAX_SPEED_MPS} m/s (longer than {MAX_DURATION_S} s)",
+                            check::fmt_num(decel_mps2),
+                            check::fmt_num(jerk_mps3),
+                            check::fmt_num(len.round())
+                        ),
+                        "brake harder, e.g. decel_mps2 = 3",
+                    ));
+                }
+            }
+        }
+    }
+    for (i, s) in v.lateral.iter().enumerate() {
+        let f = |name: &str| format!("vehicle.lateral[{i}].{name}");
+        match *s {
+            LateralSegment::Straight { duration_s } => {
+                check::field(path, &f("duration_s"), duration_s, DURATION, seg_len)?
+            }
+            LateralSegment::Turn {
+                radius_m,
+                duration_s,
+                entry_s,
+                ..
+            } => {
+                check::field(
+                    path,
+                    &f("radius_m"),
+                    radius_m,
+                    RADIUS,
+                    "a turn radius is positive; pick the side with direction",
+                )?;
+                check::field(path, &f("duration_s"), duration_s, DURATION, seg_len)?;
+                if !(entry_s.is_finite() && entry_s >= 0.0 && 2.0 * entry_s <= duration_s) {
+                    return Err(ScenarioError::invalid(
+                        path,
+                        f("entry_s"),
+                        format!(
+                            "{} s does not fit twice in duration_s = {} s",
+                            check::fmt_num(entry_s),
+                            check::fmt_num(duration_s)
+                        ),
+                        "use 0 <= entry_s <= duration_s / 2",
+                    ));
+                }
+            }
+            LateralSegment::LaneChange {
+                offset_m,
+                duration_s,
+                ..
+            } => {
+                check::field(
+                    path,
+                    &f("offset_m"),
+                    offset_m,
+                    OFFSET,
+                    "the lateral offset is a positive distance; pick the side with direction",
+                )?;
+                check::field(path, &f("duration_s"), duration_s, DURATION, seg_len)?;
+                let peak = lane_change_peak(offset_m, duration_s);
+                if !(peak <= MAX_ACCEL_MPS2) {
+                    return Err(ScenarioError::invalid(
+                        path,
+                        f("duration_s"),
+                        format!(
+                            "{} s for {} m needs a peak lateral acceleration of {peak:.3e} m/s², more than {MAX_ACCEL_MPS2} m/s²",
+                            check::fmt_num(duration_s),
+                            check::fmt_num(offset_m)
+                        ),
+                        format!(
+                            "give the lane change at least {:.3} s",
+                            (2.0 * PI * offset_m / MAX_ACCEL_MPS2).sqrt()
+                        ),
+                    ));
+                }
+            }
+            LateralSegment::Slalom {
+                amplitude_mps2,
+                period_s,
+                duration_s,
+            } => {
+                check::field(path, &f("amplitude_mps2"), amplitude_mps2, ACCEL, "")?;
+                check::field(
+                    path,
+                    &f("period_s"),
+                    period_s,
+                    PERIOD,
+                    "give the slalom period in seconds",
+                )?;
+                check::field(path, &f("duration_s"), duration_s, DURATION, seg_len)?;
+            }
+        }
+    }
+    for (i, s) in v.vertical.iter().enumerate() {
+        let f = |name: &str| format!("vehicle.vertical[{i}].{name}");
+        match *s {
+            VerticalSegment::Flat { duration_s } => {
+                check::field(path, &f("duration_s"), duration_s, DURATION, seg_len)?
+            }
+            VerticalSegment::Bump {
+                height_m,
+                duration_s,
+            } => {
+                check::field(
+                    path,
+                    &f("height_m"),
+                    height_m,
+                    HEIGHT,
+                    "negative values dip",
+                )?;
+                check::field(path, &f("duration_s"), duration_s, DURATION, seg_len)?;
+                let peak = bump_peak(height_m, duration_s);
+                if !(peak <= MAX_ACCEL_MPS2) {
+                    return Err(ScenarioError::invalid(
+                        path,
+                        f("duration_s"),
+                        format!(
+                            "{} s for a {} m bump needs a peak vertical acceleration of {peak:.3e} m/s², more than {MAX_ACCEL_MPS2} m/s²",
+                            check::fmt_num(duration_s),
+                            check::fmt_num(height_m)
+                        ),
+                        format!(
+                            "cross it in at least {:.3} s",
+                            2.0 * PI * (0.5 * height_m.abs() / MAX_ACCEL_MPS2).sqrt()
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Peak lateral acceleration of a lane change (one sine period that displaces by `offset`).
+fn lane_change_peak(offset_m: f64, duration_s: f64) -> f64 {
+    2.0 * PI * offset_m / (duration_s * duration_s)
+}
+
+/// Peak vertical acceleration of a raised-cosine bump.
+fn bump_peak(height_m: f64, duration_s: f64) -> f64 {
+    let w = 2.0 * PI / duration_s;
+    0.5 * height_m.abs() * w * w
+}
 
 /// Lowest speed at which a lateral-acceleration segment can derive its yaw rate, m/s.
 const MIN_SPEED_FOR_LATERAL_MPS: f64 = 1.0;
@@ -114,37 +315,6 @@ fn trapezoid(t: f64, amp: f64, len: f64, ramp: f64) -> f64 {
     amp * (t / ramp).min(1.0).min((len - t) / ramp)
 }
 
-/// Every segment's `duration_s`.
-fn check_duration(path: &Path, field: &str, value: f64) -> Result<(), ScenarioError> {
-    check_positive(path, field, value, "give the segment a length in seconds")
-}
-
-fn check_positive(path: &Path, field: &str, value: f64, fix: &str) -> Result<(), ScenarioError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(ScenarioError::invalid(
-            path,
-            field,
-            format!("must be > 0, got {value}"),
-            fix,
-        ))
-    }
-}
-
-fn check_finite(path: &Path, field: &str, value: f64) -> Result<(), ScenarioError> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(ScenarioError::invalid(
-            path,
-            field,
-            format!("is not a finite number ({value})"),
-            "write a plain number",
-        ))
-    }
-}
-
 /// A segment placed on the time line: starts at `t0`, lasts `len`.
 struct Placed<T> {
     t0: f64,
@@ -194,8 +364,9 @@ fn longitudinal_accel(
     speeds_at_start: &[f64],
     t: f64,
 ) -> f64 {
-    for (p, &v) in placed.iter().zip(speeds_at_start) {
-        if t >= p.t0 && t < p.t0 + p.len {
+    if let Some(i) = active_index(placed, t) {
+        let (p, v) = (&placed[i], speeds_at_start[i]);
+        {
             let tl = t - p.t0;
             return match p.seg {
                 LongitudinalSegment::Cruise { .. } => 0.0,
@@ -223,126 +394,7 @@ pub(crate) fn generate(
     duration_s: f64,
     ts_s: f64,
 ) -> Result<VehicleTrace, ScenarioError> {
-    check_finite(path, "vehicle.initial_speed_mps", v.initial_speed_mps)?;
-    if v.initial_speed_mps < 0.0 {
-        return Err(ScenarioError::invalid(
-            path,
-            "vehicle.initial_speed_mps",
-            "is negative",
-            "speeds are forward speeds, >= 0 m/s",
-        ));
-    }
-    for (i, s) in v.longitudinal.iter().enumerate() {
-        let f = |name: &str| format!("vehicle.longitudinal[{i}].{name}");
-        match *s {
-            LongitudinalSegment::Cruise { duration_s } => {
-                check_duration(path, &f("duration_s"), duration_s)?
-            }
-            LongitudinalSegment::Accelerate {
-                accel_mps2,
-                duration_s,
-                jerk_mps3,
-            } => {
-                check_finite(path, &f("accel_mps2"), accel_mps2)?;
-                check_duration(path, &f("duration_s"), duration_s)?;
-                check_positive(
-                    path,
-                    &f("jerk_mps3"),
-                    jerk_mps3,
-                    "jerk limits are positive, e.g. 10 m/s³",
-                )?;
-            }
-            LongitudinalSegment::BrakeToStop {
-                decel_mps2,
-                jerk_mps3,
-            } => {
-                check_positive(
-                    path,
-                    &f("decel_mps2"),
-                    decel_mps2,
-                    "deceleration is a positive magnitude, e.g. 3 m/s²",
-                )?;
-                check_positive(
-                    path,
-                    &f("jerk_mps3"),
-                    jerk_mps3,
-                    "jerk limits are positive, e.g. 10 m/s³",
-                )?;
-            }
-        }
-    }
-    for (i, s) in v.lateral.iter().enumerate() {
-        let f = |name: &str| format!("vehicle.lateral[{i}].{name}");
-        match *s {
-            LateralSegment::Straight { duration_s } => {
-                check_duration(path, &f("duration_s"), duration_s)?
-            }
-            LateralSegment::Turn {
-                radius_m,
-                duration_s,
-                entry_s,
-                ..
-            } => {
-                check_positive(
-                    path,
-                    &f("radius_m"),
-                    radius_m,
-                    "a turn radius is positive; pick the side with direction",
-                )?;
-                check_duration(path, &f("duration_s"), duration_s)?;
-                if !(entry_s.is_finite() && entry_s >= 0.0 && 2.0 * entry_s <= duration_s) {
-                    return Err(ScenarioError::invalid(
-                        path,
-                        f("entry_s"),
-                        format!("{entry_s} s does not fit twice in duration_s = {duration_s} s"),
-                        "use 0 <= entry_s <= duration_s / 2",
-                    ));
-                }
-            }
-            LateralSegment::LaneChange {
-                offset_m,
-                duration_s,
-                ..
-            } => {
-                check_positive(
-                    path,
-                    &f("offset_m"),
-                    offset_m,
-                    "the lateral offset is a positive distance; pick the side with direction",
-                )?;
-                check_duration(path, &f("duration_s"), duration_s)?;
-            }
-            LateralSegment::Slalom {
-                amplitude_mps2,
-                period_s,
-                duration_s,
-            } => {
-                check_finite(path, &f("amplitude_mps2"), amplitude_mps2)?;
-                check_positive(
-                    path,
-                    &f("period_s"),
-                    period_s,
-                    "give the slalom period in seconds",
-                )?;
-                check_duration(path, &f("duration_s"), duration_s)?;
-            }
-        }
-    }
-    for (i, s) in v.vertical.iter().enumerate() {
-        let f = |name: &str| format!("vehicle.vertical[{i}].{name}");
-        match *s {
-            VerticalSegment::Flat { duration_s } => {
-                check_duration(path, &f("duration_s"), duration_s)?
-            }
-            VerticalSegment::Bump {
-                height_m,
-                duration_s,
-            } => {
-                check_finite(path, &f("height_m"), height_m)?;
-                check_duration(path, &f("duration_s"), duration_s)?;
-            }
-        }
-    }
+    validate(path, v)?;
 
     // Longitudinal: segment lengths depend on the speed at their start (braking to a stop).
     let speed_change = |s: &LongitudinalSegment, v: f64| match *s {
@@ -398,7 +450,16 @@ pub(crate) fn generate(
         0.0,
     );
 
-    let n = (duration_s / ts_s).round() as usize + 1;
+    let n = samples_for(duration_s, 1.0 / ts_s);
+    if n > MAX_SAMPLES {
+        // the caller refuses this up front; never allocate for it here either
+        return Err(ScenarioError::invalid(
+            path,
+            "duration_s",
+            format!("{duration_s} s makes {n} samples, more than the {MAX_SAMPLES} accepted"),
+            "shorten duration_s or lower sample_rate_hz",
+        ));
+    }
     let mut trace = VehicleTrace {
         ts_s,
         specific_force_mps2: Vec::with_capacity(n),
@@ -424,6 +485,17 @@ pub(crate) fn generate(
                 "shorten the deceleration or use kind = \"brake_to_stop\"",
             ));
         }
+        if speed > MAX_SPEED_MPS * (1.0 + 1e-9) {
+            let i = long.iter().rposition(|p| p.t0 <= t).unwrap_or(0);
+            return Err(ScenarioError::invalid(
+                path,
+                format!("vehicle.longitudinal[{i}]"),
+                format!(
+                    "drives the car faster than {MAX_SPEED_MPS} m/s (speed {speed:.3} m/s at t = {t:.2} s)"
+                ),
+                "accelerate less or for a shorter time",
+            ));
+        }
         let speed_c = speed.max(0.0);
         let (a_y, r) = lateral_motion(path, &lat, t, speed_c)?;
         let a_z = vertical_accel(&vert, t);
@@ -433,7 +505,76 @@ pub(crate) fn generate(
         trace.angular_rate_radps.push([0.0, 0.0, r]);
         trace.speed_mps.push(speed_c);
     }
+    check_generated(path, &trace, &long, &lat, &vert)?;
     Ok(trace)
+}
+
+/// Safety net over the generated trace: every sample finite and within the bounds a CSV trace
+/// must meet ([`MAX_SPECIFIC_FORCE_MPS2`], [`MAX_ANGULAR_RATE_RADPS`]). The segment checks keep
+/// every input in range; this catches what their combination makes (a tight turn at speed, a
+/// lane change at walking pace).
+fn check_generated(
+    path: &Path,
+    trace: &VehicleTrace,
+    long: &[Placed<LongitudinalSegment>],
+    lat: &[Placed<LateralSegment>],
+    vert: &[Placed<VerticalSegment>],
+) -> Result<(), ScenarioError> {
+    const F: [&str; 3] = ["f_x", "f_y", "f_z"];
+    const W: [&str; 3] = ["w_x", "w_y", "w_z"];
+    let f_range = Range::symmetric(MAX_SPECIFIC_FORCE_MPS2, "m/s²");
+    let w_range = Range::symmetric(MAX_ANGULAR_RATE_RADPS, "rad/s");
+    for k in 0..trace.len() {
+        let f = trace.specific_force_mps2[k];
+        let w = trace.angular_rate_radps[k];
+        let bad = (0..3)
+            .find(|&c| !f_range.contains(f[c]))
+            .map(|c| (F[c], f[c], f_range))
+            .or_else(|| {
+                (0..3)
+                    .find(|&c| !w_range.contains(w[c]))
+                    .map(|c| (W[c], w[c], w_range))
+            })
+            .or_else(|| {
+                let v = trace.speed_mps[k];
+                (!v.is_finite()).then_some(("speed", v, Range::closed(0.0, MAX_SPEED_MPS, "m/s")))
+            });
+        if let Some((signal, value, range)) = bad {
+            let t = trace.time_s(k);
+            let mut active = Vec::new();
+            if let Some(i) = active_index(long, t) {
+                active.push(format!("vehicle.longitudinal[{i}]"));
+            }
+            if let Some(i) = active_index(lat, t) {
+                active.push(format!("vehicle.lateral[{i}]"));
+            }
+            if let Some(i) = active_index(vert, t) {
+                active.push(format!("vehicle.vertical[{i}]"));
+            }
+            let field = if active.is_empty() {
+                "vehicle".to_string()
+            } else {
+                active.join(" + ")
+            };
+            return Err(ScenarioError::invalid(
+                path,
+                field,
+                format!(
+                    "generates {signal} = {value:.6e} at t = {t:.2} s, outside {}",
+                    range.describe()
+                ),
+                "make the manoeuvre gentler there (a larger radius, a slower speed, a longer segment)",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Index of the segment that covers `t` (segments are contiguous and sorted by start).
+fn active_index<T>(placed: &[Placed<T>], t: f64) -> Option<usize> {
+    let i = placed.partition_point(|p| p.t0 <= t).checked_sub(1)?;
+    let p = &placed[i];
+    (t >= p.t0 && t < p.t0 + p.len).then_some(i)
 }
 
 fn lateral_motion(
@@ -442,10 +583,8 @@ fn lateral_motion(
     t: f64,
     v: f64,
 ) -> Result<(f64, f64), ScenarioError> {
-    for (i, p) in lat.iter().enumerate() {
-        if t < p.t0 || t >= p.t0 + p.len {
-            continue;
-        }
+    if let Some(i) = active_index(lat, t) {
+        let p = &lat[i];
         let tl = t - p.t0;
         let a_y = match p.seg {
             LateralSegment::Straight { .. } => return Ok((0.0, 0.0)),
@@ -464,7 +603,7 @@ fn lateral_motion(
                 duration_s,
             } => {
                 // one sine period of a_y displaces by A T² / (2π)
-                let amp = 2.0 * PI * offset_m / (duration_s * duration_s);
+                let amp = lane_change_peak(offset_m, duration_s);
                 direction.sign() * amp * (2.0 * PI * tl / duration_s).sin()
             }
             LateralSegment::Slalom {
@@ -487,8 +626,9 @@ fn lateral_motion(
 }
 
 fn vertical_accel(vert: &[Placed<VerticalSegment>], t: f64) -> f64 {
-    for p in vert {
-        if t >= p.t0 && t < p.t0 + p.len {
+    if let Some(i) = active_index(vert, t) {
+        let p = &vert[i];
+        {
             return match p.seg {
                 VerticalSegment::Flat { .. } => 0.0,
                 VerticalSegment::Bump {

@@ -92,6 +92,10 @@ pub enum TwinError {
     MissingInertia(String),
     #[error("twin: pose command is not finite ({0})")]
     NonFinite(String),
+    #[error("twin: the mechanism has no joint `{0}`; fix: load the URDF with mechanism::Mechanism::load, which requires it (see the mechanism crate docs)")]
+    MissingJoint(String),
+    #[error("twin: the mechanism has {0}; fix: load the URDF with mechanism::Mechanism::load, which requires six legs each closed by its leg{{i}}_spherical loop joint")]
+    BadLegs(String),
 }
 
 /// What the twin measures at the end of a tick.
@@ -208,18 +212,19 @@ fn link_mass(m: &Mechanism, name: &str) -> Result<MassProperties, TwinError> {
     ))
 }
 
-fn joint_origin(m: &Mechanism, name: &str) -> (Vector3<f64>, Rotation3<f64>) {
+fn joint_origin(m: &Mechanism, name: &str) -> Result<(Vector3<f64>, Rotation3<f64>), TwinError> {
+    // validated by the mechanism crate; a typed error anyway (a hand-built Mechanism)
     let j = m
         .robot
         .joints
         .iter()
         .find(|j| j.name == name)
-        .expect("validated by the mechanism crate");
+        .ok_or_else(|| TwinError::MissingJoint(name.into()))?;
     let o = &j.origin;
-    (
+    Ok((
         Vector3::new(o.xyz[0], o.xyz[1], o.xyz[2]),
         Rotation3::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]),
-    )
+    ))
 }
 
 impl Twin {
@@ -233,9 +238,16 @@ impl Twin {
         let ground = world.bodies.insert(RigidBodyBuilder::fixed().build());
 
         // World poses at neutral, from the joint origins.
-        let (rx_o, _) = joint_origin(&m, "rail_x");
-        let (ry_o, _) = joint_origin(&m, "rail_y");
-        let (mount_o, _) = joint_origin(&m, "hexapod_mount");
+        if m.legs.len() != 6 || m.loops.len() != m.legs.len() {
+            return Err(TwinError::BadLegs(format!(
+                "{} legs and {} loop closures",
+                m.legs.len(),
+                m.loops.len()
+            )));
+        }
+        let (rx_o, _) = joint_origin(&m, "rail_x")?;
+        let (ry_o, _) = joint_origin(&m, "rail_y")?;
+        let (mount_o, _) = joint_origin(&m, "hexapod_mount")?;
         let rail_x_origin = rx_o;
         let base_origin = rx_o + ry_o + mount_o;
         let eye = Rotation3::identity();
@@ -381,7 +393,7 @@ impl Twin {
                 .loops
                 .iter()
                 .find(|l| l.name == format!("leg{n}_spherical"))
-                .expect("validated");
+                .ok_or_else(|| TwinError::BadLegs(format!("no loop closure leg{n}_spherical")))?;
             let sph = SphericalJointBuilder::new()
                 .local_anchor1(v(&lp.parent_xyz_m))
                 .local_anchor2(v(&lp.child_xyz_m))
@@ -392,8 +404,8 @@ impl Twin {
             leg_bodies.push([cross, lower, upper]);
         }
         // Colliders from the URDF's collision geometry, on the body each link belongs to.
-        let (cab_o, _) = joint_origin(&m, "cabin_mount");
-        let (seat_o, _) = joint_origin(&m, "seat_mount");
+        let (cab_o, _) = joint_origin(&m, "cabin_mount")?;
+        let (seat_o, _) = joint_origin(&m, "seat_mount")?;
         let mut placement: Vec<(String, RigidBodyHandle, Vector3<f64>)> = vec![
             ("rail_x_carriage".into(), rail_x, Vector3::zeros()),
             ("rail_y_carriage".into(), base, -mount_o),
@@ -423,7 +435,7 @@ impl Twin {
                 placement.push((format!("leg{}_{part}", i + 1), *h, Vector3::zeros()));
             }
         }
-        let (head_o, _) = joint_origin(&m, "head_mount");
+        let (head_o, _) = joint_origin(&m, "head_mount")?;
         let mut links = placement.clone();
         links.push(("head".into(), platform, head_o));
         links.push(("world".into(), ground, Vector3::zeros()));
@@ -914,8 +926,8 @@ impl Twin {
         }
         // loop gap: distance between the rod tip and the platform point of every leg
         let mut gap: f64 = 0.0;
-        for (i, lp) in self.mechanism.loops.iter().enumerate() {
-            let tip = bodies[self.uppers[i]]
+        for (lp, upper) in self.mechanism.loops.iter().zip(&self.uppers) {
+            let tip = bodies[*upper]
                 .position()
                 .transform_point(v(&lp.parent_xyz_m));
             let pp = plat.position().transform_point(v(&lp.child_xyz_m));
