@@ -431,8 +431,11 @@ pub struct CueingConfig {
     pub warm_start: WarmStart,
     /// Unmodelled first-order lag of the ideal plant on commanded accelerations, s (0 = exact).
     pub plant_lag_s: f64,
-    /// Real-time budget of one tick's solve, s.
+    /// Real-time budget of one tick's solve, s (wall clock: reported, judged only on request).
     pub tick_budget_s: f64,
+    /// Deterministic real-time budget of one tick: the four channels' solver iterations
+    /// together. Calibrated once against `tick_budget_s` (see the README, "Real-time budget").
+    pub tick_iteration_budget: u32,
     /// How the MPC's initial state is taken from the plant's measurement.
     pub feedback: Feedback,
 }
@@ -493,12 +496,131 @@ impl Default for CueingConfig {
             warm_start: WarmStart::SameRows,
             plant_lag_s: 0.0,
             tick_budget_s: 0.01,
+            tick_iteration_budget: TICK_ITERATION_BUDGET,
             feedback: Feedback::default(),
         }
     }
 }
 
+/// Most prediction steps a horizon may have: the condensed QP grows with the square of it, and
+/// 500 steps (five times the paper's 80) is already a 1 MB dense Hessian per channel.
+pub const MAX_PREDICTION_STEPS: usize = 500;
+/// Default [`CueingConfig::tick_iteration_budget`]: calibrated with `cuetwin bench` (see the
+/// README, "Real-time budget").
+pub const TICK_ITERATION_BUDGET: u32 = 400;
+/// Most move-blocking instants (QP inputs per channel DOF).
+pub const MAX_MOVES: usize = 100;
+/// Most chords of the invariant set's parabola.
+pub const MAX_CHORDS: usize = 64;
+
+/// The accepted range of every numeric field, in SI units (what `validate` enforces before
+/// anything is built). `(field, low, high, low inclusive)`: the high end is always inclusive.
+/// The ranges are physical sanity, not tuning advice: a weight of 1e9 is odd but finite.
+fn ranges(c: &CueingConfig) -> Vec<(String, f64, f64, f64, bool)> {
+    let w = &c.weights;
+    let mut r = vec![
+        ("weights.specific_force".into(), w.specific_force, 0.0, 1e9, true),
+        ("weights.angular_rate".into(), w.angular_rate, 0.0, 1e9, true),
+        ("weights.hexapod_position".into(), w.hexapod_position, 0.0, 1e9, true),
+        ("weights.hexapod_velocity".into(), w.hexapod_velocity, 0.0, 1e9, true),
+        ("weights.rail_position".into(), w.rail_position, 0.0, 1e9, true),
+        ("weights.rail_velocity".into(), w.rail_velocity, 0.0, 1e9, true),
+        ("weights.rotation_angle".into(), w.rotation_angle, 0.0, 1e9, true),
+        ("weights.rotation_rate".into(), w.rotation_rate, 0.0, 1e9, true),
+        // the input weights make H positive definite: they must be > 0
+        ("weights.acceleration".into(), w.acceleration, 0.0, 1e9, false),
+        ("weights.hexapod_move".into(), w.hexapod_move, 0.0, 1e9, true),
+        ("weights.rail_move".into(), w.rail_move, 0.0, 1e9, true),
+        ("soft.l1".into(), c.soft.l1, 0.0, 1e12, true),
+        ("soft.l2".into(), c.soft.l2, 0.0, 1e12, false),
+        ("braking.c_v".into(), c.braking.c_v, 0.0, 1e3, false),
+        ("braking.c_a".into(), c.braking.c_a, 0.0, 1e3, false),
+        ("braking.t_s".into(), c.braking.t_s, 0.0, 60.0, false),
+        ("invariant.a_s_mps2".into(), c.invariant.a_s_mps2, 0.0, 100.0, false),
+        ("invariant.alpha_s_radps2".into(), c.invariant.alpha_s_radps2, 0.0, 100.0, false),
+        ("classical.gain_specific_force".into(), c.classical.gain_specific_force, 0.0, 10.0, true),
+        ("classical.gain_angular_rate".into(), c.classical.gain_angular_rate, 0.0, 10.0, true),
+        ("classical.hp_break_radps".into(), c.classical.hp_break_radps, 0.0, 1e3, false),
+        ("classical.tilt_lp_omega_radps".into(), c.classical.tilt_lp_omega_radps, 0.0, 1e3, false),
+        ("classical.tilt_lp_zeta".into(), c.classical.tilt_lp_zeta, 0.0, 100.0, false),
+        ("classical.rot_hp_omega_radps".into(), c.classical.rot_hp_omega_radps, 0.0, 1e3, false),
+        ("tilt_rate_limit_dps".into(), c.tilt_rate_limit_dps, 0.0, 360.0, false),
+        ("plant_lag_s".into(), c.plant_lag_s, 0.0, 10.0, true),
+        ("tick_budget_s".into(), c.tick_budget_s, 0.0, 1.0, false),
+        ("feedback.position_gain".into(), c.feedback.position_gain, 0.0, 1.0, false),
+        ("feedback.velocity_gain".into(), c.feedback.velocity_gain, 0.0, 1.0, false),
+    ];
+    for (i, x) in c.classical.hp_omega_radps.iter().enumerate() {
+        r.push((format!("classical.hp_omega_radps[{i}]"), *x, 0.0, 1e3, false));
+    }
+    for (i, x) in c.classical.hexapod_hp_omega_radps.iter().enumerate() {
+        r.push((format!("classical.hexapod_hp_omega_radps[{i}]"), *x, 0.0, 1e3, false));
+    }
+    for (i, s) in c.horizon.iter().enumerate() {
+        r.push((format!("horizon[{i}].step_s"), s.step_s, 0.0, 10.0, false));
+    }
+    for dof in Dof::ALL {
+        let l = c.limits.get(dof);
+        // generous caps: Table I's largest figures are 2.6 m, 3 m/s, 6 m/s²
+        for (q, v, hi) in [
+            ("position", l.position, 100.0),
+            ("velocity", l.velocity, 100.0),
+            ("acceleration", l.acceleration, 1e3),
+        ] {
+            r.push((format!("limits.{}.{q}", dof.name()), v, 0.0, hi, false));
+        }
+    }
+    r
+}
+
 impl CueingConfig {
+    /// Every numeric field finite and in its physical range, sizes below their caps.
+    fn validate_ranges(&self) -> Result<(), CueingError> {
+        for (field, v, lo, hi, lo_inclusive) in ranges(self) {
+            let above_low = if lo_inclusive { v >= lo } else { v > lo };
+            if !(v.is_finite() && above_low && v <= hi) {
+                let open = if lo_inclusive { '[' } else { '(' };
+                return Err(CueingError::Config {
+                    field,
+                    problem: format!("{v} is outside {open}{lo}, {hi}]"),
+                    fix: format!("give a finite value in {open}{lo}, {hi}]"),
+                });
+            }
+        }
+        let np: usize = self.horizon.iter().map(|s| s.count).fold(0, usize::saturating_add);
+        if np > MAX_PREDICTION_STEPS {
+            return Err(CueingError::Config {
+                field: "horizon".into(),
+                problem: format!("{np} prediction steps, more than {MAX_PREDICTION_STEPS}"),
+                fix: format!(
+                    "at most {MAX_PREDICTION_STEPS} steps: lengthen step_s instead (the default is 10 × 0.01 s + 70 × 0.1 s)"
+                ),
+            });
+        }
+        if !(1..=1_000_000).contains(&self.tick_iteration_budget) {
+            return Err(CueingError::Config {
+                field: "tick_iteration_budget".into(),
+                problem: format!("{}", self.tick_iteration_budget),
+                fix: "1 to 1000000 solver iterations per tick".into(),
+            });
+        }
+        if self.moves.len() > MAX_MOVES {
+            return Err(CueingError::Config {
+                field: "moves".into(),
+                problem: format!("{} moves, more than {MAX_MOVES}", self.moves.len()),
+                fix: format!("at most {MAX_MOVES} move-blocking instants"),
+            });
+        }
+        if !(1..=MAX_CHORDS).contains(&self.invariant.chords) {
+            return Err(CueingError::Config {
+                field: "invariant.chords".into(),
+                problem: format!("{} chords", self.invariant.chords),
+                fix: format!("1 to {MAX_CHORDS} chords"),
+            });
+        }
+        Ok(())
+    }
+
     /// Reads overrides from a scenario's `[cueing]` table on top of the defaults.
     pub fn from_table(table: &toml::Table) -> Result<Self, CueingError> {
         let cfg: Self =
@@ -537,6 +659,7 @@ impl CueingConfig {
                 fix: fix.into(),
             })
         };
+        self.validate_ranges()?;
         if self.horizon.is_empty() {
             return bad(
                 "horizon",
@@ -570,45 +693,6 @@ impl CueingConfig {
                 ),
                 "list distinct prediction steps in increasing order, each < Np",
             );
-        }
-        if !(self.tilt_rate_limit_dps.is_finite() && self.tilt_rate_limit_dps > 0.0) {
-            return bad(
-                "tilt_rate_limit_dps",
-                format!("{}", self.tilt_rate_limit_dps),
-                "a positive rate, e.g. 3.0 deg/s",
-            );
-        }
-        if !(self.plant_lag_s.is_finite() && self.plant_lag_s >= 0.0) {
-            return bad(
-                "plant_lag_s",
-                format!("{}", self.plant_lag_s),
-                "0 for the exact plant, or a time constant in seconds",
-            );
-        }
-        for (field, g) in [
-            ("feedback.position_gain", self.feedback.position_gain),
-            ("feedback.velocity_gain", self.feedback.velocity_gain),
-        ] {
-            if !(g > 0.0 && g <= 1.0) {
-                return bad(
-                    field,
-                    format!("{g}"),
-                    "a gain in (0, 1]: 1 uses the raw measurement",
-                );
-            }
-        }
-        for dof in Dof::ALL {
-            let l = self.limits.get(dof);
-            if ![l.position, l.velocity, l.acceleration]
-                .iter()
-                .all(|x| x.is_finite() && *x > 0.0)
-            {
-                return bad(
-                    &format!("limits.{}", dof.name()),
-                    format!("{l:?}"),
-                    "limits are positive magnitudes in SI units",
-                );
-            }
         }
         Ok(())
     }

@@ -368,7 +368,13 @@ impl ChannelMpc {
             lower: row_lo.clone(),
             upper: row_hi.clone(),
         };
-        let mut solver = build_solver(cfg.qp, &problem)?;
+        let mut solver = build_solver(cfg.qp, &problem).map_err(|e| CueingError::Config {
+            field: "weights".into(),
+            problem: format!("the {} channel's QP cannot be built: {e}", channel.kind.name()),
+            fix: "make weights.acceleration, weights.hexapod_move and weights.rail_move > 0 \
+                  (they make the cost strictly convex) and the other weights ≥ 0"
+                .into(),
+        })?;
         if cfg.warm_start == WarmStart::TimeShifted {
             solver.set_row_shift(row_shift);
         }

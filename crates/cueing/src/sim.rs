@@ -391,15 +391,28 @@ pub struct RunSummary {
     pub ticks: usize,
     pub fidelity: Vec<AxisFidelity>,
     pub workspace: Vec<DofUse>,
-    /// Ticks at which any DOF exceeded a Table I limit (relative tolerance 1e-6).
+    /// Ticks at which any DOF exceeded a Table I limit, or a tilt rate the tilt-rate limit
+    /// (relative tolerance 1e-6).
     pub limit_violation_ticks: usize,
     pub qp: QpCounts,
     pub channels: Vec<ChannelSummary>,
     pub qp_sizes: Vec<QpSize>,
-    /// Sum of the four channels' solve times per tick, ms.
+    /// Sum of the four channels' solver iterations per tick: the deterministic measure of a
+    /// tick's real-time cost (the same on any machine and any load).
+    pub tick_iterations: Percentiles,
+    /// The iteration budget of one tick ([`CueingConfig::tick_iteration_budget`]).
+    pub tick_iteration_budget: u32,
+    /// Ticks whose solver iterations exceeded the budget: what `check` judges by default.
+    pub solver_budget_misses: usize,
+    /// Sum of the four channels' solve times per tick, ms (wall clock: information, varies
+    /// with machine load).
     pub tick_solve_time_ms: Percentiles,
     pub tick_budget_ms: f64,
-    pub deadline_misses: usize,
+    /// Ticks whose wall-clock solve time exceeded `tick_budget_ms` (varies with load).
+    pub wall_clock_deadline_misses: usize,
+    /// Wall-clock µs per solver iteration over the ticks (tick solve time / tick iterations):
+    /// what the iteration budget is calibrated with (varies with load).
+    pub tick_us_per_iteration: Percentiles,
 }
 
 impl RunResult {
@@ -451,12 +464,14 @@ impl RunResult {
                 }
             })
             .collect();
+        let tilt_rate = cfg.tilt_rate_limit_radps();
         for t in &self.ticks {
             let breach = Dof::ALL.iter().any(|&dof| {
                 let l = cfg.limits.get(dof);
                 let d = dof.index();
+                // tilt rates against the rate the MCA plans with, not Table I's 40°/s
                 t.platform.pos[d].abs() > l.position * tol
-                    || t.platform.vel[d].abs() > l.velocity * tol
+                    || t.platform.vel[d].abs() > cfg.limits.planning_velocity(dof, tilt_rate) * tol
                     || t.platform.acc[d].abs() > l.acceleration * tol
             });
             violation_ticks += usize::from(breach);
@@ -501,11 +516,19 @@ impl RunResult {
                 conflicts,
             });
         }
+        // folds from +0.0: an empty float sum is −0.0, which prints as "-0.00" for the
+        // classical MCA (no QPs)
         let tick_times: Vec<f64> = self
             .ticks
             .iter()
-            .map(|t| t.channels.iter().map(|c| c.solve_time_s).sum::<f64>() * 1e3)
+            .map(|t| t.channels.iter().fold(0.0, |s, c| s + c.solve_time_s) * 1e3)
             .collect();
+        let tick_iterations: Vec<f64> = self
+            .ticks
+            .iter()
+            .map(|t| t.channels.iter().fold(0.0, |s, c| s + f64::from(c.iterations)))
+            .collect();
+        let budget_iterations = f64::from(cfg.tick_iteration_budget);
         let budget_ms = cfg.tick_budget_s * 1e3;
         let is_mpc = cfg.mca == Mca::Mpc;
         RunSummary {
@@ -522,9 +545,23 @@ impl RunResult {
             qp: total,
             channels,
             qp_sizes: self.qp_sizes.clone(),
+            solver_budget_misses: tick_iterations
+                .iter()
+                .filter(|&&n| n > budget_iterations)
+                .count(),
+            tick_iterations: Percentiles::of(&tick_iterations),
+            tick_iteration_budget: cfg.tick_iteration_budget,
             tick_solve_time_ms: Percentiles::of(&tick_times),
             tick_budget_ms: budget_ms,
-            deadline_misses: tick_times.iter().filter(|&&t| t > budget_ms).count(),
+            wall_clock_deadline_misses: tick_times.iter().filter(|&&t| t > budget_ms).count(),
+            tick_us_per_iteration: Percentiles::of(
+                &tick_times
+                    .iter()
+                    .zip(&tick_iterations)
+                    .filter(|(_, &n)| n > 0.0)
+                    .map(|(ms, n)| ms * 1e3 / n)
+                    .collect::<Vec<_>>(),
+            ),
         }
     }
 

@@ -2,10 +2,11 @@
 //! (proptest), and the MPC's own QP sequences.
 
 use cueing::crosscheck::{crosscheck, FIRST_MOVE_TOL, OBJECTIVE_REL_TOL};
-use cueing::qp::{ActiveSetQp, ActiveSetSettings, ClarabelQp};
-use cueing::{run_logged, CueingConfig, QpProblem, QpSolution, QpSolver, QpStatus, Strategy};
+use cueing::qp::random::{random_qp, solve_both};
+use cueing::{run_logged, CueingConfig, QpProblem, QpSolution, QpStatus, Strategy};
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
+use proptest::test_runner::{FileFailurePersistence, RngSeed};
 
 fn problem(h: DMatrix<f64>, a: DMatrix<f64>, lower: Vec<f64>, upper: Vec<f64>) -> QpProblem {
     QpProblem {
@@ -14,17 +15,6 @@ fn problem(h: DMatrix<f64>, a: DMatrix<f64>, lower: Vec<f64>, upper: Vec<f64>) -
         lower: DVector::from_vec(lower),
         upper: DVector::from_vec(upper),
     }
-}
-
-fn solve_both(p: &QpProblem, f: &[f64]) -> ((QpStatus, QpSolution), (QpStatus, QpSolution)) {
-    let mut a = ActiveSetQp::new(p, ActiveSetSettings::default()).unwrap();
-    let mut c = ClarabelQp::with_tolerance(p, 1e-10).unwrap();
-    let (mut sa, mut sc) = (QpSolution::default(), QpSolution::default());
-    let l: Vec<f64> = p.lower.iter().copied().collect();
-    let u: Vec<f64> = p.upper.iter().copied().collect();
-    let st_a = a.solve(f, &l, &u, &mut sa);
-    let st_c = c.solve(f, &l, &u, &mut sc);
-    ((st_a, sa), (st_c, sc))
 }
 
 /// Stationarity, primal feasibility and complementarity, each relative to the problem's scale.
@@ -152,40 +142,30 @@ fn equality_rows_outside_the_working_set_stay_consistent() {
     assert_eq!((sa, sc), (QpStatus::Infeasible, QpStatus::Infeasible));
 }
 
-fn random_qp(n: usize, m: usize, seed: &[f64], feasible: bool) -> (QpProblem, Vec<f64>) {
-    let mut it = seed.iter().cycle().copied();
-    let mut next = move || it.next().unwrap();
-    let l = DMatrix::from_fn(n, n, |_, _| next());
-    let h = &l * l.transpose() + DMatrix::identity(n, n) * 0.1;
-    let a = DMatrix::from_fn(m, n, |_, _| next());
-    let z0 = DVector::from_fn(n, |_, _| next());
-    let az0 = &a * &z0;
-    let mut lower = Vec::new();
-    let mut upper = Vec::new();
-    for i in 0..m {
-        let w1 = next().abs();
-        let w2 = next().abs();
-        if feasible {
-            // z0 satisfies every row; some rows are one-sided
-            lower.push(if next() > 0.6 {
-                f64::NEG_INFINITY
-            } else {
-                az0[i] - w1
-            });
-            upper.push(az0[i] + w2);
+/// Property tests run a fixed seed set (the same cases on every run and machine); failures are
+/// kept in `proptest-regressions/` and replayed first. `CUETWIN_PROPTEST_FRESH=1` explores with
+/// fresh seeds, `PROPTEST_CASES=N` changes the count.
+fn proptest_config(default_cases: u32) -> ProptestConfig {
+    let fresh = std::env::var_os("CUETWIN_PROPTEST_FRESH").is_some();
+    ProptestConfig {
+        cases: std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|c| c.parse().ok())
+            .unwrap_or(default_cases),
+        rng_seed: if fresh {
+            RngSeed::Random
         } else {
-            // random boxes that may or may not intersect
-            let c = next() * 2.0;
-            lower.push(c - w1 * 0.3);
-            upper.push(c + w2 * 0.3);
-        }
+            RngSeed::Fixed(0x00C0_E7A1_5EED)
+        },
+        failure_persistence: Some(Box::new(FileFailurePersistence::SourceParallel(
+            "proptest-regressions",
+        ))),
+        ..ProptestConfig::default()
     }
-    let f: Vec<f64> = (0..n).map(|_| next() * 5.0).collect();
-    (problem(h, a, lower, upper), f)
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(1000))]
+    #![proptest_config(proptest_config(1000))]
 
     #[test]
     fn random_feasible_qps_agree_with_clarabel_and_satisfy_kkt(
@@ -282,4 +262,38 @@ fn mpc_qps_of_the_paper_scenarios_agree_with_clarabel() {
         total.disagreements.len(),
         total.qps
     );
+}
+
+/// Checks a Farkas certificate y of `p`: Aᵀy ≈ 0 (to the dependence tolerance) and bounds that
+/// contradict (uᵀy⁺ − lᵀy⁻ < 0).
+fn assert_certificate(p: &QpProblem, y: &[f64]) {
+    let y = DVector::from_column_slice(y);
+    let aty = p.a.transpose() * &y;
+    assert!(aty.amax() < 1e-5 * (1.0 + y.amax()), "Aᵀy = {}", aty.amax());
+    let mut bound = 0.0;
+    for i in 0..p.n_rows() {
+        bound += if y[i] > 0.0 {
+            y[i] * p.upper[i]
+        } else if y[i] < 0.0 {
+            y[i] * p.lower[i]
+        } else {
+            0.0
+        };
+    }
+    assert!(bound < 0.0, "uᵀy⁺ − lᵀy⁻ = {bound} must be negative");
+}
+
+#[test]
+fn dependent_rows_with_a_spurious_blocker_end_infeasible_not_at_the_iteration_limit() {
+    // the QPs of `bench --random-qps 1000000` (seed 1) that cycled to the iteration limit:
+    // a dependent row, a blocker with c = 1.8e-6 against others of 6, dropped, the row still
+    // dependent, and the next λ* re-adding the blocker
+    for k in [100_793, 383_628, 827_579, 940_399] {
+        let (p, f) = cueing::qp::random::family_qp(1, k);
+        let ((sa, a), (sc, _)) = solve_both(&p, &f);
+        assert_eq!(sc, QpStatus::Infeasible, "QP {k}");
+        assert_eq!(sa, QpStatus::Infeasible, "QP {k}: {} iterations", a.iterations);
+        assert!(a.iterations < 20, "QP {k}: {} iterations", a.iterations);
+        assert_certificate(&p, &a.dual);
+    }
 }

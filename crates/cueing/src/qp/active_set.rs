@@ -28,9 +28,13 @@
 //!   (1e-10, with unit rows), and always once W already holds n rows;
 //! * at the optimum, two steps of iterative refinement recompute λ's residual from the rows
 //!   themselves (the normal equations square the conditioning of nearly parallel rows);
-//! * ties between equally violated rows go to the lowest index (Bland's rule), which together
-//!   with the strict dual increase of every addition prevents cycling; `max_iter` (1000) caps the
-//!   rest with its own status.
+//! * ties between equally violated rows go to the lowest index (Bland's rule);
+//! * anti-cycling on dependent rows: a violated row that depends on W drops blockers along the
+//!   dual ray one after another until it is independent of what remains or nothing blocks
+//!   (infeasible), never stopping half-way (see `drop_until_independent`: stopping after one
+//!   drop let a numerically spurious blocker and the row swap places forever — 4 of 10⁶
+//!   random infeasible QPs hit the iteration limit that way); `max_iter` (1000) caps the rest
+//!   with its own status.
 //!
 //! # Warm start
 //!
@@ -415,6 +419,68 @@ impl ActiveSetQp {
         best
     }
 
+    /// The blocking member for the dual ray of a dependent `h` (coefficients in `tmp`): W
+    /// members with c_i > 0 can block, the smallest ratio λ_i / c_i first; among (near-)equal
+    /// ratios the largest c_i, so that h is independent of what remains once it leaves.
+    fn blocker(&self) -> Option<(usize, f64)> {
+        let mut block: Option<(usize, f64, f64)> = None;
+        for i in 0..self.w.len() {
+            let c = self.tmp[i];
+            if !self.equality[self.w[i].row] && c > self.settings.dual_tol {
+                let t = self.lambda[i] / c;
+                let better = match block {
+                    None => true,
+                    Some((_, bt, bc)) => {
+                        t < bt - 1e-12 * bt.abs().max(1.0)
+                            || (t <= bt + 1e-12 * bt.abs().max(1.0) && c > bc)
+                    }
+                };
+                if better {
+                    block = Some((i, t, c));
+                }
+            }
+        }
+        block.map(|(i, t, _)| (i, t))
+    }
+
+    /// A violated `h` that depends linearly on W (its coefficients c in `tmp`): move λ along
+    /// the dual ray y = e_h − Σ c_i e_{W_i} and drop the member that blocks first; repeat
+    /// until h is independent of what remains (it enters with the accumulated step) or nothing
+    /// blocks (the dual is unbounded: infeasible, with y as the certificate in `out.dual`).
+    ///
+    /// Anti-cycling: every pass drops a row, so this ends within |W| passes. Stopping after one
+    /// drop cycled: a numerically tiny c_r (1.8e-6 against others of 6) blocked, h stayed
+    /// dependent on the rest, and the next iteration's λ* undid the step and re-added r.
+    fn drop_until_independent(&mut self, h: Half, out: &mut QpSolution) -> Option<QpStatus> {
+        let mut t_h = 0.0;
+        loop {
+            let k = self.w.len();
+            let Some((r, t)) = self.blocker() else {
+                // Farkas certificate in original row terms
+                out.dual.clear();
+                out.dual.resize(self.m, 0.0);
+                out.dual[h.row] += Self::sign(h) * self.scale[h.row];
+                for i in 0..k {
+                    let wi = self.w[i];
+                    out.dual[wi.row] -= self.tmp[i] * Self::sign(wi) * self.scale[wi.row];
+                }
+                return Some(QpStatus::Infeasible);
+            };
+            for i in 0..k {
+                self.lambda[i] -= t * self.tmp[i];
+            }
+            t_h += t;
+            self.lambda[r] = 0.0;
+            self.remove(r);
+            if self.append(h) {
+                let last = self.w.len() - 1;
+                self.lambda[last] = t_h;
+                return None;
+            }
+            // still dependent: `append` left h's coefficients on the remaining rows in tmp
+        }
+    }
+
     fn write_out(&self, out: &mut QpSolution, status: QpStatus, iterations: u32) {
         out.z.clear();
         out.z.extend_from_slice(&self.z);
@@ -550,52 +616,8 @@ impl QpSolver for ActiveSetQp {
             if self.append(h) {
                 continue;
             }
-            // dependent: move along y = e_h − Σ c_i e_{W_i}; W members with c_i > 0 can block.
-            // Among (near-)equal ratios the largest c_i blocks, so that h is independent of what
-            // remains once it leaves.
-            let mut block: Option<(usize, f64, f64)> = None;
-            for i in 0..k {
-                let c = self.tmp[i];
-                if !self.equality[self.w[i].row] && c > self.settings.dual_tol {
-                    let t = self.lambda[i] / c;
-                    let better = match block {
-                        None => true,
-                        Some((_, bt, bc)) => {
-                            t < bt - 1e-12 * bt.abs().max(1.0)
-                                || (t <= bt + 1e-12 * bt.abs().max(1.0) && c > bc)
-                        }
-                    };
-                    if better {
-                        block = Some((i, t, c));
-                    }
-                }
-            }
-            let block = block.map(|(i, t, _)| (i, t));
-            match block {
-                None => {
-                    // Farkas certificate in original row terms
-                    out.dual.clear();
-                    out.dual.resize(self.m, 0.0);
-                    out.dual[h.row] += Self::sign(h) * self.scale[h.row];
-                    for i in 0..k {
-                        let wi = self.w[i];
-                        out.dual[wi.row] -= self.tmp[i] * Self::sign(wi) * self.scale[wi.row];
-                    }
-                    break QpStatus::Infeasible;
-                }
-                Some((r, t)) => {
-                    for i in 0..k {
-                        self.lambda[i] -= t * self.tmp[i];
-                    }
-                    self.lambda[r] = 0.0;
-                    self.remove(r);
-                    if self.append(h) {
-                        let last = self.w.len() - 1;
-                        self.lambda[last] = t;
-                    }
-                    // else h is still (numerically) dependent on what is left: λ stays dual
-                    // feasible and the next iteration treats h afresh
-                }
+            if let Some(status) = self.drop_until_independent(h, out) {
+                break status;
             }
         };
         self.warm_start_held = status == QpStatus::Solved && !changed && seeded == self.w.len();

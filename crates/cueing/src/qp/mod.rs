@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::QpBackend;
 
 mod active_set;
+pub mod random;
 
 pub use active_set::{ActiveSetQp, ActiveSetSettings};
 
