@@ -60,10 +60,13 @@ pub fn parse_size(s: &str) -> Result<(u32, u32)> {
     let (w, h) = s
         .split_once('x')
         .with_context(|| format!("--size `{s}`: write WIDTHxHEIGHT, e.g. 1280x720"))?;
-    let parse = |v: &str| v.trim().parse::<u32>().ok().filter(|n| *n > 0);
-    match (parse(w), parse(h)) {
+    // up to 8K: a larger frame is a multi-gigabyte allocation on the GPU and the encoder
+    let parse = |v: &str, max: u32| v.trim().parse::<u32>().ok().filter(|n| (16..=max).contains(n));
+    match (parse(w, 7680), parse(h, 4320)) {
         (Some(w), Some(h)) => Ok((w, h)),
-        _ => bail!("--size `{s}`: write WIDTHxHEIGHT with positive integers, e.g. 1280x720"),
+        _ => bail!(
+            "--size `{s}`: write WIDTHxHEIGHT with 16 ≤ WIDTH ≤ 7680 and 16 ≤ HEIGHT ≤ 4320, e.g. 1280x720"
+        ),
     }
 }
 
@@ -82,6 +85,10 @@ pub fn render_dir(dir: &Path, o: &RenderOpts) -> Result<()> {
         (None, None) => Some(dir.join("review.mp4")),
         (None, Some(_)) => None,
     };
+    if let Some(v) = &video {
+        // a FIFO or a device under the video's name is refused, never replaced
+        output::check_target(v)?;
+    }
     let n = (run.duration_s() * o.fps as f64).round() as u64;
     let pb = crate::progress_bar(n, "render");
     let stats = render::review::render_run(
@@ -99,8 +106,7 @@ pub fn render_dir(dir: &Path, o: &RenderOpts) -> Result<()> {
         &mut |k, _| pb.set_position(k as u64),
     )?;
     pb.finish_and_clear();
-    std::fs::write(dir.join("adapter.txt"), format!("{}\n", r.adapter))
-        .with_context(|| format!("writing {}", dir.join("adapter.txt").display()))?;
+    output::write_atomic(&dir.join("adapter.txt"), format!("{}\n", r.adapter).as_bytes())?;
     println!(
         "rendered {} frames at {w}x{h} on {} ({:.1} fps render, {:.1} fps with encoding){}{}",
         stats.frames,

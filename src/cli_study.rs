@@ -113,6 +113,13 @@ pub struct BenchArgs {
     /// With --render: frames to render.
     #[arg(long, default_value_t = 150)]
     frames: usize,
+    /// Instead of timing: N random possibly-infeasible QPs solved by both backends; counts
+    /// where clarabel is decisive and the active set agrees on the status (all cores).
+    #[arg(long, value_name = "N")]
+    random_qps: Option<u64>,
+    /// With --random-qps: the family's seed (the same N QPs for the same seed, on any machine).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
     #[command(flatten)]
     tuning: Tuning,
 }
@@ -299,6 +306,14 @@ struct TickBench {
     p99_ms: f64,
     max_ms: f64,
     p99_over_budget: f64,
+    /// Solver iterations per tick (deterministic) against the tick's iteration budget.
+    iterations_p99: f64,
+    iterations_max: f64,
+    iteration_budget: u32,
+    solver_budget_misses: usize,
+    /// Wall-clock cost of one iteration (tick solve time / tick iterations, median over ticks):
+    /// what the iteration budget is calibrated with.
+    us_per_iteration_median: f64,
 }
 
 fn backend_named(name: &str) -> Result<cueing::QpBackend> {
@@ -320,6 +335,9 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
     }
     if args.render {
         return crate::cli_render::bench_render(&args.scenario, args.frames, &args.urdf, args.json);
+    }
+    if let Some(n) = args.random_qps {
+        return bench_random_qps(n, args.seed, args.json);
     }
     match args.plant.as_str() {
         "ideal" => {}
@@ -371,6 +389,11 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
                 p99_ms: s.tick_solve_time_ms.p99,
                 max_ms: s.tick_solve_time_ms.max,
                 p99_over_budget: s.tick_solve_time_ms.p99 / s.tick_budget_ms,
+                iterations_p99: s.tick_iterations.p99,
+                iterations_max: s.tick_iterations.max,
+                iteration_budget: s.tick_iteration_budget,
+                solver_budget_misses: s.solver_budget_misses,
+                us_per_iteration_median: s.tick_us_per_iteration.median,
             });
         }
         tick_p99.insert(backend.name().into(), worst_p99.into());
@@ -407,12 +430,22 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
             r.warm_start_held_share * 100.0
         );
     }
-    println!("\n| scenario | backend | full 8-DOF tick median [ms] | p99 [ms] | max [ms] | p99 / budget |");
-    println!("|---|---|---|---|---|---|");
+    println!("\n| scenario | backend | full 8-DOF tick median [ms] | p99 [ms] | max [ms] | p99 / budget | iterations p99 / max | iteration budget (misses) | µs per iteration, median |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for t in &ticks_out {
         println!(
-            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.4} |",
-            t.scenario, t.backend, t.median_ms, t.p99_ms, t.max_ms, t.p99_over_budget
+            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.4} | {:.0} / {:.0} | {} ({}) | {:.2} |",
+            t.scenario,
+            t.backend,
+            t.median_ms,
+            t.p99_ms,
+            t.max_ms,
+            t.p99_over_budget,
+            t.iterations_p99,
+            t.iterations_max,
+            t.iteration_budget,
+            t.solver_budget_misses,
+            t.us_per_iteration_median
         );
     }
     if let (Some(a), Some(c)) = (
@@ -563,10 +596,8 @@ fn export_qps(args: &BenchArgs, dir: &Path) -> Result<()> {
         "problems": problems,
         "ticks": records,
     });
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let path = dir.join("qps.json");
-    std::fs::write(&path, serde_json::to_string(&doc)?)
-        .with_context(|| format!("writing {}", path.display()))?;
+    output::write_atomic(&path, serde_json::to_string(&doc)?.as_bytes())?;
     println!(
         "wrote {} QPs of {} ({} channels) to {}",
         log.records.len(),
@@ -636,5 +667,51 @@ fn bench_twin(args: &BenchArgs) -> Result<()> {
             rest
         );
     }
+    Ok(())
+}
+
+/// `bench --random-qps N`: status agreement of the backends on a seeded random QP family.
+fn bench_random_qps(count: u64, seed: u64, json: bool) -> Result<()> {
+    use cueing::qp::random::{status_agreement, StatusAgreement};
+    const CHUNK: u64 = 10_000;
+    let chunks: Vec<u64> = (0..count.div_ceil(CHUNK)).collect();
+    let pb = progress_bar(count, "random QPs");
+    let start = std::time::Instant::now();
+    let parts: Vec<StatusAgreement> = chunks
+        .par_iter()
+        .map(|&c| {
+            let r = status_agreement(seed, c * CHUNK..((c + 1) * CHUNK).min(count));
+            pb.inc(r.qps);
+            r
+        })
+        .collect();
+    pb.finish_and_clear();
+    let mut total = StatusAgreement::default();
+    for p in parts {
+        total.merge(p);
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&total)?);
+    } else {
+        println!(
+            "{} random possibly-infeasible QPs (seed {seed}, n 1–4, m 1–15) in {:.1} s: clarabel decisive on {}, the active set agrees on {} and disagrees on {}; clarabel undecided on {}; active-set iteration limits {}, most iterations {}",
+            total.qps,
+            start.elapsed().as_secs_f64(),
+            total.agree + total.disagree,
+            total.agree,
+            total.disagree,
+            total.undecided,
+            total.active_set_iteration_limit,
+            total.max_active_set_iterations
+        );
+        for (k, n, m, a, c) in &total.examples {
+            println!("  QP {k} (n {n}, m {m}): active set {a}, clarabel {c}");
+        }
+    }
+    anyhow::ensure!(
+        total.disagree == 0,
+        "{} status disagreements with clarabel",
+        total.disagree
+    );
     Ok(())
 }

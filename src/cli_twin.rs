@@ -11,6 +11,21 @@ pub fn parse_fault(text: &str) -> Result<(Fault, f64)> {
     twin::parse_fault(text).map_err(|e| anyhow::anyhow!("--{e}"))
 }
 
+/// Every fault must start inside the run (see [`twin::fault_after_end`]).
+pub fn faults_inside(
+    faults: &[(Fault, f64)],
+    trace: &scenario::VehicleTrace,
+    origin: &str,
+) -> Result<()> {
+    if let Some((f, t, end_s)) = twin::fault_after_end(faults, trace) {
+        anyhow::bail!(
+            "{origin}: the fault {f:?} at {t} s starts after the run ends ({end_s:.2} s); fix: \
+             schedule it earlier or run longer (--duration)"
+        );
+    }
+    Ok(())
+}
+
 pub fn leg_columns() -> Vec<String> {
     let mut h: Vec<String> = (1..=6).map(|i| format!("twin_leg{i}_length_m")).collect();
     h.extend((1..=6).map(|i| format!("twin_leg{i}_force_n")));
@@ -100,6 +115,9 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
             "--duration {d}: give a positive number of seconds"
         );
     }
+    for p in args.report.junit.iter().chain(&args.report.json) {
+        output::check_target(p)?;
+    }
     let mech = crate::cli_mechanism::load(&args.urdf)?;
     let all = eval::discover(&args.paths)?;
     anyhow::ensure!(
@@ -125,7 +143,7 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
     results.sort_by(|a, b| a.id.cmp(&b.id));
     if args.render_failures {
         for c in results.iter().filter(|c| !c.passed && c.error.is_none()) {
-            let dir = args.out.join(&c.id);
+            let dir = args.out.join(&c.folder);
             let opts = crate::cli_render::RenderOpts {
                 urdf: args.urdf.clone(),
                 ghost: true,
@@ -146,10 +164,8 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
 }
 
 fn write(path: &Path, text: &str) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+    output::write_atomic(path, text.as_bytes())?;
+    Ok(())
 }
 
 fn report(suite: &SuiteResult, out: &CheckOutput) -> Result<bool> {

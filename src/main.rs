@@ -1,5 +1,6 @@
 //! `cuetwin`: the command line. Parsing and wiring only; the work lives in the crates.
 
+mod cli_fuzz;
 mod cli_mechanism;
 mod cli_render;
 mod cli_study;
@@ -79,6 +80,10 @@ enum Command {
         #[arg(long, default_value = cli_mechanism::DEFAULT_URDF)]
         urdf: PathBuf,
     },
+    /// Structured fuzzing of every input boundary (scenario, csv_trace, urdf, check, cli,
+    /// mcap): counts of inputs accepted, refused, and findings (panics, non-finite outputs,
+    /// mute errors); exits 1 on any finding.
+    Fuzz(cli_fuzz::FuzzArgs),
     /// A recording's channels, schemas, message counts and time range, read back and validated.
     Inspect {
         /// A run.mcap written by `run` or `check`.
@@ -244,6 +249,15 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    // Ctrl-C (or a SIGTERM): remove every output still being written, so nothing left behind
+    // looks complete; a rename of finished outputs in progress completes first
+    if let Err(e) = ctrlc::set_handler(|| {
+        output::abandon_all();
+        eprintln!("interrupted: outputs still being written were removed");
+        std::process::exit(130);
+    }) {
+        eprintln!("warning: no interrupt handler ({e}); an interrupted run may leave .part files");
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run {
@@ -271,6 +285,11 @@ fn main() {
         Command::Bench(args) => cli_study::run_bench(args),
         Command::Mechanism(args) => cli_mechanism::run(args),
         Command::Inspect { file } => cmd_inspect(&file),
+        Command::Fuzz(args) => match cli_fuzz::run(args) {
+            Ok(true) => Ok(()),
+            Ok(false) => std::process::exit(1),
+            Err(e) => Err(e),
+        },
         Command::Render(args) => cli_render::render_dir(&args.dir, &args.opts),
         Command::Report { dir, urdf } => cmd_report(&dir, &urdf),
         Command::Check(args) => match cli_twin::run_check(args) {
@@ -294,6 +313,9 @@ fn cmd_run(
     plant: PlantArg,
     fault_args: &[String],
 ) -> Result<()> {
+    // whatever fails below, --out holds none of an earlier run's outputs as if they were this
+    // run's: they are cleared first (other files there are left alone)
+    output::clear_outputs(out, &eval::RUN_OUTPUTS)?;
     let scen = Scenario::load(path)?;
     let faults: Vec<_> = fault_args
         .iter()
@@ -306,6 +328,8 @@ fn cmd_run(
     let mech = cli_mechanism::load(urdf)?;
     let cfg = tuning.config_for(&scen)?;
     let trace = tuning.trace(&scen)?;
+    cli_twin::faults_inside(&faults, &trace, "--fault")?;
+    let criteria = eval::suite::criteria_for(&scen)?;
     let pb = progress_bar(trace.len() as u64, &scen.name);
     let mut progress = |k: usize, _| {
         if k % 20 == 0 {
@@ -327,29 +351,24 @@ fn cmd_run(
         PlantArg::Ideal => (cueing::run(&trace, &cfg, &mut progress)?, None),
     };
     pb.finish_and_clear();
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    // every output is a .part until all are written, then all are renamed together
+    let mut files = output::OutputSet::new();
     let csv_path = out.join("timeseries.csv");
-    let mut csv = std::io::BufWriter::new(
-        std::fs::File::create(&csv_path)
-            .with_context(|| format!("creating {}", csv_path.display()))?,
-    );
-    match &twin_report {
+    files.add_with(&csv_path, |csv| match &twin_report {
         Some(rep) => result.write_timeseries_csv_with(
-            &mut csv,
+            csv,
             &cli_twin::leg_columns(),
             &cli_twin::leg_rows(rep),
-        )?,
-        None => result.write_timeseries_csv(&mut csv)?,
-    }
+        ),
+        None => result.write_timeseries_csv(csv),
+    })?;
     if let Some(rep) = &twin_report {
-        let events_path = out.join("events.json");
-        std::fs::write(&events_path, serde_json::to_string_pretty(&rep.events)?)
-            .with_context(|| format!("writing {}", events_path.display()))?;
+        let text = serde_json::to_string_pretty(&rep.events)?;
+        files.add(&out.join("events.json"), text.as_bytes())?;
     }
     let summary = result.summary();
     let json_path = out.join("summary.json");
     let reach = check_reach.then(|| cli_mechanism::check_reach(&mech, &result));
-    let criteria = eval::suite::criteria_for(&scen)?;
     let ev = eval::evaluate(
         &result,
         twin_report.as_ref(),
@@ -385,10 +404,9 @@ fn cmd_run(
             obj.extend(fields);
         }
     }
-    std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?)
-        .with_context(|| format!("writing {}", json_path.display()))?;
-    let mcap_path = eval::recording::record_run(
-        &out.join("run.mcap"),
+    let mcap_path = out.join("run.mcap");
+    eval::recording::record_run(
+        &files.stage(&mcap_path)?,
         &eval::recording::RunRecording {
             scenario: &scen.name,
             scenario_file: &scen.path,
@@ -401,6 +419,8 @@ fn cmd_run(
             mech: &mech,
         },
     )?;
+    files.add(&json_path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    files.commit()?;
     print_summary(&scen.name, &summary);
     if let Some(t) = &twin_report {
         println!(
@@ -515,7 +535,11 @@ fn print_summary(name: &str, s: &RunSummary) {
         s.qp.solved, s.qp.infeasible, s.qp.iteration_limit, s.qp.numerical_error, s.qp.fallback_shifted_plan, s.qp.fallback_braking
     );
     println!(
-        "tick solve time: median {:.3} ms, p99 {:.3} ms, max {:.3} ms (budget {} ms, {} misses); limit-violation ticks: {}",
-        s.tick_solve_time_ms.median, s.tick_solve_time_ms.p99, s.tick_solve_time_ms.max, s.tick_budget_ms, s.deadline_misses, s.limit_violation_ticks
+        "tick solver iterations: median {:.0}, p99 {:.0}, max {:.0} (budget {}, {} ticks over); limit-violation ticks: {}",
+        s.tick_iterations.median, s.tick_iterations.p99, s.tick_iterations.max, s.tick_iteration_budget, s.solver_budget_misses, s.limit_violation_ticks
+    );
+    println!(
+        "tick solve time (wall clock, varies with load): median {:.3} ms, p99 {:.3} ms, max {:.3} ms (budget {} ms, {} over)",
+        s.tick_solve_time_ms.median, s.tick_solve_time_ms.p99, s.tick_solve_time_ms.max, s.tick_budget_ms, s.wall_clock_deadline_misses
     );
 }

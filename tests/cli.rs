@@ -27,7 +27,7 @@ fn tmp(name: &str) -> PathBuf {
 /// must succeed; returns DIR.
 fn run_both(name: &str, extra: &[&str]) -> PathBuf {
     let out = tmp(name);
-    let o = succeeds(
+    succeeds(
         cuetwin()
             .args([
                 "run",
@@ -97,7 +97,7 @@ fn run_writes_timeseries_and_summary_for_a_bundled_scenario() {
 #[test]
 fn classical_run_has_no_qp_and_reports_workspace() {
     let out = tmp("classical");
-    let o = succeeds(
+    succeeds(
         cuetwin()
             .args([
                 "run",
@@ -224,7 +224,7 @@ fn bench_reports_both_backends_with_sizes_iterations_and_budget_ratio() {
 #[test]
 fn export_qps_writes_a_self_describing_sequence() {
     let out = tmp("export");
-    let o = succeeds(
+    succeeds(
         cuetwin()
             .args(["bench", "--export-qps"])
             .arg(&out)
@@ -317,7 +317,7 @@ fn mechanism_pose_gives_legs_rates_and_violations() {
 #[test]
 fn run_check_reach_counts_unreachable_ticks() {
     let out = tmp("reach");
-    let o = succeeds(
+    succeeds(
         cuetwin()
             .args([
                 "run",
@@ -342,7 +342,7 @@ fn run_check_reach_counts_unreachable_ticks() {
 #[test]
 fn run_on_the_twin_closes_the_loop_without_breaching_table_i() {
     let out = tmp("twin");
-    let o = succeeds(
+    succeeds(
         cuetwin()
             .args([
                 "run",
@@ -373,7 +373,7 @@ fn run_on_the_twin_closes_the_loop_without_breaching_table_i() {
 #[test]
 fn an_injected_fault_shows_in_events_json() {
     let out = tmp("fault");
-    let o = succeeds(
+    succeeds(
         cuetwin()
             .args([
                 "run",
@@ -682,7 +682,7 @@ fn run_render_and_report_make_a_video_and_a_self_contained_page() {
         "{}",
         String::from_utf8_lossy(&o.stdout)
     );
-    let o = succeeds(cuetwin().arg("report").arg(&out));
+    succeeds(cuetwin().arg("report").arg(&out));
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     // self-contained: plots inline, key frames and the video as data URIs, nothing fetched
     assert!(

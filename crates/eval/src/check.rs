@@ -15,7 +15,11 @@ pub enum Criterion {
     Collisions(usize),
     /// Breach kinds allowed (any other kind that occurs fails).
     Breaches(Vec<String>),
-    DeadlineMisses(usize),
+    /// At most this many ticks over the deterministic solver-iteration budget.
+    SolverBudgetMisses(usize),
+    /// At most this many ticks over the wall-clock budget: depends on machine load, so only a
+    /// suite that asks for it (`wall_clock_deadline_misses = N`) judges it.
+    WallClockDeadlineMisses(usize),
     InfeasibleQps(usize),
     MaxTrackingErrorM(f64),
     /// Lowest Pearson correlation of the twin's perceived cue with the vehicle's on an axis.
@@ -65,7 +69,9 @@ pub struct Failure {
 pub struct Outcome {
     pub collisions: usize,
     pub breaches: BTreeMap<String, usize>,
-    pub deadline_misses: usize,
+    pub solver_budget_misses: usize,
+    /// Wall clock: varies with machine load.
+    pub wall_clock_deadline_misses: usize,
     pub infeasible_qps: usize,
     pub max_tracking_error_m: f64,
     pub max_loop_closure_error_m: f64,
@@ -74,6 +80,25 @@ pub struct Outcome {
     pub realtime_factor: f64,
     pub fidelity: Fidelity,
     pub workspace: Workspace,
+}
+
+/// Largest perception threshold accepted (m/s² or deg/s).
+const THRESHOLD_MAX: f64 = 100.0;
+
+/// The accepted range of a numeric `[check]` bound.
+fn range_of(key: &str) -> (f64, f64) {
+    if key.starts_with("min_correlation_") {
+        (-1.0, 1.0)
+    } else if key.starts_with("max_rmse_") {
+        (0.0, 100.0)
+    } else if key.starts_with("max_false_cue_s_") {
+        (0.0, 86_400.0)
+    } else if key == "max_tracking_error_m" {
+        (0.0, 1.0)
+    } else {
+        // max_peak_use: 1 = at a limit
+        (0.0, 100.0)
+    }
 }
 
 fn axis_of(key: &str, prefix: &str) -> Option<usize> {
@@ -102,15 +127,18 @@ impl Criteria {
                     )
                 })
         };
+        // every bound has a physical range: a correlation in [-1, 1], an RMSE of a perceived
+        // cue below 100 (m/s² or rad/s), a tracking error below 1 m, …
         let number = |k: &str, v: &toml::Value| {
+            let (lo, hi) = range_of(k);
             v.as_float()
                 .or_else(|| v.as_integer().map(|i| i as f64))
-                .filter(|x| x.is_finite())
+                .filter(|x| x.is_finite() && *x >= lo && *x <= hi)
                 .ok_or_else(|| {
                     bad(
                         k,
-                        format!("{v} is not a number"),
-                        "a finite number, e.g. 0.8",
+                        format!("{v} is outside [{lo}, {hi}]"),
+                        &format!("a finite number in [{lo}, {hi}]"),
                     )
                 })
         };
@@ -118,7 +146,15 @@ impl Criteria {
         for (k, v) in table {
             let item = match k.as_str() {
                 "collisions" => Criterion::Collisions(count(k, v)?),
-                "deadline_misses" => Criterion::DeadlineMisses(count(k, v)?),
+                "solver_budget_misses" => Criterion::SolverBudgetMisses(count(k, v)?),
+                "wall_clock_deadline_misses" => Criterion::WallClockDeadlineMisses(count(k, v)?),
+                "deadline_misses" => {
+                    return Err(bad(
+                        k,
+                        "is ambiguous: a wall-clock count changes the verdict with machine load".into(),
+                        "use solver_budget_misses (deterministic: solver iterations per tick against [cueing] tick_iteration_budget) or, to judge wall-clock time on a dedicated machine, wall_clock_deadline_misses",
+                    ))
+                }
                 "infeasible_qps" => Criterion::InfeasibleQps(count(k, v)?),
                 "max_tracking_error_m" => Criterion::MaxTrackingErrorM(number(k, v)?),
                 "max_peak_use" => Criterion::MaxPeakUse(number(k, v)?),
@@ -165,6 +201,15 @@ impl Criteria {
                     c.thresholds = v.clone().try_into().map_err(|e: toml::de::Error| {
                         bad(k, e.message().to_string(), "fields surge_mps2, sway_mps2, heave_mps2, roll_dps, pitch_dps, yaw_dps")
                     })?;
+                    for (name, x) in c.thresholds.named() {
+                        if !(x.is_finite() && x > 0.0 && x <= THRESHOLD_MAX) {
+                            return Err(bad(
+                                &format!("thresholds.{name}"),
+                                format!("{x} is outside (0, {THRESHOLD_MAX}]"),
+                                "a positive perception threshold (m/s² or deg/s), e.g. 0.17",
+                            ));
+                        }
+                    }
                     continue;
                 }
                 _ => {
@@ -180,7 +225,7 @@ impl Criteria {
                         return Err(bad(
                             k,
                             "is not a criterion".into(),
-                            "use collisions, breaches, deadline_misses, infeasible_qps, max_tracking_error_m, max_peak_use, min_correlation_AXIS, max_rmse_AXIS, max_rmse_twin_vs_ideal_AXIS, max_false_cue_s_AXIS (AXIS: fx fy fz wx wy wz), faults, expect_fail, thresholds",
+                            "use collisions, breaches, solver_budget_misses, wall_clock_deadline_misses, infeasible_qps, max_tracking_error_m, max_peak_use, min_correlation_AXIS, max_rmse_AXIS, max_rmse_twin_vs_ideal_AXIS, max_false_cue_s_AXIS (AXIS: fx fy fz wx wy wz), faults, expect_fail, thresholds",
                         ));
                     }
                 }
@@ -227,12 +272,26 @@ impl Criteria {
                         }
                     }
                 }
-                Criterion::DeadlineMisses(max) if o.deadline_misses > *max => fail(
-                    "deadline_misses".into(),
-                    o.deadline_misses as f64,
+                Criterion::SolverBudgetMisses(max) if o.solver_budget_misses > *max => fail(
+                    "solver_budget_misses".into(),
+                    o.solver_budget_misses as f64,
                     *max as f64,
-                    format!("deadline_misses: {} > {max}", o.deadline_misses),
+                    format!(
+                        "solver_budget_misses: {} ticks over the iteration budget > {max}",
+                        o.solver_budget_misses
+                    ),
                 ),
+                Criterion::WallClockDeadlineMisses(max) if o.wall_clock_deadline_misses > *max => {
+                    fail(
+                        "wall_clock_deadline_misses".into(),
+                        o.wall_clock_deadline_misses as f64,
+                        *max as f64,
+                        format!(
+                            "wall_clock_deadline_misses: {} > {max}",
+                            o.wall_clock_deadline_misses
+                        ),
+                    )
+                }
                 Criterion::InfeasibleQps(max) if o.infeasible_qps > *max => fail(
                     "infeasible_qps".into(),
                     o.infeasible_qps as f64,

@@ -34,6 +34,18 @@ impl Default for Thresholds {
 }
 
 impl Thresholds {
+    /// Every field with its name, for validation.
+    pub fn named(&self) -> [(&'static str, f64); 6] {
+        [
+            ("surge_mps2", self.surge_mps2),
+            ("sway_mps2", self.sway_mps2),
+            ("heave_mps2", self.heave_mps2),
+            ("roll_dps", self.roll_dps),
+            ("pitch_dps", self.pitch_dps),
+            ("yaw_dps", self.yaw_dps),
+        ]
+    }
+
     /// Per axis in SI (m/s², rad/s).
     pub fn si(&self) -> [f64; 6] {
         [

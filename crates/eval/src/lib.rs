@@ -65,7 +65,21 @@ pub enum EvalError {
     Vestibular(String),
     #[error(transparent)]
     Record(#[from] record::RecordError),
+    #[error(transparent)]
+    Output(#[from] output::OutputError),
 }
+
+/// The files a run (or a check case) writes into its folder: cleared before it starts, so a
+/// failing run never leaves an earlier run's outputs there as if they were its own.
+pub const RUN_OUTPUTS: [&str; 7] = [
+    "timeseries.csv",
+    "events.json",
+    "summary.json",
+    "run.mcap",
+    "review.mp4",
+    "report.html",
+    "adapter.txt",
+];
 
 /// The perceived cues of a run and the ideal plant's states: `result` on the ideal plant
 /// (`twin` = `None`: the result's own cue is the ideal plant's) or on the twin, with the ideal
@@ -174,7 +188,8 @@ pub fn outcome(
     Outcome {
         collisions: twin.map_or(0, |r| r.collisions),
         breaches: twin.map(|r| r.breaches.clone()).unwrap_or_default(),
-        deadline_misses: summary.deadline_misses,
+        solver_budget_misses: summary.solver_budget_misses,
+        wall_clock_deadline_misses: summary.wall_clock_deadline_misses,
         infeasible_qps: summary.qp.infeasible,
         max_tracking_error_m: twin.map_or(0.0, |r| r.max_tracking_error_m),
         max_loop_closure_error_m: twin.map_or(0.0, |r| r.max_loop_closure_error_m),
@@ -226,11 +241,23 @@ fn run_case_inner(
             problem: e.to_string(),
             fix: "see `cuetwin run --help`".into(),
         })?;
+    if let Some((f, t, end_s)) = twin::fault_after_end(&faults, &trace) {
+        return Err(EvalError::Check {
+            origin: case.file.display().to_string(),
+            field: "faults".into(),
+            problem: format!("{f:?} at {t} s starts after the run ends ({end_s:.2} s)"),
+            fix: "schedule the fault inside the run, or run longer (--duration)".into(),
+        });
+    }
+    if let Some(dir) = out {
+        output::clear_outputs(&dir.join(&case.folder), &RUN_OUTPUTS)?;
+    }
     let (result, run) = twin::run_closed_loop(&trace, &cfg, mech, &faults, true, &mut |_, _| {})?;
     let ev = evaluate(&result, Some(&run), &cfg, mech, case.criteria.thresholds)?;
+    let mut files = output::OutputSet::new();
     if let Some(dir) = out {
         recording::record_run(
-            &dir.join(&case.id).join("run.mcap"),
+            &files.stage(&dir.join(&case.folder).join("run.mcap"))?,
             &recording::RunRecording {
                 scenario: &case.id,
                 scenario_file: &case.file,
@@ -248,17 +275,10 @@ fn run_case_inner(
     let failures = case.criteria.failures(&outcome);
     if let Some(dir) = out {
         // what `cuetwin render` and `cuetwin report` read beside run.mcap
-        let dir = dir.join(&case.id);
-        let write = |name: &str, v: &serde_json::Value| {
-            let p = dir.join(name);
-            std::fs::write(
-                &p,
-                serde_json::to_string_pretty(v).expect("JSON values serialise"),
-            )
-            .map_err(|e| EvalError::Io {
-                path: p,
-                problem: e.to_string(),
-            })
+        let dir = dir.join(&case.folder);
+        let mut write = |name: &str, v: &serde_json::Value| {
+            let text = serde_json::to_string_pretty(v).expect("JSON values serialise");
+            files.add(&dir.join(name), text.as_bytes())
         };
         write(
             "summary.json",
@@ -281,5 +301,6 @@ fn run_case_inner(
             &serde_json::to_value(&run.events).expect("events serialise"),
         )?;
     }
+    files.commit()?;
     Ok((failures, outcome))
 }

@@ -29,6 +29,9 @@ pub struct SuiteFile {
 pub struct Case {
     /// `scenario` or `scenario@variant`, unique in a suite.
     pub id: String,
+    /// The case's folder under `check --out`: the id made safe as one path component
+    /// ([`folder_name`]), unique in a suite.
+    pub folder: String,
     pub file: PathBuf,
     pub variant: Option<String>,
     /// The scenario's `[cueing]` table with the variant's overrides merged in.
@@ -144,6 +147,7 @@ pub fn discover(paths: &[PathBuf]) -> Result<Vec<Case>, EvalError> {
         if variants.is_empty() {
             cases.push(Case {
                 id: scen.name.clone(),
+                folder: folder_name(&scen.name),
                 file: file.clone(),
                 variant: None,
                 cueing: scen.cueing.clone(),
@@ -164,8 +168,10 @@ pub fn discover(paths: &[PathBuf]) -> Result<Vec<Case>, EvalError> {
             over.remove("name");
             let mut cueing = scen.cueing.clone();
             merge(&mut cueing, &over);
+            let id = format!("{}@{name}", scen.name);
             cases.push(Case {
-                id: format!("{}@{name}", scen.name),
+                folder: folder_name(&id),
+                id,
                 file: file.clone(),
                 variant: Some(name.to_string()),
                 cueing,
@@ -174,6 +180,22 @@ pub fn discover(paths: &[PathBuf]) -> Result<Vec<Case>, EvalError> {
         }
     }
     cases.sort_by(|a, b| a.id.cmp(&b.id));
+    let mut folders: Vec<(&str, &Case)> = cases.iter().map(|c| (c.folder.as_str(), c)).collect();
+    folders.sort_by(|a, b| a.0.cmp(b.0));
+    for w in folders.windows(2) {
+        if w[0].0 == w[1].0 && w[0].1.id != w[1].1.id {
+            return Err(EvalError::Check {
+                origin: format!("{} and {}", w[0].1.file.display(), w[1].1.file.display()),
+                field: "name".into(),
+                problem: format!(
+                    "cases `{}` and `{}` would share the output folder `{}`",
+                    w[0].1.id, w[1].1.id, w[0].0
+                ),
+                fix: "name scenarios with letters, digits and _ - + @ . so their folders differ"
+                    .into(),
+            });
+        }
+    }
     for w in cases.windows(2) {
         if w[0].id == w[1].id {
             return Err(EvalError::Check {
@@ -185,6 +207,32 @@ pub fn discover(paths: &[PathBuf]) -> Result<Vec<Case>, EvalError> {
         }
     }
     Ok(cases)
+}
+
+/// A case id as one safe path component: every character other than ASCII letters, digits and
+/// `_ - + @ .` becomes `_`, a leading `.` too (no hidden folders, no `.` or `..`), and an empty
+/// name is `_`. So a scenario called `../../x` or `/etc` lands in `__.._x` or `_etc` inside the
+/// output folder, never outside it.
+pub fn folder_name(id: &str) -> String {
+    let mut s: String = id
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "_-+@.".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.starts_with('.') {
+        s.replace_range(0..1, "_");
+    }
+    if s.is_empty() {
+        s.push('_');
+    }
+    // a file-name length every file system takes
+    s.truncate(200);
+    s
 }
 
 /// A shard `I/N` (1-based): cases whose index in the sorted suite is ≡ I − 1 (mod N).
@@ -225,6 +273,9 @@ impl Shard {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CaseResult {
     pub id: String,
+    /// Its folder under `check --out` ([`folder_name`] of the id).
+    #[serde(default)]
+    pub folder: String,
     pub file: PathBuf,
     pub variant: Option<String>,
     /// The test case passed: no criterion failed, or the expected one did.
@@ -246,6 +297,7 @@ impl CaseResult {
         };
         Self {
             id: case.id.clone(),
+            folder: case.folder.clone(),
             file: case.file.clone(),
             variant: case.variant.clone(),
             passed,
@@ -260,6 +312,7 @@ impl CaseResult {
     pub fn errored(case: &Case, error: String, wall_s: f64) -> Self {
         Self {
             id: case.id.clone(),
+            folder: case.folder.clone(),
             file: case.file.clone(),
             variant: case.variant.clone(),
             passed: false,

@@ -75,7 +75,8 @@ fn outcome(breaches: &[(&str, usize)], collisions: usize) -> Outcome {
     Outcome {
         collisions,
         breaches: breaches.iter().map(|(k, n)| (k.to_string(), *n)).collect(),
-        deadline_misses: 0,
+        solver_budget_misses: 0,
+        wall_clock_deadline_misses: 0,
         infeasible_qps: 0,
         max_tracking_error_m: 0.002,
         max_loop_closure_error_m: 1e-6,
@@ -144,6 +145,7 @@ fn an_undefined_figure_survives_the_json_round_trip_of_a_shard() {
     // shard file must still read back for `check merge`
     let c = eval::CaseResult {
         id: "flat".into(),
+        folder: "flat".into(),
         file: "flat.toml".into(),
         variant: None,
         passed: false,

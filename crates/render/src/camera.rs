@@ -57,6 +57,10 @@ impl std::str::FromStr for CameraSpec {
                 .map(|x| x.trim().parse::<f64>())
                 .collect::<Result<_, _>>()
                 .map_err(|_| bad(&format!("`{v}` is not a list of numbers")))?;
+            // a camera 10 km away renders nothing useful; NaN or inf renders garbage
+            if let Some(x) = nums.iter().find(|x| !(x.is_finite() && x.abs() <= 1e4)) {
+                return Err(bad(&format!("`{part}`: {x} is not a position within 10 km")));
+            }
             match (k, nums.as_slice()) {
                 ("eye", [x, y, z]) => cam.eye = Point3::new(*x, *y, *z),
                 ("target", [x, y, z]) => cam.target = Point3::new(*x, *y, *z),
@@ -67,6 +71,9 @@ impl std::str::FromStr for CameraSpec {
         }
         if !seen {
             return Err(bad("unknown preset"));
+        }
+        if (cam.eye - cam.target).norm() < 1e-3 {
+            return Err(bad("the eye sits on the target: no view direction"));
         }
         Ok(Self::Fixed(cam))
     }

@@ -33,5 +33,7 @@ mod world;
 
 pub use monitor::{BreachKind, Event, Monitor};
 pub use plant::TwinPlant;
-pub use session::{parse_fault, run_closed_loop, FaultSpecError, TwinRun, TwinRunError};
+pub use session::{
+    fault_after_end, parse_fault, run_closed_loop, FaultSpecError, TwinRun, TwinRunError,
+};
 pub use world::{Fault, ServoGains, Twin, TwinConfig, TwinError, TwinMeasurement, TwinTiming};

@@ -1,11 +1,10 @@
-//! One closed-loop run on the twin, optionally with the ideal plant fed the same commands
+//! One closed-loop run on the twin, optionally with the ideal plant in its own closed loop
 //! beside it (`--plant both`), and the parsing of fault specifications.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use cueing::plant::IdealPlant;
-use cueing::{CueingConfig, CueingError, Plant, PlantTick, PlatformState, RunResult};
+use cueing::{CueingConfig, CueingError, PlantTick, RunResult};
 use mechanism::Mechanism;
 use scenario::VehicleTrace;
 
@@ -56,28 +55,14 @@ pub fn parse_fault(text: &str) -> Result<(Fault, f64), FaultSpecError> {
     Ok((fault, t))
 }
 
-/// The twin in the loop, with the ideal plant fed the same commands beside it.
-struct SideBySide {
-    twin: TwinPlant,
-    ideal: Option<IdealPlant>,
-    ideal_ticks: Vec<PlantTick>,
-}
-
-impl Plant for SideBySide {
-    fn measure(&self) -> PlatformState {
-        self.twin.measure()
-    }
-
-    fn step(&mut self, cmd: &[f64; 8]) -> Result<PlantTick, CueingError> {
-        if let Some(ideal) = &mut self.ideal {
-            self.ideal_ticks.push(Plant::step(ideal, cmd)?);
-        }
-        self.twin.step(cmd)
-    }
-
-    fn name(&self) -> &'static str {
-        "twin"
-    }
+/// The first fault that starts at or after the run's last tick, with its time and the run's end
+/// (s): such a fault (e.g. cut off by a shortened run) would silently test nothing.
+pub fn fault_after_end(faults: &[(Fault, f64)], trace: &VehicleTrace) -> Option<(Fault, f64, f64)> {
+    let end_s = trace.len().saturating_sub(1) as f64 * trace.ts_s;
+    faults
+        .iter()
+        .find(|(_, t)| *t >= end_s)
+        .map(|&(f, t)| (f, t, end_s))
 }
 
 /// What a twin run adds to the closed loop's [`RunResult`].
@@ -106,14 +91,16 @@ pub struct TwinRun {
     pub link_names: Vec<String>,
     #[serde(skip)]
     pub link_log: Vec<Vec<nalgebra::Isometry3<f64>>>,
-    /// `both`: the ideal plant's state and cue per tick, on the twin run's commands.
+    /// `both`: the ideal plant's state and cue per tick, from its own closed loop (its own MCA
+    /// fed the same vehicle motion), so it stays the fault-free reference under twin faults.
     #[serde(skip)]
     pub ideal_ticks: Option<Vec<PlantTick>>,
 }
 
 /// Runs the closed loop on the twin built from `mech` (the MPC reads the twin's measured
-/// state), with `faults` scheduled at their times into the run; `both` also steps the ideal
-/// plant on the same commands.
+/// state), with `faults` scheduled at their times into the run; `both` also runs the ideal
+/// plant in a closed loop of its own (its own MCA instance on the same vehicle motion): fed the
+/// twin's commands instead, it would follow a faulted twin's MCA out of any workspace.
 pub fn run_closed_loop(
     trace: &VehicleTrace,
     cfg: &CueingConfig,
@@ -134,27 +121,34 @@ pub fn run_closed_loop(
         ]),
         ..TwinConfig::default()
     };
-    let mut plant = SideBySide {
-        twin: TwinPlant::new(mech, config, trace.ts_s)?,
-        ideal: if both {
-            Some(IdealPlant::new(cfg.plant_lag_s, trace.ts_s)?)
-        } else {
-            None
-        },
-        ideal_ticks: Vec::new(),
-    };
+    let mut plant = TwinPlant::new(mech, config, trace.ts_s)?;
     for &(f, t) in faults {
-        plant.twin.inject(f, t);
+        plant.inject(f, t);
     }
     let start = Instant::now();
     let result = cueing::run_on(trace, cfg, &mut plant, 0, progress)?.0;
     let wall = start.elapsed().as_secs_f64();
-    let events = plant.twin.events();
+    let ideal_ticks = if both {
+        let ideal = cueing::run(trace, cfg, &mut |_, _| {})?;
+        Some(
+            ideal
+                .ticks
+                .iter()
+                .map(|t| PlantTick {
+                    state: t.platform,
+                    cue: t.sim_cue,
+                })
+                .collect(),
+        )
+    } else {
+        None
+    };
+    let events = plant.events();
     let mut breaches = BTreeMap::new();
     for e in &events {
         *breaches.entry(e.kind.name().to_string()).or_insert(0) += 1;
     }
-    let timing = plant.twin.twin.timing;
+    let timing = plant.twin.timing;
     let run = TwinRun {
         time_physics_s: timing.physics_s,
         time_servo_s: timing.servo_s,
@@ -171,20 +165,19 @@ pub fn run_closed_loop(
             .filter(|e| e.kind == BreachKind::Collision)
             .count(),
         breaches,
-        max_tracking_error_m: plant.twin.max_tracking_error_m,
-        max_loop_closure_error_m: plant.twin.max_loop_gap_m,
+        max_tracking_error_m: plant.max_tracking_error_m,
+        max_loop_closure_error_m: plant.max_loop_gap_m,
         realtime_factor: result.ticks.len() as f64 * trace.ts_s / wall.max(1e-9),
         events,
-        leg_log: std::mem::take(&mut plant.twin.leg_log),
+        leg_log: std::mem::take(&mut plant.leg_log),
         link_names: plant
-            .twin
             .twin
             .link_poses()
             .into_iter()
             .map(|(n, _)| n)
             .collect(),
-        link_log: std::mem::take(&mut plant.twin.link_log),
-        ideal_ticks: both.then_some(plant.ideal_ticks),
+        link_log: std::mem::take(&mut plant.link_log),
+        ideal_ticks,
     };
     Ok((result, run))
 }

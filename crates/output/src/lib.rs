@@ -1,0 +1,272 @@
+//! Output files that are complete or absent.
+//!
+//! Every file a command writes goes to `NAME.part` first and is renamed to `NAME` only once it
+//! is whole ([`PartFile::commit`], [`OutputSet::commit`]); a `.part` dropped without commit is
+//! removed. Output paths must be regular files or absent ([`check_target`]): a FIFO, a device
+//! node or a folder under an output's name is refused, never replaced. Every open `.part` is
+//! registered, so an interrupt handler can remove them all ([`abandon_all`]) before the process
+//! ends, and a commit in progress finishes first (both take the same lock).
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard};
+
+/// Why an output could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("{}: {problem}; fix: {fix}", path.display())]
+    Target {
+        path: PathBuf,
+        problem: String,
+        fix: String,
+    },
+    #[error("{}: {problem}", path.display())]
+    Io { path: PathBuf, problem: String },
+}
+
+/// The `.part` files open now, process-wide.
+static OPEN: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn open_parts() -> MutexGuard<'static, Vec<PathBuf>> {
+    // a panic while holding the lock leaves the list itself intact
+    OPEN.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// `path` with `.part` appended to its file name.
+pub fn part_path(path: &Path) -> PathBuf {
+    let mut p = path.as_os_str().to_owned();
+    p.push(".part");
+    PathBuf::from(p)
+}
+
+/// An output path must be a regular file (it is replaced) or absent; anything else under its
+/// name (a folder, a FIFO, a device, a socket) is refused by name.
+pub fn check_target(path: &Path) -> Result<(), OutputError> {
+    let refuse = |what: &str| OutputError::Target {
+        path: path.to_path_buf(),
+        problem: format!("is {what}, not a regular file"),
+        fix: "name a new file (or a regular file to replace)".into(),
+    };
+    match std::fs::metadata(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(OutputError::Io {
+            path: path.to_path_buf(),
+            problem: e.to_string(),
+        }),
+        Ok(m) if m.is_file() => Ok(()),
+        Ok(m) if m.is_dir() => Err(refuse("a folder")),
+        Ok(m) => {
+            use std::os::unix::fs::FileTypeExt;
+            let t = m.file_type();
+            Err(refuse(if t.is_fifo() {
+                "a FIFO"
+            } else if t.is_char_device() || t.is_block_device() {
+                "a device"
+            } else if t.is_socket() {
+                "a socket"
+            } else {
+                "a special file"
+            }))
+        }
+    }
+}
+
+/// An output being written: `NAME.part` until [`PartFile::commit`]; removed when dropped
+/// uncommitted.
+pub struct PartFile {
+    path: PathBuf,
+    part: PathBuf,
+    writer: Option<BufWriter<File>>,
+}
+
+impl PartFile {
+    /// Checks `path` ([`check_target`]), creates its folder and `path.part`.
+    pub fn create(path: &Path) -> Result<Self, OutputError> {
+        check_target(path)?;
+        let part = part_path(path);
+        check_target(&part)?;
+        let io = |p: &Path, e: std::io::Error| OutputError::Io {
+            path: p.to_path_buf(),
+            problem: e.to_string(),
+        };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+        }
+        let mut open = open_parts();
+        let file = File::create(&part).map_err(|e| io(&part, e))?;
+        open.push(part.clone());
+        Ok(Self {
+            path: path.to_path_buf(),
+            part,
+            writer: Some(BufWriter::new(file)),
+        })
+    }
+
+    /// A `.part` that another writer fills (e.g. a recording written by its own library):
+    /// registered and cleaned up like any other, nothing created yet.
+    fn staged(path: &Path) -> Result<Self, OutputError> {
+        check_target(path)?;
+        let part = part_path(path);
+        check_target(&part)?;
+        open_parts().push(part.clone());
+        Ok(Self {
+            path: path.to_path_buf(),
+            part,
+            writer: None,
+        })
+    }
+
+    /// The final path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Where the bytes go until commit.
+    pub fn writer(&mut self) -> &mut BufWriter<File> {
+        self.writer.as_mut().expect("present until commit")
+    }
+
+    fn io(&self, e: std::io::Error) -> OutputError {
+        OutputError::Io {
+            path: self.part.clone(),
+            problem: e.to_string(),
+        }
+    }
+
+    /// Flushes and syncs the `.part` (the expensive half of a commit, done outside the lock).
+    fn finish_writing(&mut self) -> Result<(), OutputError> {
+        let Some(mut w) = self.writer.take() else {
+            // staged: its writer has finished it (or failed, and rename says so)
+            return Ok(());
+        };
+        w.flush().map_err(|e| self.io(e))?;
+        let file = w.into_inner().map_err(|e| self.io(e.into_error()))?;
+        file.sync_all().map_err(|e| self.io(e))
+    }
+
+    /// Renames the `.part` to the final name (the caller holds the lock).
+    fn rename(&mut self, open: &mut Vec<PathBuf>) -> Result<(), OutputError> {
+        check_target(&self.path)?;
+        std::fs::rename(&self.part, &self.path).map_err(|e| self.io(e))?;
+        open.retain(|p| p != &self.part);
+        self.part.clear();
+        Ok(())
+    }
+
+    /// The file is whole: rename it to its final name.
+    pub fn commit(mut self) -> Result<PathBuf, OutputError> {
+        self.finish_writing()?;
+        self.rename(&mut open_parts())?;
+        Ok(self.path.clone())
+    }
+}
+
+impl Drop for PartFile {
+    fn drop(&mut self) {
+        if self.part.as_os_str().is_empty() {
+            return;
+        }
+        self.writer = None;
+        let _ = std::fs::remove_file(&self.part);
+        open_parts().retain(|p| p != &self.part);
+    }
+}
+
+/// Writes `bytes` to `path` through a `.part` file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<PathBuf, OutputError> {
+    let mut f = PartFile::create(path)?;
+    f.writer().write_all(bytes).map_err(|e| f.io(e))?;
+    f.commit()
+}
+
+/// The outputs of one command: each written as `.part`, all renamed together by
+/// [`OutputSet::commit`], so an interrupted or failing command leaves none of them.
+#[derive(Default)]
+pub struct OutputSet {
+    files: Vec<PartFile>,
+}
+
+impl OutputSet {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds a file whose bytes are all known now.
+    pub fn add(&mut self, path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+        let mut f = PartFile::create(path)?;
+        f.writer().write_all(bytes).map_err(|e| f.io(e))?;
+        self.files.push(f);
+        Ok(())
+    }
+
+    /// Adds a file written by `write`.
+    pub fn add_with(
+        &mut self,
+        path: &Path,
+        write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+    ) -> Result<(), OutputError> {
+        let mut f = PartFile::create(path)?;
+        write(f.writer()).map_err(|e| f.io(e))?;
+        self.files.push(f);
+        Ok(())
+    }
+
+    /// Reserves `path` for a file that another writer produces: returns the staging path it
+    /// must write to (`path.part`, complete when that writer returns); renamed with the rest.
+    pub fn stage(&mut self, path: &Path) -> Result<PathBuf, OutputError> {
+        let f = PartFile::staged(path)?;
+        let part = f.part.clone();
+        self.files.push(f);
+        Ok(part)
+    }
+
+    /// Renames every file to its final name, in the order added; an interrupt waits for it.
+    pub fn commit(mut self) -> Result<Vec<PathBuf>, OutputError> {
+        for f in &mut self.files {
+            f.finish_writing()?;
+        }
+        let mut open = open_parts();
+        let mut done = Vec::new();
+        for f in &mut self.files {
+            f.rename(&mut open)?;
+            done.push(f.path.clone());
+        }
+        Ok(done)
+    }
+}
+
+/// Removes `names` (and their `.part`s) from `dir`: an earlier run's outputs must not stay
+/// beside a new run's as if they were its own. Other files are left alone; a name that is not a
+/// regular file is refused ([`check_target`]).
+pub fn clear_outputs(dir: &Path, names: &[&str]) -> Result<(), OutputError> {
+    for name in names {
+        for p in [dir.join(name), part_path(&dir.join(name))] {
+            check_target(&p)?;
+            match std::fs::remove_file(&p) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => {
+                    return Err(OutputError::Io {
+                        path: p,
+                        problem: e.to_string(),
+                    })
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Removes every open `.part` file and returns how many there were: for an interrupt handler,
+/// just before the process ends. A commit in progress finishes first.
+pub fn abandon_all() -> usize {
+    let mut open = open_parts();
+    let n = open.len();
+    for p in open.drain(..) {
+        let _ = std::fs::remove_file(p);
+    }
+    // keep the lock: the process ends, and no new .part may appear meanwhile
+    std::mem::forget(open);
+    n
+}

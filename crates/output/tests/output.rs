@@ -1,0 +1,96 @@
+//! Outputs are complete or absent, and never replace a special file.
+
+use std::ffi::CString;
+use std::io::Write;
+
+use output::{check_target, clear_outputs, part_path, write_atomic, OutputSet, PartFile};
+
+#[test]
+fn an_uncommitted_part_file_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("summary.json");
+    {
+        let mut f = PartFile::create(&p).unwrap();
+        f.writer().write_all(b"{\"half\":").unwrap();
+        assert!(part_path(&p).exists());
+    }
+    assert!(!p.exists() && !part_path(&p).exists());
+}
+
+#[test]
+fn a_committed_file_has_exactly_its_bytes_and_no_part_remains() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("a/b/timeseries.csv");
+    write_atomic(&p, b"t_s\n0.00\n").unwrap();
+    assert_eq!(std::fs::read(&p).unwrap(), b"t_s\n0.00\n");
+    assert!(!part_path(&p).exists());
+}
+
+#[test]
+fn an_output_set_appears_only_when_committed_and_vanishes_when_dropped() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.json"), dir.path().join("b.csv"));
+    let mut set = OutputSet::new();
+    set.add(&a, b"1").unwrap();
+    set.add_with(&b, &mut |w: &mut dyn Write| w.write_all(b"2")).unwrap();
+    assert!(!a.exists() && !b.exists());
+    set.commit().unwrap();
+    assert_eq!(std::fs::read(&a).unwrap(), b"1");
+    assert_eq!(std::fs::read(&b).unwrap(), b"2");
+    let mut set = OutputSet::new();
+    let c = dir.path().join("c.json");
+    set.add(&c, b"3").unwrap();
+    drop(set);
+    assert!(!c.exists() && !part_path(&c).exists());
+}
+
+#[test]
+fn a_fifo_a_device_and_a_folder_are_refused_by_name_and_left_as_they_are() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("review.mp4");
+    let c = CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o644) }, 0);
+    for (p, what) in [
+        (fifo.clone(), "a FIFO"),
+        ("/dev/full".into(), "a device"),
+        (dir.path().to_path_buf(), "a folder"),
+    ] {
+        let e = write_atomic(&p, b"x").unwrap_err().to_string();
+        assert!(e.contains(what) && e.contains(&p.display().to_string()), "{e}");
+        assert!(check_target(&p).is_err());
+    }
+    use std::os::unix::fs::FileTypeExt;
+    assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
+    assert!(std::fs::metadata("/dev/full").unwrap().file_type().is_char_device());
+}
+
+#[test]
+fn clearing_removes_only_the_named_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    for n in ["summary.json", "run.mcap.part", "notes.txt"] {
+        std::fs::write(dir.path().join(n), "old").unwrap();
+    }
+    clear_outputs(dir.path(), &["summary.json", "run.mcap"]).unwrap();
+    assert!(!dir.path().join("summary.json").exists());
+    assert!(!dir.path().join("run.mcap.part").exists());
+    assert!(dir.path().join("notes.txt").exists());
+}
+
+#[test]
+fn a_staged_file_is_renamed_with_the_set_or_removed_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("run.mcap");
+    let mut set = OutputSet::new();
+    let staging = set.stage(&p).unwrap();
+    std::fs::write(&staging, b"mcap").unwrap();
+    assert!(!p.exists());
+    set.commit().unwrap();
+    assert_eq!(std::fs::read(&p).unwrap(), b"mcap");
+    let q = dir.path().join("other.mcap");
+    let mut set = OutputSet::new();
+    let staging = set.stage(&q).unwrap();
+    std::fs::write(&staging, b"half").unwrap();
+    drop(set);
+    assert!(!q.exists() && !staging.exists());
+}
