@@ -148,7 +148,7 @@ fn run_one_on(
     mech: Option<&mechanism::Mechanism>,
 ) -> Result<RunSummary> {
     let trace = match duration {
-        Some(d) => scen.vehicle.window(d),
+        Some(d) => scen.window_checked(d.min(scen.vehicle.duration_s()))?,
         None => scen.vehicle.clone(),
     };
     let mut last = 0;

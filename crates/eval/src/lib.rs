@@ -226,7 +226,8 @@ fn run_case_inner(
     let scen = scenario::Scenario::load(&case.file)?;
     let cfg = CueingConfig::from_table(&case.cueing)?;
     let trace = match duration_s {
-        Some(d) => scen.vehicle.window(d),
+        // longer than the scenario: all of it
+        Some(d) => scen.window_checked(d.min(scen.vehicle.duration_s()))?,
         None => scen.vehicle.clone(),
     };
     let faults: Vec<_> = case

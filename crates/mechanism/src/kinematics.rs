@@ -8,6 +8,11 @@ use serde::{Deserialize, Serialize};
 use crate::model::Mechanism;
 use crate::MechanismError;
 
+/// How far past a limit (m or rad) a pose may sit and still count as at it: the MPC holds its
+/// bounds to its solver's tolerance (1e-9 in scaled units) and rounding adds ~1e-13, so a rail
+/// planned onto its ±2.6 m stop reads 2.600000000000048 m; a micrometre is no overshoot.
+pub const REACH_TOLERANCE: f64 = 1e-6;
+
 /// Hexapod pose relative to neutral: m and rad.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Pose6 {
@@ -302,14 +307,16 @@ impl Mechanism {
         out
     }
 
+    /// Every limit `pose` crosses by more than [`REACH_TOLERANCE`].
     pub fn violations(&self, pose: &Pose8) -> Vec<Violation> {
+        const TOL: f64 = REACH_TOLERANCE;
         let mut out = Vec::new();
         let legs = self.inverse(&pose.hexapod);
         let r = pose.hexapod.rotation();
         for (i, leg) in self.legs.iter().enumerate() {
             let (lo, hi) = leg.length_range_m();
             let l = legs.lengths_m[i];
-            if l > hi {
+            if l > hi + TOL {
                 out.push(Violation {
                     kind: ViolationKind::LegStroke,
                     element: format!("{}_actuator", leg.name),
@@ -317,7 +324,7 @@ impl Mechanism {
                     limit: hi,
                     margin: hi - l,
                 });
-            } else if l < lo {
+            } else if l < lo - TOL {
                 out.push(Violation {
                     kind: ViolationKind::LegStroke,
                     element: format!("{}_actuator", leg.name),
@@ -338,7 +345,7 @@ impl Mechanism {
             .enumerate()
             {
                 let axis = if k == 0 { "x" } else { "y" };
-                if a > ahi || a < alo {
+                if a > ahi + TOL || a < alo - TOL {
                     let limit = if a > ahi { ahi } else { alo };
                     out.push(Violation {
                         kind: ViolationKind::UniversalJoint,
@@ -353,7 +360,7 @@ impl Mechanism {
             let neutral = (leg.ujoint_frame * Vector3::z()).normalize();
             let seen = r.inverse() * legs.directions[i];
             let cone = seen.dot(&neutral).clamp(-1.0, 1.0).acos();
-            if cone > leg.spherical_cone_limit_rad {
+            if cone > leg.spherical_cone_limit_rad + TOL {
                 out.push(Violation {
                     kind: ViolationKind::SphericalJoint,
                     element: format!("{}_spherical", leg.name),
@@ -367,7 +374,7 @@ impl Mechanism {
             ("rail_x", pose.rail_x, self.rail_x),
             ("rail_y", pose.rail_y, self.rail_y),
         ] {
-            if v > l.upper_m || v < l.lower_m {
+            if v > l.upper_m + TOL || v < l.lower_m - TOL {
                 let limit = if v > l.upper_m { l.upper_m } else { l.lower_m };
                 out.push(Violation {
                     kind: ViolationKind::RailTravel,

@@ -52,7 +52,9 @@ pub const MAX_JOINT_SPEED: f64 = 100.0;
 /// Largest joint effort limit, N or N·m.
 pub const MAX_EFFORT: f64 = 1.0e7;
 
-pub use kinematics::{DofRange, LegState, Pose6, Pose8, Twist, Violation, ViolationKind};
+pub use kinematics::{
+    DofRange, LegState, Pose6, Pose8, Twist, Violation, ViolationKind, REACH_TOLERANCE,
+};
 pub use model::{Leg, LoopJoint, Mechanism, RailLimits};
 /// The workspace's one URDF model (the version rapier3d-urdf uses).
 pub use urdf_rs;

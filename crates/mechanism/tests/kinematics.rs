@@ -412,3 +412,21 @@ fn link_poses_close_every_leg_loop_and_place_the_head() {
         assert!((links["head"].translation.vector - head).norm() < 1e-12);
     }
 }
+
+#[test]
+fn a_rail_on_its_stop_with_float_overshoot_is_reachable_and_a_real_overshoot_is_not() {
+    let m = mech();
+    let at = |rail_x: f64| {
+        m.violations(&Pose8 {
+            rail_x,
+            ..Pose8::default()
+        })
+    };
+    let stop = m.rail_x.upper_m;
+    // what the README's urban/normal run commanded: the QP's bound plus rounding
+    assert!(at(stop + 4.8e-14).is_empty());
+    assert!(at(stop + 0.5 * mechanism::REACH_TOLERANCE).is_empty());
+    let v = at(stop + 1e-5);
+    assert_eq!(v.len(), 1, "{v:?}");
+    assert!((v[0].margin + 1e-5).abs() < 1e-12, "{v:?}");
+}

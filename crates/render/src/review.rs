@@ -243,8 +243,15 @@ pub fn render_run(
             w.push(&img)?;
         }
         if let Some(d) = frames_dir {
+            // complete or absent: the PNG goes to .part and is renamed once encoded
             let p = d.join(format!("frame_{i:05}.png"));
-            img.save(&p).map_err(|e| RenderError::Io {
+            let mut png = Vec::new();
+            img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+                .map_err(|e| RenderError::Io {
+                    path: p.clone(),
+                    problem: e.to_string(),
+                })?;
+            output::write_atomic(&p, &png).map_err(|e| RenderError::Io {
                 path: p.clone(),
                 problem: e.to_string(),
             })?;

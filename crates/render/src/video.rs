@@ -63,9 +63,9 @@ impl VideoWriter {
             std::fs::create_dir_all(dir)
                 .map_err(|e| err(format!("{e}; fix: choose a folder you can write to")))?;
         }
-        let mut part = path.as_os_str().to_owned();
-        part.push(".part");
-        let part = PathBuf::from(part);
+        // a FIFO or a device under the video's name is refused, never replaced
+        output::check_target(path).map_err(|e| err(e.to_string()))?;
+        let part = output::part_path(path);
         let file = File::create(&part)
             .map_err(|e| err(format!("{e}; fix: choose a folder you can write to")))?;
         Ok(Self {

@@ -505,9 +505,13 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
         h += &histogram("four channel QPs per tick", &solve, budget)?;
         let _ = write!(
             h,
-            "<p>tick budget: {} ms, deadline misses: {}</p>",
+            "<p>solver iterations per tick: p99 {}, max {} against a budget of {} (ticks over: {}, deterministic); wall clock: tick budget {} ms, ticks over {} (varies with machine load)</p>",
+            count(&summary["summary"]["tick_iterations"]["p99"]),
+            count(&summary["summary"]["tick_iterations"]["max"]),
+            count(&summary["summary"]["tick_iteration_budget"]),
+            count(&summary["summary"]["solver_budget_misses"]),
             budget.map_or_else(|| NA.to_string(), |b| format!("{b}")),
-            count(&summary["summary"]["deadline_misses"])
+            count(&summary["summary"]["wall_clock_deadline_misses"])
         );
         plots += 1;
     }

@@ -77,10 +77,11 @@ fn a_sound_folder_gives_a_whole_report_with_n_a_for_missing_or_non_finite_figure
     assert!(!dir.path().join("report.html.part").exists());
     let html = std::fs::read_to_string(&r.path).unwrap();
     assert!(html.contains("hand_made") && html.contains("</html>"));
-    // the null RMSE, the null measured value, the missing deadline-miss count
+    // the null RMSE, the null measured value, the missing budget-miss counts
     assert!(html.contains("<td>twin vs vehicle</td><td>n/a</td><td>0.5000</td>"), "fidelity row");
     assert!(html.contains("<td>rmse_fx</td><td>n/a</td><td>1.0000</td>"), "failure row");
-    assert!(html.contains("deadline misses: n/a"));
+    assert!(html.contains("(ticks over: n/a, deterministic)"), "solver budget");
+    assert!(html.contains("ticks over n/a (varies with machine load)"), "wall clock");
     // the NaN cue and the NaN leg length are gaps in the plots, not numbers in the page
     for bad in ["NaN", "nan\"", "inf\"", ">inf<", "null"] {
         assert!(!html.contains(bad), "{bad} in the page");

@@ -625,10 +625,18 @@ fn assert_bounded(s: &Scenario) -> Result<(), TestCaseError> {
 }
 
 proptest! {
+    // a fixed seed set in CI; CUETWIN_PROPTEST_FRESH=1 explores, PROPTEST_CASES=N resizes;
+    // failures are kept in proptest-regressions/ and replayed first
     #![proptest_config(ProptestConfig {
-        cases: 256,
-        rng_seed: RngSeed::Fixed(0x5ce7_a210),
-        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
+        cases: std::env::var("PROPTEST_CASES").ok().and_then(|c| c.parse().ok()).unwrap_or(256),
+        rng_seed: if std::env::var_os("CUETWIN_PROPTEST_FRESH").is_some() {
+            RngSeed::Random
+        } else {
+            RngSeed::Fixed(0x5ce7_a210)
+        },
+        failure_persistence: Some(Box::new(FileFailurePersistence::SourceParallel(
+            "proptest-regressions",
+        ))),
         ..ProptestConfig::default()
     })]
 

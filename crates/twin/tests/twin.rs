@@ -433,3 +433,17 @@ fn simulated_link_frames_match_the_urdf_kinematics() {
         assert!(dt < 1e-3 && dr < 1e-3, "{name}: {dt} m, {dr} rad");
     }
 }
+
+#[test]
+fn a_mechanism_without_a_joint_the_twin_places_by_is_an_error_not_a_panic() {
+    // the mechanism's validation refuses such a URDF; a mechanism built or edited in code
+    // reaches the twin's own check
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/urdf/ultimate8.urdf");
+    let mut m = Mechanism::load(path).unwrap();
+    m.robot.joints.retain(|j| j.name != "cabin_mount");
+    match Twin::new(&m, TwinConfig::default()) {
+        Err(twin::TwinError::MissingJoint(name)) => assert_eq!(name, "cabin_mount"),
+        Err(e) => panic!("another error: {e}"),
+        Ok(_) => panic!("a twin without its cabin mount"),
+    }
+}
