@@ -73,6 +73,9 @@ pub enum StudyCommand {
         #[command(flatten)]
         opts: StudyOptions,
     },
+    /// The offline optimum: the best cue any MCA could give on the ideal platform for a drive
+    /// (the whole drive as one sparse QP per channel, solved with clarabel).
+    Optimum(crate::cli_optimum::OptimumArgs),
 }
 
 #[derive(Args)]
@@ -173,6 +176,7 @@ fn ticks(scen: &Scenario, duration: Option<f64>) -> u64 {
 
 pub fn run_study(cmd: StudyCommand) -> Result<()> {
     match cmd {
+        StudyCommand::Optimum(args) => return crate::cli_optimum::run(args),
         StudyCommand::Feasibility { plant_lag, opts } => {
             let base = opts.base()?;
             let mech = opts.mechanism()?;

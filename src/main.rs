@@ -2,6 +2,7 @@
 
 mod cli_fuzz;
 mod cli_mechanism;
+mod cli_optimum;
 mod cli_render;
 mod cli_study;
 mod cli_twin;
@@ -352,23 +353,7 @@ fn cmd_run(
         PlantArg::Ideal => (cueing::run(&trace, &cfg, &mut progress)?, None),
     };
     pb.finish_and_clear();
-    // every output is a .part until all are written, then all are renamed together
-    let mut files = output::OutputSet::new();
-    let csv_path = out.join("timeseries.csv");
-    files.add_with(&csv_path, |csv| match &twin_report {
-        Some(rep) => result.write_timeseries_csv_with(
-            csv,
-            &cli_twin::leg_columns(),
-            &cli_twin::leg_rows(rep),
-        ),
-        None => result.write_timeseries_csv(csv),
-    })?;
-    if let Some(rep) = &twin_report {
-        let text = serde_json::to_string_pretty(&rep.events)?;
-        files.add(&out.join("events.json"), text.as_bytes())?;
-    }
     let summary = result.summary();
-    let json_path = out.join("summary.json");
     let reach = check_reach.then(|| cli_mechanism::check_reach(&mech, &result));
     let ev = eval::evaluate(
         &result,
@@ -405,23 +390,7 @@ fn cmd_run(
             obj.extend(fields);
         }
     }
-    let mcap_path = out.join("run.mcap");
-    eval::recording::record_run(
-        &files.stage(&mcap_path)?,
-        &eval::recording::RunRecording {
-            scenario: &scen.name,
-            scenario_file: &scen.path,
-            plant: summary.plant.as_str(),
-            cfg: &cfg,
-            result: &result,
-            twin: twin_report.as_ref(),
-            signals: &ev.signals,
-            ideal_states: ev.ideal_states.as_deref(),
-            mech: &mech,
-        },
-    )?;
-    files.add(&json_path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
-    files.commit()?;
+    let written = write_run_folder(out, &scen, &cfg, &result, twin_report.as_ref(), &ev, &mech, &doc)?;
     print_summary(&scen.name, &summary);
     if let Some(t) = &twin_report {
         println!(
@@ -448,13 +417,53 @@ fn cmd_run(
             r.worst_leg_overshoot_m
         );
     }
-    println!(
-        "wrote {}, {} and {}",
-        csv_path.display(),
-        json_path.display(),
-        mcap_path.display()
-    );
+    let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+    println!("wrote {}", names.join(", "));
     Ok(())
+}
+
+/// A run folder: `timeseries.csv`, `events.json` (twin runs), `run.mcap` and `summary.json`
+/// (`doc`), each a `.part` until all are written, then renamed together.
+#[allow(clippy::too_many_arguments)]
+pub fn write_run_folder(
+    out: &Path,
+    scen: &Scenario,
+    cfg: &CueingConfig,
+    result: &cueing::RunResult,
+    twin_report: Option<&twin::TwinRun>,
+    ev: &eval::Evaluation,
+    mech: &mechanism::Mechanism,
+    doc: &serde_json::Value,
+) -> Result<Vec<PathBuf>> {
+    let mut files = output::OutputSet::new();
+    files.add_with(&out.join("timeseries.csv"), |csv| match twin_report {
+        Some(rep) => result.write_timeseries_csv_with(
+            csv,
+            &cli_twin::leg_columns(),
+            &cli_twin::leg_rows(rep),
+        ),
+        None => result.write_timeseries_csv(csv),
+    })?;
+    if let Some(rep) = twin_report {
+        let text = serde_json::to_string_pretty(&rep.events)?;
+        files.add(&out.join("events.json"), text.as_bytes())?;
+    }
+    eval::recording::record_run(
+        &files.stage(&out.join("run.mcap"))?,
+        &eval::recording::RunRecording {
+            scenario: &scen.name,
+            scenario_file: &scen.path,
+            plant: result.plant,
+            cfg,
+            result,
+            twin: twin_report,
+            signals: &ev.signals,
+            ideal_states: ev.ideal_states.as_deref(),
+            mech,
+        },
+    )?;
+    files.add(&out.join("summary.json"), serde_json::to_string_pretty(doc)?.as_bytes())?;
+    Ok(files.commit()?)
 }
 
 fn cmd_report(dir: &Path, urdf: &Path) -> Result<()> {

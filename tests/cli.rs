@@ -716,3 +716,40 @@ fn a_camera_or_size_that_makes_no_sense_is_a_clear_error() {
         assert!(e.contains(needle), "{e}");
     }
 }
+
+#[test]
+fn study_optimum_gives_rows_per_axis_and_a_run_folder_that_reads_back() {
+    let out = tmp("optimum");
+    let o = succeeds(
+        cuetwin()
+            .args(["study", "optimum", "scenarios/step_surge.toml", "--duration", "6", "--json", "--out"])
+            .arg(&out),
+    );
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for (r, axis) in rows.iter().zip(["fx", "fy"]) {
+        assert_eq!(r["axis"], axis);
+        assert_eq!(r["status"], "solved");
+        assert_eq!(r["unreachable_ticks"], 0);
+        assert!(r["max_violation"].as_f64().unwrap() < 1e-6, "{r}");
+        for k in ["rmse", "cost", "solve_s"] {
+            assert!(r[k].as_f64().unwrap().is_finite(), "{k}: {r}");
+        }
+    }
+    // the optimum beats the default MPC on the same drive (the measuring stick)
+    let mpc = tmp("optimum-mpc");
+    succeeds(
+        cuetwin()
+            .args(["run", "scenarios/step_surge.toml", "--duration", "6", "--out"])
+            .arg(&mpc),
+    );
+    let fx = |v: &serde_json::Value| -> f64 {
+        v["fidelity"]["axes"][0]["ideal_vs_vehicle"]["rmse"].as_f64().unwrap()
+    };
+    let opt_doc = json(&out.join("step_surge/summary.json"));
+    assert_eq!(opt_doc["mca"], "optimum");
+    assert!(fx(&opt_doc) < fx(&json(&mpc.join("summary.json"))));
+    assert!((fx(&opt_doc) - rows[0]["rmse"].as_f64().unwrap()).abs() < 1e-9);
+    succeeds(cuetwin().arg("inspect").arg(out.join("step_surge/run.mcap")));
+}

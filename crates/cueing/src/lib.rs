@@ -28,8 +28,9 @@
 //! * [`mpc`]: one channel's MPC — exact discretisation of the non-uniform horizon, embedded
 //!   integrator, move blocking, condensed QP (17), the six strategies, fallbacks.
 //! * [`qp`]: the [`QpSolver`] trait and its backends.
-//! * [`sim`]: the closed loop on the ideal plant and the run summary; [`study`]: the paper's
-//!   studies.
+//! * [`sim`]: the closed loop on the ideal plant, the replay of given commands, the run
+//!   summary; [`study`]: the paper's studies.
+//! * [`optimum`]: the whole-drive offline optimum (one sparse clarabel QP per channel).
 
 pub mod channel;
 pub mod classical;
@@ -37,6 +38,7 @@ pub mod config;
 pub mod crosscheck;
 pub mod metrics;
 pub mod mpc;
+pub mod optimum;
 pub mod plant;
 pub mod qp;
 pub mod riccati;
@@ -47,7 +49,7 @@ pub use channel::{ChannelKind, CueAxis};
 pub use config::{CueingConfig, Dof, Mca, Preview, QpBackend, Strategy};
 pub use plant::{Plant, PlantTick, PlatformState};
 pub use qp::{QpProblem, QpSolution, QpSolver, QpStatus};
-pub use sim::{run, run_logged, run_on, QpLog, QpRecord, RunResult, RunSummary};
+pub use sim::{replay, run, run_logged, run_on, QpLog, QpRecord, RunResult, RunSummary};
 
 /// Errors of the cueing layer.
 #[derive(Debug, thiserror::Error)]

@@ -101,6 +101,69 @@ pub struct StepModel {
     pub step_s: f64,
 }
 
+/// The diagonal weights of cost (14) for one channel, per DOF and cue, in the units the
+/// states carry: platform weights divided by the squared limit (position and velocity by
+/// Table I, acceleration and moves by the planning limits), cue weights as configured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CostWeights {
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub acceleration: Vec<f64>,
+    /// On each input increment Δu.
+    pub moves: Vec<f64>,
+    pub cues: Vec<f64>,
+}
+
+impl CostWeights {
+    /// `limits`: the planning limits of the channel's DOFs (see [`ChannelMpc::limits`]).
+    pub fn of(channel: &Channel, cfg: &CueingConfig, limits: &[DofLimits]) -> Self {
+        let w = &cfg.weights;
+        let mut cw = CostWeights {
+            position: Vec::new(),
+            velocity: Vec::new(),
+            acceleration: Vec::new(),
+            moves: Vec::new(),
+            cues: Vec::new(),
+        };
+        for (&dof, lim) in channel.dofs.iter().zip(limits) {
+            let (wp, wv, wm) = if dof.is_rail() {
+                (w.rail_position, w.rail_velocity, w.rail_move)
+            } else if matches!(dof, Dof::Roll | Dof::Pitch | Dof::Yaw) {
+                (w.rotation_angle, w.rotation_rate, w.hexapod_move)
+            } else {
+                (w.hexapod_position, w.hexapod_velocity, w.hexapod_move)
+            };
+            let full = cfg.limits.get(dof);
+            cw.position.push(wp / (full.position * full.position));
+            cw.velocity.push(wv / (full.velocity * full.velocity));
+            cw.acceleration
+                .push(w.acceleration / (lim.acceleration * lim.acceleration));
+            cw.moves.push(wm / (lim.acceleration * lim.acceleration));
+        }
+        for cue in &channel.cues {
+            cw.cues.push(if cue.axis.is_specific_force() {
+                w.specific_force
+            } else {
+                w.angular_rate
+            });
+        }
+        cw
+    }
+}
+
+/// The limits a channel plans with: Table I, tilt rates under the tilt-rate threshold.
+pub fn planning_limits(channel: &Channel, cfg: &CueingConfig) -> Vec<DofLimits> {
+    channel
+        .dofs
+        .iter()
+        .map(|&d| {
+            let mut l = cfg.limits.get(d);
+            l.velocity = cfg.limits.planning_velocity(d, cfg.tilt_rate_limit_radps());
+            l
+        })
+        .collect()
+}
+
 /// A channel MPC with its QP built once.
 pub struct ChannelMpc {
     pub channel: Channel,
@@ -159,15 +222,7 @@ impl ChannelMpc {
         let ny = channel.cues.len();
         let moves = cfg.moves.clone();
         let n_du = moves.len() * nu;
-        let limits: Vec<DofLimits> = channel
-            .dofs
-            .iter()
-            .map(|&d| {
-                let mut l = cfg.limits.get(d);
-                l.velocity = cfg.limits.planning_velocity(d, cfg.tilt_rate_limit_radps());
-                l
-            })
-            .collect();
+        let limits = planning_limits(&channel, cfg);
 
         // Exact discretisation per distinct step length, then the embedded integrator.
         let lengths = cfg.step_lengths_s();
@@ -212,31 +267,16 @@ impl ChannelMpc {
         }
 
         // Weights.
-        let w = &cfg.weights;
+        let cw = CostWeights::of(&channel, cfg, &limits);
         let mut qq = DMatrix::zeros(nx, nx);
         let mut ql = DMatrix::zeros(nu, nu);
-        for (j, (&dof, lim)) in channel.dofs.iter().zip(&limits).enumerate() {
-            let (wp, wv, wm) = if dof.is_rail() {
-                (w.rail_position, w.rail_velocity, w.rail_move)
-            } else if matches!(dof, Dof::Roll | Dof::Pitch | Dof::Yaw) {
-                (w.rotation_angle, w.rotation_rate, w.hexapod_move)
-            } else {
-                (w.hexapod_position, w.hexapod_velocity, w.hexapod_move)
-            };
-            let full = cfg.limits.get(dof);
-            qq[(2 * j, 2 * j)] = wp / (full.position * full.position);
-            qq[(2 * j + 1, 2 * j + 1)] = wv / (full.velocity * full.velocity);
-            qq[(nx_m + j, nx_m + j)] = w.acceleration / (lim.acceleration * lim.acceleration);
-            ql[(j, j)] = wm / (lim.acceleration * lim.acceleration);
+        for j in 0..nd {
+            qq[(2 * j, 2 * j)] = cw.position[j];
+            qq[(2 * j + 1, 2 * j + 1)] = cw.velocity[j];
+            qq[(nx_m + j, nx_m + j)] = cw.acceleration[j];
+            ql[(j, j)] = cw.moves[j];
         }
-        let mut qd = DMatrix::zeros(ny, ny);
-        for (ci, cue) in channel.cues.iter().enumerate() {
-            qd[(ci, ci)] = if cue.axis.is_specific_force() {
-                w.specific_force
-            } else {
-                w.angular_rate
-            };
-        }
+        let qd = DMatrix::from_diagonal(&DVector::from_vec(cw.cues.clone()));
         let terminal = if cfg.strategy.terminal_weight() {
             let coarse = steps.last().expect("horizon is not empty");
             Some(solve_dare(&coarse.a, &coarse.b, &qq, &ql)?)

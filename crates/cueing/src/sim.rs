@@ -237,22 +237,16 @@ pub fn run_on(
             Controller::Classical(c) => command = c.tick(&veh),
         }
         observer.predict(&command);
-        let PlantTick {
-            state: platform,
-            cue: sim,
-        } = plant.step(&command)?;
-        let (f, w) = split(&sim);
-        let (fh, wh) = sim_perception.step(f, w);
-        ticks.push(TickRecord {
-            t_s: t,
-            vehicle_cue: veh,
-            vehicle_perceived: reference[k],
-            sim_cue: sim,
-            sim_perceived: join(fh, wh),
-            platform,
+        let tick = plant.step(&command)?;
+        ticks.push(record_tick(
+            t,
+            veh,
+            reference[k],
+            tick,
+            &mut sim_perception,
             command,
             channels,
-        });
+        ));
         progress(k + 1, n);
     }
     Ok((
@@ -264,6 +258,69 @@ pub fn run_on(
         },
         log,
     ))
+}
+
+/// One tick's record: the plant's tick and its cue as perceived (advancing the perception).
+fn record_tick(
+    t_s: f64,
+    vehicle_cue: [f64; 6],
+    vehicle_perceived: [f64; 6],
+    tick: PlantTick,
+    perception: &mut Perception,
+    command: [f64; 8],
+    channels: Vec<ChannelOutput>,
+) -> TickRecord {
+    let (f, w) = split(&tick.cue);
+    let (fh, wh) = perception.step(f, w);
+    TickRecord {
+        t_s,
+        vehicle_cue,
+        vehicle_perceived,
+        sim_cue: tick.cue,
+        sim_perceived: join(fh, wh),
+        platform: tick.state,
+        command,
+        channels,
+    }
+}
+
+/// Drives `plant` with given 8-DOF acceleration commands, one per tick of `trace` (an offline
+/// optimum, an external MCA's output), and records the run as [`run_on`] does, the vehicle's
+/// perceived motion beside it. `cfg` supplies the vestibular model and the limits.
+pub fn replay(
+    trace: &VehicleTrace,
+    cfg: &CueingConfig,
+    commands: &[[f64; 8]],
+    plant: &mut dyn Plant,
+) -> Result<RunResult, CueingError> {
+    if commands.len() != trace.len() {
+        return Err(CueingError::Model(format!(
+            "{} commands for a drive of {} ticks",
+            commands.len(),
+            trace.len()
+        )));
+    }
+    let reference = perceive_vehicle(trace, cfg)?;
+    let mut perception = Perception::new(&cfg.vestibular.model(), trace.ts_s)?;
+    let mut ticks = Vec::with_capacity(commands.len());
+    for (k, cmd) in commands.iter().enumerate() {
+        let tick = plant.step(cmd)?;
+        ticks.push(record_tick(
+            k as f64 * trace.ts_s,
+            vehicle_cue(trace, k),
+            reference[k],
+            tick,
+            &mut perception,
+            *cmd,
+            Vec::new(),
+        ));
+    }
+    Ok(RunResult {
+        config: cfg.clone(),
+        plant: plant.name(),
+        ticks,
+        qp_sizes: Vec::new(),
+    })
 }
 
 /// The MPC's state estimate (see [`crate::config::Feedback`]): the model's one-tick

@@ -1,0 +1,454 @@
+//! The offline optimum: the best cue any algorithm could give on the ideal platform for a
+//! given drive — full knowledge of the drive, the MPC's cost (14) and limits, the whole drive
+//! as one sparse QP per channel, solved with clarabel. It is the measuring stick of every
+//! fidelity table.
+//!
+//! # Model: the evaluation's own, exactly
+//!
+//! Per channel, state `s_k = [p_0, v_0, p_1, v_1, …, x_organ(cue 0), …]` at tick k (platform
+//! DOF positions and velocities, then each cue's organ filter state), input `u_k` (the DOF
+//! accelerations held over tick k). The ideal plant integrates `p̈ = u` exactly; the simulator
+//! cue of tick k is the channel map of `(p_k, v_k, u_k)` (what [`crate::sim::simulator_cue`]
+//! computes from the plant's tick state); the perceived cue is the discrete organ filter of
+//! [`vestibular::Perception`], `ŷ_k = C x_k + D c_k`, `x_{k+1} = A x_k + B c_k`. So
+//! `s_{k+1} = A_s s_k + B_s u_k` and `ŷ_k = C_y s_k + D_y u_k`, and replaying the optimal
+//! accelerations through [`crate::sim::replay`] reproduces the optimum's perceived cue (tested
+//! to 1e-8).
+//!
+//! # Problem (per channel)
+//!
+//! Variables per tick: `u_k`, `Δu_k`, `ŷ_k`, `s_{k+1}`. Equalities: the dynamics, `ŷ_k` as
+//! above, `Δu_k = u_k − u_{k−1}` (`u_{−1} = 0`); start at rest in neutral (`s_0 = 0`).
+//! Bounds on every tick: Table I position, velocity (tilt rates under the tilt-rate limit) and
+//! acceleration. Cost, summed over the ticks, the MPC's (14) with its weights:
+//! `(ŷ_k − r_k)ᵀQ_δ(ŷ_k − r_k) + Δu_kᵀQ_λΔu_k + q_kᵀQ_q q_k` with `q_k` the positions and
+//! velocities of `s_{k+1}` and the acceleration `u_k`.
+
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::{DMatrix, DVector};
+use scenario::VehicleTrace;
+use serde::Serialize;
+
+use crate::channel::{organ_for, Channel, ChannelKind};
+use crate::config::CueingConfig;
+use crate::mpc::{planning_limits, CostWeights};
+use crate::CueingError;
+
+/// One channel's whole-drive problem in the evaluation's discrete model (see the module docs).
+#[derive(Debug, Clone)]
+pub struct ChannelProblem {
+    pub kind: ChannelKind,
+    pub channel: Channel,
+    pub a_s: DMatrix<f64>,
+    pub b_s: DMatrix<f64>,
+    pub c_y: DMatrix<f64>,
+    pub d_y: DMatrix<f64>,
+    pub weights: CostWeights,
+    /// Per DOF: position, velocity, acceleration bounds (symmetric).
+    pub bounds: Vec<[f64; 3]>,
+    /// Per tick, the reference of each cue of the channel (perceived vehicle motion).
+    pub reference: Vec<Vec<f64>>,
+}
+
+impl ChannelProblem {
+    pub fn n_dofs(&self) -> usize {
+        self.b_s.ncols()
+    }
+
+    pub fn n_states(&self) -> usize {
+        self.a_s.nrows()
+    }
+
+    pub fn n_cues(&self) -> usize {
+        self.c_y.nrows()
+    }
+
+    /// Builds the problem of `kind` for a drive whose perceived vehicle motion is `perceived`
+    /// (`[f_x, f_y, f_z − g, ω_x, ω_y, ω_z]` per tick) at tick `ts_s`.
+    pub fn build(
+        kind: ChannelKind,
+        cfg: &CueingConfig,
+        perceived: &[[f64; 6]],
+        ts_s: f64,
+    ) -> Result<Self, CueingError> {
+        let channel = Channel::new(kind, cfg.rails);
+        let organs = cfg.vestibular.model().organ_models()?;
+        let nd = channel.dofs.len();
+        let ny = channel.cues.len();
+        let filters = channel
+            .cues
+            .iter()
+            .map(|c| organ_for(&organs, c.axis).discretize(ts_s))
+            .collect::<Result<Vec<_>, _>>()?;
+        let ns = 2 * nd + filters.iter().map(|f| f.a.nrows()).sum::<usize>();
+        let mut a_s = DMatrix::zeros(ns, ns);
+        let mut b_s = DMatrix::zeros(ns, nd);
+        let mut c_y = DMatrix::zeros(ny, ns);
+        let mut d_y = DMatrix::zeros(ny, nd);
+        for j in 0..nd {
+            // the exact double integrator over one held tick
+            a_s[(2 * j, 2 * j)] = 1.0;
+            a_s[(2 * j, 2 * j + 1)] = ts_s;
+            a_s[(2 * j + 1, 2 * j + 1)] = 1.0;
+            b_s[(2 * j, j)] = 0.5 * ts_s * ts_s;
+            b_s[(2 * j + 1, j)] = ts_s;
+        }
+        let mut off = 2 * nd;
+        for (ci, (cue, f)) in channel.cues.iter().zip(&filters).enumerate() {
+            let k = f.a.nrows();
+            // the simulator cue c = Σ pos·p + vel·v + acc·u enters the filter
+            let mut cue_s = DVector::zeros(ns);
+            let mut cue_u = DVector::zeros(nd);
+            for j in 0..nd {
+                cue_s[2 * j] = cue.pos[j];
+                cue_s[2 * j + 1] = cue.vel[j];
+                cue_u[j] = cue.acc[j];
+            }
+            a_s.view_mut((off, off), (k, k)).copy_from(&f.a);
+            let bcol = f.b.column(0);
+            for r in 0..k {
+                for c in 0..ns {
+                    a_s[(off + r, c)] += bcol[r] * cue_s[c];
+                }
+                for j in 0..nd {
+                    b_s[(off + r, j)] += bcol[r] * cue_u[j];
+                }
+            }
+            let d = f.d[(0, 0)];
+            c_y.view_mut((ci, off), (1, k)).copy_from(&f.c);
+            for c in 0..ns {
+                c_y[(ci, c)] += d * cue_s[c];
+            }
+            for j in 0..nd {
+                d_y[(ci, j)] = d * cue_u[j];
+            }
+            off += k;
+        }
+        let limits = planning_limits(&channel, cfg);
+        let weights = CostWeights::of(&channel, cfg, &limits);
+        let bounds = limits
+            .iter()
+            .map(|l| [l.position, l.velocity, l.acceleration])
+            .collect();
+        let reference = perceived
+            .iter()
+            .map(|r| channel.cues.iter().map(|c| r[c.axis.index()]).collect())
+            .collect();
+        Ok(Self {
+            kind,
+            channel,
+            a_s,
+            b_s,
+            c_y,
+            d_y,
+            weights,
+            bounds,
+            reference,
+        })
+    }
+
+    /// The states and perceived cues of input sequence `u` from rest: `(s_1…s_N, ŷ_0…ŷ_{N−1})`.
+    pub fn simulate(&self, u: &[Vec<f64>]) -> (Vec<DVector<f64>>, Vec<DVector<f64>>) {
+        let mut s = DVector::zeros(self.n_states());
+        let mut states = Vec::with_capacity(u.len());
+        let mut cues = Vec::with_capacity(u.len());
+        for uk in u {
+            let uk = DVector::from_column_slice(uk);
+            cues.push(&self.c_y * &s + &self.d_y * &uk);
+            s = &self.a_s * &s + &self.b_s * &uk;
+            states.push(s.clone());
+        }
+        (states, cues)
+    }
+
+    /// Cost (14) of an input sequence, summed over the ticks (the constant term included).
+    pub fn cost(&self, u: &[Vec<f64>]) -> f64 {
+        let (states, cues) = self.simulate(u);
+        let w = &self.weights;
+        let mut j = 0.0;
+        let mut prev = vec![0.0; self.n_dofs()];
+        for (k, uk) in u.iter().enumerate() {
+            for (ci, y) in cues[k].iter().enumerate() {
+                let e = y - self.reference[k][ci];
+                j += w.cues[ci] * e * e;
+            }
+            for d in 0..self.n_dofs() {
+                let (p, v) = (states[k][2 * d], states[k][2 * d + 1]);
+                let du = uk[d] - prev[d];
+                j += w.position[d] * p * p
+                    + w.velocity[d] * v * v
+                    + w.acceleration[d] * uk[d] * uk[d]
+                    + w.moves[d] * du * du;
+            }
+            prev.clone_from(uk);
+        }
+        j
+    }
+
+    /// Largest amount by which an input sequence crosses a bound, in the bound's units.
+    pub fn max_violation(&self, u: &[Vec<f64>]) -> f64 {
+        let (states, _) = self.simulate(u);
+        let mut worst: f64 = 0.0;
+        for (k, uk) in u.iter().enumerate() {
+            for (d, b) in self.bounds.iter().enumerate() {
+                worst = worst
+                    .max(states[k][2 * d].abs() - b[0])
+                    .max(states[k][2 * d + 1].abs() - b[1])
+                    .max(uk[d].abs() - b[2]);
+            }
+        }
+        worst.max(0.0)
+    }
+}
+
+/// How clarabel ended on a channel's whole-drive QP.
+#[derive(Debug, Clone, Serialize)]
+pub struct ChannelSolve {
+    pub channel: ChannelKind,
+    pub status: String,
+    pub iterations: u32,
+    pub solve_s: f64,
+    pub variables: usize,
+    pub constraints: usize,
+    /// Cost (14) of the solution, recomputed by simulating its inputs.
+    pub cost: f64,
+    /// Largest bound crossing of the simulated solution (m, m/s, m/s² or rad, rad/s, rad/s²).
+    pub max_violation: f64,
+    /// Largest residual of the QP's own equality rows.
+    pub max_equality_residual: f64,
+}
+
+/// Triplets of a sparse matrix under construction.
+#[derive(Default)]
+struct Triplets {
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+    vals: Vec<f64>,
+}
+
+impl Triplets {
+    fn push(&mut self, r: usize, c: usize, v: f64) {
+        if v != 0.0 {
+            self.rows.push(r);
+            self.cols.push(c);
+            self.vals.push(v);
+        }
+    }
+
+    fn csc(self, m: usize, n: usize) -> CscMatrix<f64> {
+        CscMatrix::new_from_triplets(m, n, self.rows, self.cols, self.vals)
+    }
+}
+
+/// Variable layout of one tick: `[u (nd), Δu (nd), ŷ (ny), s_{k+1} (ns)]`.
+struct Layout {
+    nd: usize,
+    ny: usize,
+    ns: usize,
+}
+
+impl Layout {
+    fn block(&self) -> usize {
+        2 * self.nd + self.ny + self.ns
+    }
+    fn u(&self, k: usize, j: usize) -> usize {
+        k * self.block() + j
+    }
+    fn du(&self, k: usize, j: usize) -> usize {
+        k * self.block() + self.nd + j
+    }
+    fn y(&self, k: usize, i: usize) -> usize {
+        k * self.block() + 2 * self.nd + i
+    }
+    fn s(&self, k: usize, i: usize) -> usize {
+        // s_{k+1}
+        k * self.block() + 2 * self.nd + self.ny + i
+    }
+}
+
+/// Solves one channel's whole-drive QP; the optimal accelerations per tick and the solve's
+/// figures. `eps`: clarabel's gap and feasibility tolerance.
+pub fn solve_channel(
+    p: &ChannelProblem,
+    eps: f64,
+) -> Result<(Vec<Vec<f64>>, ChannelSolve), CueingError> {
+    let (nd, ny, ns) = (p.n_dofs(), p.n_cues(), p.n_states());
+    let n_ticks = p.reference.len();
+    let lay = Layout { nd, ny, ns };
+    let n = n_ticks * lay.block();
+    let w = &p.weights;
+    // cost ½ zᵀPz + qᵀz: P upper triangle, diagonal here
+    let mut pm = Triplets::default();
+    let mut q = vec![0.0; n];
+    for k in 0..n_ticks {
+        for j in 0..nd {
+            pm.push(lay.u(k, j), lay.u(k, j), 2.0 * w.acceleration[j]);
+            pm.push(lay.du(k, j), lay.du(k, j), 2.0 * w.moves[j]);
+            pm.push(lay.s(k, 2 * j), lay.s(k, 2 * j), 2.0 * w.position[j]);
+            pm.push(lay.s(k, 2 * j + 1), lay.s(k, 2 * j + 1), 2.0 * w.velocity[j]);
+        }
+        for i in 0..ny {
+            pm.push(lay.y(k, i), lay.y(k, i), 2.0 * w.cues[i]);
+            q[lay.y(k, i)] = -2.0 * w.cues[i] * p.reference[k][i];
+        }
+    }
+    // equalities A z = b (zero cone), then bounds A z ≤ b (non-negative cone)
+    let mut am = Triplets::default();
+    let mut b = Vec::new();
+    let mut row = 0;
+    for k in 0..n_ticks {
+        // s_{k+1} − A_s s_k − B_s u_k = 0
+        for i in 0..ns {
+            am.push(row, lay.s(k, i), 1.0);
+            if k > 0 {
+                for c in 0..ns {
+                    am.push(row, lay.s(k - 1, c), -p.a_s[(i, c)]);
+                }
+            }
+            for j in 0..nd {
+                am.push(row, lay.u(k, j), -p.b_s[(i, j)]);
+            }
+            b.push(0.0);
+            row += 1;
+        }
+        // ŷ_k − C_y s_k − D_y u_k = 0
+        for i in 0..ny {
+            am.push(row, lay.y(k, i), 1.0);
+            if k > 0 {
+                for c in 0..ns {
+                    am.push(row, lay.s(k - 1, c), -p.c_y[(i, c)]);
+                }
+            }
+            for j in 0..nd {
+                am.push(row, lay.u(k, j), -p.d_y[(i, j)]);
+            }
+            b.push(0.0);
+            row += 1;
+        }
+        // Δu_k − u_k + u_{k−1} = 0
+        for j in 0..nd {
+            am.push(row, lay.du(k, j), 1.0);
+            am.push(row, lay.u(k, j), -1.0);
+            if k > 0 {
+                am.push(row, lay.u(k - 1, j), 1.0);
+            }
+            b.push(0.0);
+            row += 1;
+        }
+    }
+    let n_eq = row;
+    for k in 0..n_ticks {
+        for (j, bd) in p.bounds.iter().enumerate() {
+            for (var, bound) in [
+                (lay.s(k, 2 * j), bd[0]),
+                (lay.s(k, 2 * j + 1), bd[1]),
+                (lay.u(k, j), bd[2]),
+            ] {
+                for sign in [1.0, -1.0] {
+                    am.push(row, var, sign);
+                    b.push(bound);
+                    row += 1;
+                }
+            }
+        }
+    }
+    let m = row;
+    let cones = [
+        SupportedConeT::ZeroConeT(n_eq),
+        SupportedConeT::NonnegativeConeT(m - n_eq),
+    ];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(200)
+        .tol_gap_abs(eps)
+        .tol_gap_rel(eps)
+        .tol_feas(eps)
+        .build()
+        .map_err(|e| CueingError::Model(format!("clarabel settings: {e:?}")))?;
+    let setup = |e: clarabel::solver::SolverError| {
+        CueingError::Model(format!("clarabel setup of the {} optimum: {e:?}", p.kind.name()))
+    };
+    let start = Instant::now();
+    let pcsc = pm.csc(n, n);
+    let acsc = am.csc(m, n);
+    let mut solver = DefaultSolver::new(&pcsc, &q, &acsc, &b, &cones, settings).map_err(setup)?;
+    solver.solve();
+    let solve_s = start.elapsed().as_secs_f64();
+    let sol = &solver.solution;
+    let status = match sol.status {
+        SolverStatus::Solved => "solved",
+        SolverStatus::AlmostSolved => "almost_solved",
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => "infeasible",
+        SolverStatus::MaxIterations => "iteration_limit",
+        _ => "numerical_error",
+    };
+    let u: Vec<Vec<f64>> = (0..n_ticks)
+        .map(|k| (0..nd).map(|j| sol.x[lay.u(k, j)]).collect())
+        .collect();
+    // the residual of the equality rows, from the matrix itself
+    let mut residual: f64 = 0.0;
+    let mut ax = vec![0.0; m];
+    for (col, w) in acsc.colptr.windows(2).enumerate() {
+        for idx in w[0]..w[1] {
+            ax[acsc.rowval[idx]] += acsc.nzval[idx] * sol.x[col];
+        }
+    }
+    for r in 0..n_eq {
+        residual = residual.max((ax[r] - b[r]).abs());
+    }
+    let report = ChannelSolve {
+        channel: p.kind,
+        status: status.into(),
+        iterations: sol.iterations,
+        solve_s,
+        variables: n,
+        constraints: m,
+        cost: p.cost(&u),
+        max_violation: p.max_violation(&u),
+        max_equality_residual: residual,
+    };
+    if !matches!(status, "solved" | "almost_solved") {
+        return Err(CueingError::Model(format!(
+            "the {} channel's whole-drive optimum ended {status} after {} iterations",
+            p.kind.name(),
+            sol.iterations
+        )));
+    }
+    Ok((u, report))
+}
+
+/// The optimum of a whole drive: every channel's QP (in parallel on the caller's threads if it
+/// wishes), assembled into the 8-DOF acceleration command of every tick.
+#[derive(Debug, Clone)]
+pub struct Optimum {
+    /// Per tick, the 8-DOF acceleration command (m/s², rad/s²).
+    pub commands: Vec<[f64; 8]>,
+    pub channels: Vec<ChannelSolve>,
+}
+
+/// The four channels' problems of a drive.
+pub fn problems(trace: &VehicleTrace, cfg: &CueingConfig) -> Result<Vec<ChannelProblem>, CueingError> {
+    let perceived = crate::sim::perceive_vehicle(trace, cfg)?;
+    ChannelKind::ALL
+        .iter()
+        .map(|&k| ChannelProblem::build(k, cfg, &perceived, trace.ts_s))
+        .collect()
+}
+
+/// Joins solved channels into 8-DOF commands.
+pub fn assemble(solved: Vec<(ChannelProblem, Vec<Vec<f64>>, ChannelSolve)>, n_ticks: usize) -> Optimum {
+    let mut commands = vec![[0.0; 8]; n_ticks];
+    let mut channels = Vec::new();
+    for (p, u, report) in solved {
+        for (k, uk) in u.iter().enumerate() {
+            for (d, a) in p.channel.dofs.iter().zip(uk) {
+                commands[k][d.index()] = *a;
+            }
+        }
+        channels.push(report);
+    }
+    Optimum { commands, channels }
+}

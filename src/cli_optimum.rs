@@ -1,0 +1,155 @@
+//! `cuetwin study optimum`: the whole-drive offline optimum of scenarios, as a table and as
+//! run folders that replay, render and report like any run.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use cueing::optimum::{assemble, problems, solve_channel};
+use cueing::plant::IdealPlant;
+use cueing::CueingConfig;
+use rayon::prelude::*;
+use scenario::Scenario;
+use serde::Serialize;
+
+#[derive(clap::Args)]
+pub struct OptimumArgs {
+    /// Scenario files (default: the paper's urban, highway, slalom).
+    scenarios: Vec<PathBuf>,
+    /// Only the first S seconds of each scenario.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// JSON rows on stdout instead of Markdown.
+    #[arg(long)]
+    json: bool,
+    /// Write each optimum as a run folder `DIR/<scenario>/` (timeseries.csv, summary.json,
+    /// run.mcap).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// clarabel's gap and feasibility tolerance.
+    #[arg(long, default_value_t = 1e-8)]
+    eps: f64,
+    /// The mechanism the optimal poses are checked against (reach).
+    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
+    urdf: PathBuf,
+}
+
+/// One row of `--json`.
+#[derive(Serialize)]
+struct Row {
+    scenario: String,
+    axis: &'static str,
+    rmse: f64,
+    correlation: Option<f64>,
+    /// Cost (14) of the four channels together, summed over the ticks.
+    cost: f64,
+    unreachable_ticks: usize,
+    max_violation: f64,
+    status: String,
+    solve_s: f64,
+}
+
+pub fn run(args: OptimumArgs) -> Result<()> {
+    let files: Vec<PathBuf> = if args.scenarios.is_empty() {
+        cueing::study::PAPER_SCENARIOS
+            .iter()
+            .map(|s| PathBuf::from(format!("scenarios/{s}.toml")))
+            .collect()
+    } else {
+        args.scenarios.clone()
+    };
+    if let Some(d) = args.duration {
+        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration {d}: give a positive number of seconds");
+    }
+    anyhow::ensure!(
+        args.eps.is_finite() && args.eps > 0.0 && args.eps < 1e-3,
+        "--eps {}: give a tolerance in (0, 1e-3)",
+        args.eps
+    );
+    let mech = crate::cli_mechanism::load(&args.urdf)?;
+    let mut rows = Vec::new();
+    for file in &files {
+        let scen = Scenario::load(file)?;
+        let cfg = CueingConfig::from_table(&scen.cueing)?;
+        let trace = match args.duration {
+            Some(d) => scen.window_checked(d.min(scen.vehicle.duration_s()))?,
+            None => scen.vehicle.clone(),
+        };
+        let pb = crate::progress_bar(4, &format!("{} optimum", scen.name));
+        let solved = problems(&trace, &cfg)?
+            .into_par_iter()
+            .map(|p| {
+                let r = solve_channel(&p, args.eps).map(|(u, rep)| (p, u, rep));
+                pb.inc(1);
+                r
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        pb.finish_and_clear();
+        let opt = assemble(solved, trace.len());
+        let mut plant = IdealPlant::new(0.0, trace.ts_s)?;
+        let result = cueing::replay(&trace, &cfg, &opt.commands, &mut plant)?;
+        let summary = result.summary();
+        let reach = crate::cli_mechanism::check_reach(&mech, &result);
+        let cost: f64 = opt.channels.iter().map(|c| c.cost).sum();
+        let solve_s: f64 = opt.channels.iter().map(|c| c.solve_s).sum();
+        let max_violation = opt.channels.iter().map(|c| c.max_violation).fold(0.0, f64::max);
+        let status = opt
+            .channels
+            .iter()
+            .map(|c| c.status.as_str())
+            .find(|s| *s != "solved")
+            .unwrap_or("solved")
+            .to_string();
+        for f in summary.fidelity.iter().take(2) {
+            rows.push(Row {
+                scenario: scen.name.clone(),
+                axis: f.axis.name(),
+                rmse: f.rmse,
+                correlation: f.correlation,
+                cost,
+                unreachable_ticks: reach.unreachable_ticks,
+                max_violation,
+                status: status.clone(),
+                solve_s,
+            });
+        }
+        if let Some(dir) = &args.out {
+            let out = dir.join(eval::suite::folder_name(&scen.name));
+            output::clear_outputs(&out, &eval::RUN_OUTPUTS)?;
+            let ev = eval::evaluate(&result, None, &cfg, &mech, Default::default())?;
+            let doc = serde_json::json!({
+                "scenario": scen.name,
+                "scenario_file": scen.path,
+                "plant": "ideal",
+                "mca": "optimum",
+                "summary": summary,
+                "reach": reach,
+                "fidelity": ev.fidelity,
+                "workspace": ev.workspace,
+                "optimum": opt.channels,
+            });
+            crate::write_run_folder(&out, &scen, &cfg, &result, None, &ev, &mech, &doc)?;
+        }
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    println!("Offline optimum: the whole drive as one clarabel QP per channel, cost (14), Table I boxes and the tilt-rate limit on every tick, replayed on the ideal plant\n");
+    println!("| scenario | axis | RMSE [m/s²] | correlation | cost (14) | unreachable ticks | max violation | status | solve [s] |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for r in &rows {
+        println!(
+            "| {} | {} | {:.4} | {} | {:.3} | {} | {:.1e} | {} | {:.1} |",
+            r.scenario,
+            r.axis,
+            r.rmse,
+            r.correlation.map_or("n/a".into(), |c| format!("{c:.3}")),
+            r.cost,
+            r.unreachable_ticks,
+            r.max_violation,
+            r.status,
+            r.solve_s
+        );
+    }
+    Ok(())
+}
