@@ -107,9 +107,10 @@ pub struct Tuning {
     /// Unmodelled first-order lag of the ideal plant, s.
     #[arg(long)]
     plant_lag: Option<f64>,
-    /// Reference over the horizon: constant (causal) or oracle (the scenario's future; not causal).
-    #[arg(long, value_enum)]
-    preview: Option<PreviewArg>,
+    /// Reference over the horizon: constant (causal), decay:TAU (causal: the current cue fades
+    /// with time constant TAU s) or oracle (the scenario's future; not causal).
+    #[arg(long)]
+    preview: Option<Preview>,
     /// Hexapod only (the paper's 2-input form), rails at rest.
     #[arg(long)]
     no_rails: bool,
@@ -167,11 +168,6 @@ enum QpArg {
     Clarabel,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum PreviewArg {
-    Constant,
-    Oracle,
-}
 
 impl Tuning {
     /// The scenario's `[cueing]` table, then these flags.
@@ -203,10 +199,7 @@ impl Tuning {
             cfg.plant_lag_s = l;
         }
         if let Some(p) = self.preview {
-            cfg.preview = match p {
-                PreviewArg::Constant => Preview::Constant,
-                PreviewArg::Oracle => Preview::Oracle,
-            };
+            cfg.preview = p;
         }
         if self.no_rails {
             cfg.rails = false;

@@ -203,16 +203,83 @@ impl Strategy {
     }
 }
 
-/// How the reference is extended over the prediction horizon.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+/// How the reference is extended over the prediction horizon. Written `constant`,
+/// `decay:TAU` (TAU in seconds) or `oracle`, in `[cueing] preview` and `--preview`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
 pub enum Preview {
     /// R_s = r(k) on every predicted step, eq. (16): causal.
     #[default]
     Constant,
+    /// R_s = r(k)·e^(−t_s/τ) at a step ending t_s from now: the current cue is expected to
+    /// fade with time constant `tau_s` (causal; a sustained cue is not chased to the stops).
+    Decay { tau_s: f64 },
     /// The scenario's own future perceived motion. Not causal: only for offline validation,
     /// where the whole drive is known in advance.
     Oracle,
+}
+
+/// Longest accepted decay time constant, s (beyond the 7.1 s horizon it is `constant`).
+pub const MAX_DECAY_TAU_S: f64 = 600.0;
+
+impl std::str::FromStr for Preview {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || {
+            format!(
+                "preview `{s}`: write constant, oracle or decay:TAU with TAU in (0, {MAX_DECAY_TAU_S}] s, e.g. decay:2.5"
+            )
+        };
+        match s.trim() {
+            "constant" => Ok(Preview::Constant),
+            "oracle" => Ok(Preview::Oracle),
+            other => {
+                let tau: f64 = other
+                    .strip_prefix("decay:")
+                    .and_then(|t| t.trim().parse().ok())
+                    .ok_or_else(bad)?;
+                if tau.is_finite() && tau > 0.0 && tau <= MAX_DECAY_TAU_S {
+                    Ok(Preview::Decay { tau_s: tau })
+                } else {
+                    Err(bad())
+                }
+            }
+        }
+    }
+}
+
+impl TryFrom<String> for Preview {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
+    }
+}
+
+impl From<Preview> for String {
+    fn from(p: Preview) -> String {
+        p.to_string()
+    }
+}
+
+impl std::fmt::Display for Preview {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Preview::Constant => write!(f, "constant"),
+            Preview::Decay { tau_s } => write!(f, "decay:{tau_s}"),
+            Preview::Oracle => write!(f, "oracle"),
+        }
+    }
+}
+
+impl Preview {
+    /// The weight of the current reference at a step ending `t_s` from now (`None`: oracle).
+    pub fn weight_at(self, t_s: f64) -> Option<f64> {
+        match self {
+            Preview::Constant => Some(1.0),
+            Preview::Decay { tau_s } => Some((-t_s / tau_s).exp()),
+            Preview::Oracle => None,
+        }
+    }
 }
 
 /// The QP backend.
@@ -558,6 +625,9 @@ fn ranges(c: &CueingConfig) -> Vec<(String, f64, f64, f64, bool)> {
     }
     for (i, s) in c.horizon.iter().enumerate() {
         r.push((format!("horizon[{i}].step_s"), s.step_s, 0.0, 10.0, false));
+    }
+    if let Preview::Decay { tau_s } = c.preview {
+        r.push(("preview (decay tau)".into(), tau_s, 0.0, MAX_DECAY_TAU_S, false));
     }
     for dof in Dof::ALL {
         let l = c.limits.get(dof);

@@ -310,11 +310,13 @@ impl ChannelMpc {
         h_u *= 2.0;
         fx_u *= 2.0;
         fr_u *= 2.0;
-        if cfg.preview == Preview::Constant {
-            // R_s = r(k) on every step (16): fold the per-step columns together.
+        if cfg.preview.weight_at(0.0).is_some() {
+            // R_s = w(t_s)·r(k) on every step (16; w = 1 constant, e^(−t/τ) decay): fold the
+            // per-step columns together with their weights
             let mut folded = DMatrix::zeros(n_du, ny);
-            for i in 0..np {
-                folded += fr_u.view((0, i * ny), (n_du, ny));
+            for (i, &t) in step_end_s.iter().enumerate() {
+                let w = cfg.preview.weight_at(t).unwrap_or(1.0);
+                folded += fr_u.view((0, i * ny), (n_du, ny)) * w;
             }
             fr_u = folded;
         }
@@ -537,7 +539,7 @@ impl ChannelMpc {
         let mut cue_buf = [0.0; 6];
         let buf = &mut cue_buf[..ny];
         match self.preview {
-            Preview::Constant => {
+            Preview::Constant | Preview::Decay { .. } => {
                 reference(0.0, buf);
                 for c in 0..ny {
                     self.r[c] = buf[c];

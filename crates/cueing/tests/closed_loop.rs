@@ -143,6 +143,65 @@ fn a_state_outside_the_box_is_infeasible_hard_and_solvable_soft() {
 }
 
 #[test]
+fn decay_preview_equals_the_oracle_on_a_reference_that_really_decays() {
+    let organ_state = Perception::new(&vestibular::Preset::ReymondKemeny.model(), 0.01).unwrap();
+    let tau = 2.5;
+    let mut sols = Vec::new();
+    for preview in [Preview::Decay { tau_s: tau }, Preview::Oracle] {
+        let cfg = CueingConfig {
+            preview,
+            ..CueingConfig::default()
+        };
+        let mut mpc = ChannelMpc::new(ChannelKind::Longitudinal, &cfg).unwrap();
+        mpc.assemble_state(&[0.2, 0.01, 0.0], &[0.1, 0.0, 0.01], organ_state.state());
+        // the oracle sees r(t) = r(0)·e^(−t/τ); the decay preview is told only r(0)
+        mpc.solve(0.0, &|t, r: &mut [f64]| {
+            r[0] = 0.7 * (-t / tau).exp();
+            r[1] = -0.01 * (-t / tau).exp();
+        });
+        sols.push(mpc.last_solution.z.clone());
+    }
+    let diff = sols[0]
+        .iter()
+        .zip(&sols[1])
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(diff < 1e-6, "{diff}");
+    // and it is not the constant preview's plan
+    let cfg = CueingConfig::default();
+    let mut mpc = ChannelMpc::new(ChannelKind::Longitudinal, &cfg).unwrap();
+    mpc.assemble_state(&[0.2, 0.01, 0.0], &[0.1, 0.0, 0.01], organ_state.state());
+    mpc.solve(0.0, &|_, r: &mut [f64]| {
+        r[0] = 0.7;
+        r[1] = -0.01;
+    });
+    let apart = sols[0]
+        .iter()
+        .zip(&mpc.last_solution.z)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(apart > 1e-3, "{apart}");
+}
+
+#[test]
+fn a_preview_is_written_and_read_as_constant_oracle_or_decay_tau() {
+    for (text, p) in [
+        ("constant", Preview::Constant),
+        ("oracle", Preview::Oracle),
+        ("decay:2.5", Preview::Decay { tau_s: 2.5 }),
+    ] {
+        assert_eq!(text.parse::<Preview>().unwrap(), p);
+        assert_eq!(p.to_string(), text);
+        let t: toml::Table = toml::from_str(&format!("preview = \"{text}\"")).unwrap();
+        assert_eq!(CueingConfig::from_table(&t).unwrap().preview, p);
+    }
+    for bad in ["decay:0", "decay:-1", "decay:nan", "decay:inf", "decay:", "fade:2", "decay:1e9"] {
+        let e = bad.parse::<Preview>().unwrap_err();
+        assert!(e.contains("decay:TAU"), "{bad}: {e}");
+    }
+}
+
+#[test]
 fn oracle_preview_of_a_constant_reference_equals_the_constant_preview() {
     let organ_state = Perception::new(&vestibular::Preset::ReymondKemeny.model(), 0.01).unwrap();
     let mut sols = Vec::new();
