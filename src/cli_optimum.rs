@@ -33,6 +33,24 @@ pub struct OptimumArgs {
     urdf: PathBuf,
 }
 
+/// The optimum of a drive: the four channels' QPs on all cores (`done` after each).
+pub fn solve(
+    trace: &scenario::VehicleTrace,
+    cfg: &CueingConfig,
+    eps: f64,
+    done: &(dyn Fn() + Sync),
+) -> Result<cueing::optimum::Optimum> {
+    let solved = problems(trace, cfg)?
+        .into_par_iter()
+        .map(|p| {
+            let r = solve_channel(&p, eps).map(|(u, rep)| (p, u, rep));
+            done();
+            r
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(assemble(solved, trace.len()))
+}
+
 /// One row of `--json`.
 #[derive(Serialize)]
 struct Row {
@@ -75,16 +93,8 @@ pub fn run(args: OptimumArgs) -> Result<()> {
             None => scen.vehicle.clone(),
         };
         let pb = crate::progress_bar(4, &format!("{} optimum", scen.name));
-        let solved = problems(&trace, &cfg)?
-            .into_par_iter()
-            .map(|p| {
-                let r = solve_channel(&p, args.eps).map(|(u, rep)| (p, u, rep));
-                pb.inc(1);
-                r
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        let opt = solve(&trace, &cfg, args.eps, &|| pb.inc(1))?;
         pb.finish_and_clear();
-        let opt = assemble(solved, trace.len());
         let mut plant = IdealPlant::new(0.0, trace.ts_s)?;
         let result = cueing::replay(&trace, &cfg, &opt.commands, &mut plant)?;
         let summary = result.summary();

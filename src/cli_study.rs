@@ -76,6 +76,9 @@ pub enum StudyCommand {
     /// The offline optimum: the best cue any MCA could give on the ideal platform for a drive
     /// (the whole drive as one sparse QP per channel, solved with clarabel).
     Optimum(crate::cli_optimum::OptimumArgs),
+    /// The comparison: per paper scenario and axis, the optimum, the default MCA, `normal`,
+    /// the default with oracle preview and the classical washout, on the ideal plant or the twin.
+    Fidelity(crate::cli_fidelity::FidelityArgs),
 }
 
 #[derive(Args)]
@@ -177,6 +180,7 @@ fn ticks(scen: &Scenario, duration: Option<f64>) -> u64 {
 pub fn run_study(cmd: StudyCommand) -> Result<()> {
     match cmd {
         StudyCommand::Optimum(args) => return crate::cli_optimum::run(args),
+        StudyCommand::Fidelity(args) => return crate::cli_fidelity::run(args),
         StudyCommand::Feasibility { plant_lag, opts } => {
             let base = opts.base()?;
             let mech = opts.mechanism()?;

@@ -1,5 +1,6 @@
 //! `cuetwin`: the command line. Parsing and wiring only; the work lives in the crates.
 
+mod cli_fidelity;
 mod cli_fuzz;
 mod cli_mechanism;
 mod cli_optimum;

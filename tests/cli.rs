@@ -753,3 +753,32 @@ fn study_optimum_gives_rows_per_axis_and_a_run_folder_that_reads_back() {
     assert!((fx(&opt_doc) - rows[0]["rmse"].as_f64().unwrap()).abs() < 1e-9);
     succeeds(cuetwin().arg("inspect").arg(out.join("step_surge/run.mcap")));
 }
+
+#[test]
+fn study_fidelity_compares_five_mcas_per_scenario_and_axis_with_the_optimum_best() {
+    let o = succeeds(cuetwin().args(["study", "fidelity", "--duration", "8", "--json"]));
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 3 * 2 * 5);
+    for r in rows {
+        for k in ["scenario", "axis", "mca", "plant", "rmse", "correlation", "unreachable_ticks", "breaches", "collisions", "infeasible_qps"] {
+            assert!(r.get(k).is_some(), "{k} missing in {r}");
+        }
+        assert_eq!(r["plant"], "ideal");
+    }
+    let rmse = |s: &str, a: &str, m: &str| {
+        rows.iter()
+            .find(|r| r["scenario"] == s && r["axis"] == a && r["mca"] == m)
+            .unwrap()["rmse"]
+            .as_f64()
+            .unwrap()
+    };
+    // the optimum knows the whole drive and shares the MPC's cost: no causal MCA beats it
+    for s in ["urban", "highway", "slalom"] {
+        for a in ["fx", "fy"] {
+            for m in ["default", "normal", "default_oracle", "classical"] {
+                assert!(rmse(s, a, "optimum") <= rmse(s, a, m) + 1e-9, "{s} {a} {m}");
+            }
+        }
+    }
+}

@@ -34,6 +34,7 @@ mod world;
 pub use monitor::{BreachKind, Event, Monitor};
 pub use plant::TwinPlant;
 pub use session::{
-    fault_after_end, parse_fault, run_closed_loop, FaultSpecError, TwinRun, TwinRunError,
+    fault_after_end, parse_fault, replay_commands, run_closed_loop, FaultSpecError, TwinRun,
+    TwinRunError,
 };
 pub use world::{Fault, ServoGains, Twin, TwinConfig, TwinError, TwinMeasurement, TwinTiming};

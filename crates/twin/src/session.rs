@@ -109,6 +109,41 @@ pub fn run_closed_loop(
     both: bool,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(RunResult, TwinRun), TwinRunError> {
+    let ideal = if both {
+        Some(cueing::run(trace, cfg, &mut |_, _| {})?)
+    } else {
+        None
+    };
+    drive(trace, cfg, mech, faults, ideal, &mut |trace, plant| {
+        Ok(cueing::run_on(trace, cfg, plant, 0, progress)?.0)
+    })
+}
+
+/// Executes given 8-DOF acceleration commands (one per tick of `trace`: an offline optimum,
+/// an external MCA's output) on the twin, with the same servos, monitor and faults as a closed
+/// loop; `ideal` is the ideal plant's run of the same commands, if wanted beside it.
+pub fn replay_commands(
+    trace: &VehicleTrace,
+    cfg: &CueingConfig,
+    mech: &Mechanism,
+    faults: &[(Fault, f64)],
+    commands: &[[f64; 8]],
+    ideal: Option<RunResult>,
+) -> Result<(RunResult, TwinRun), TwinRunError> {
+    drive(trace, cfg, mech, faults, ideal, &mut |trace, plant| {
+        Ok(cueing::replay(trace, cfg, commands, plant)?)
+    })
+}
+
+/// The twin of `mech` with `faults`, driven by `run`, packaged with its figures.
+fn drive(
+    trace: &VehicleTrace,
+    cfg: &CueingConfig,
+    mech: &Mechanism,
+    faults: &[(Fault, f64)],
+    ideal: Option<RunResult>,
+    run: &mut dyn FnMut(&VehicleTrace, &mut TwinPlant) -> Result<RunResult, TwinRunError>,
+) -> Result<(RunResult, TwinRun), TwinRunError> {
     let l = &cfg.limits;
     let config = TwinConfig {
         dof_limits: Some([
@@ -126,23 +161,18 @@ pub fn run_closed_loop(
         plant.inject(f, t);
     }
     let start = Instant::now();
-    let result = cueing::run_on(trace, cfg, &mut plant, 0, progress)?.0;
+    let result = run(trace, &mut plant)?;
     let wall = start.elapsed().as_secs_f64();
-    let ideal_ticks = if both {
-        let ideal = cueing::run(trace, cfg, &mut |_, _| {})?;
-        Some(
-            ideal
-                .ticks
-                .iter()
-                .map(|t| PlantTick {
-                    state: t.platform,
-                    cue: t.sim_cue,
-                })
-                .collect(),
-        )
-    } else {
-        None
-    };
+    let ideal_ticks = ideal.map(|ideal| {
+        ideal
+            .ticks
+            .iter()
+            .map(|t| PlantTick {
+                state: t.platform,
+                cue: t.sim_cue,
+            })
+            .collect()
+    });
     let events = plant.events();
     let mut breaches = BTreeMap::new();
     for e in &events {

@@ -1,0 +1,171 @@
+//! `cuetwin study fidelity`: the paper scenarios' cues under the offline optimum, the default
+//! MCA, `normal`, the default with oracle preview and the classical washout, on one plant.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use cueing::{CueingConfig, Mca, Preview, RunResult, Strategy};
+use rayon::prelude::*;
+use scenario::Scenario;
+use serde::Serialize;
+
+#[derive(clap::Args)]
+pub struct FidelityArgs {
+    /// `ideal` (the double integrators) or `twin` (the URDF mechanism in Rapier).
+    #[arg(long, default_value = "ideal")]
+    plant: String,
+    /// Only the first S seconds of each scenario.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// JSON rows on stdout instead of Markdown.
+    #[arg(long)]
+    json: bool,
+    /// Folder holding the bundled scenarios.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+    /// The mechanism: the twin, and the reach check of every commanded pose.
+    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
+    urdf: PathBuf,
+}
+
+/// The MCAs compared, by their names in the rows.
+const MCAS: [&str; 5] = ["optimum", "default", "normal", "default_oracle", "classical"];
+
+#[derive(Serialize, Clone)]
+struct Row {
+    scenario: String,
+    axis: &'static str,
+    mca: &'static str,
+    plant: String,
+    rmse: f64,
+    correlation: Option<f64>,
+    unreachable_ticks: usize,
+    breaches: usize,
+    collisions: usize,
+    infeasible_qps: usize,
+    /// RMSE over the optimum's and over the classical washout's on the same scenario and axis.
+    ratio_to_optimum: f64,
+    ratio_to_classical: f64,
+}
+
+fn config(base: &CueingConfig, mca: &str) -> CueingConfig {
+    let mut c = base.clone();
+    match mca {
+        "normal" => c.strategy = Strategy::Normal,
+        "default_oracle" => c.preview = Preview::Oracle,
+        "classical" => c.mca = Mca::Classical,
+        _ => {}
+    }
+    c
+}
+
+pub fn run(args: FidelityArgs) -> Result<()> {
+    let twin = match args.plant.as_str() {
+        "ideal" => false,
+        "twin" => true,
+        other => anyhow::bail!("--plant `{other}`: use ideal or twin"),
+    };
+    if let Some(d) = args.duration {
+        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration {d}: give a positive number of seconds");
+    }
+    let mech = crate::cli_mechanism::load(&args.urdf)?;
+    let scens: Vec<Scenario> = cueing::study::PAPER_SCENARIOS
+        .iter()
+        .map(|s| Ok(Scenario::load(args.scenarios.join(format!("{s}.toml")))?))
+        .collect::<Result<_>>()?;
+    let jobs: Vec<(usize, &str)> = (0..scens.len())
+        .flat_map(|i| MCAS.iter().map(move |m| (i, *m)))
+        .collect();
+    let pb = crate::progress_bar(jobs.len() as u64, "fidelity study");
+    let start = std::time::Instant::now();
+    let runs: Vec<(usize, &str, RunResult, usize, usize)> = jobs
+        .par_iter()
+        .map(|&(i, mca)| {
+            let scen = &scens[i];
+            let base = CueingConfig::from_table(&scen.cueing)?;
+            let cfg = config(&base, mca);
+            let trace = match args.duration {
+                Some(d) => scen.window_checked(d.min(scen.vehicle.duration_s()))?,
+                None => scen.vehicle.clone(),
+            };
+            let (result, breaches, collisions) = if mca == "optimum" {
+                let opt = crate::cli_optimum::solve(&trace, &cfg, 1e-8, &|| {})?;
+                if twin {
+                    let (r, t) = twin::replay_commands(&trace, &cfg, &mech, &[], &opt.commands, None)?;
+                    (r, t.breaches.values().sum(), t.collisions)
+                } else {
+                    let mut plant = cueing::plant::IdealPlant::new(0.0, trace.ts_s)?;
+                    (cueing::replay(&trace, &cfg, &opt.commands, &mut plant)?, 0, 0)
+                }
+            } else if twin {
+                let (r, t) = twin::run_closed_loop(&trace, &cfg, &mech, &[], false, &mut |_, _| {})?;
+                (r, t.breaches.values().sum(), t.collisions)
+            } else {
+                (cueing::run(&trace, &cfg, &mut |_, _| {})?, 0, 0)
+            };
+            pb.inc(1);
+            Ok((i, mca, result, breaches, collisions))
+        })
+        .collect::<Result<_>>()?;
+    pb.finish_and_clear();
+    let mut rows = Vec::new();
+    for (i, mca, result, breaches, collisions) in &runs {
+        let s = result.summary();
+        let reach = crate::cli_mechanism::check_reach(&mech, result);
+        for f in s.fidelity.iter().take(2) {
+            rows.push(Row {
+                scenario: scens[*i].name.clone(),
+                axis: f.axis.name(),
+                mca,
+                plant: args.plant.clone(),
+                rmse: f.rmse,
+                correlation: f.correlation,
+                unreachable_ticks: reach.unreachable_ticks,
+                breaches: *breaches,
+                collisions: *collisions,
+                infeasible_qps: s.qp.infeasible,
+                ratio_to_optimum: f64::NAN,
+                ratio_to_classical: f64::NAN,
+            });
+        }
+    }
+    let all = rows.clone();
+    let rmse_of = |scen: &str, axis: &str, mca: &str| {
+        all.iter()
+            .find(|r| r.scenario == scen && r.axis == axis && r.mca == mca)
+            .map_or(f64::NAN, |r| r.rmse)
+    };
+    for r in &mut rows {
+        r.ratio_to_optimum = r.rmse / rmse_of(&r.scenario, r.axis, "optimum");
+        r.ratio_to_classical = r.rmse / rmse_of(&r.scenario, r.axis, "classical");
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    println!(
+        "Perceived specific-force fidelity on the {} plant ({} runs in {:.0} s)\n",
+        args.plant,
+        runs.len(),
+        start.elapsed().as_secs_f64()
+    );
+    println!("| scenario | axis | MCA | RMSE [m/s²] | correlation | × optimum | × classical | unreachable ticks | breaches | collisions | infeasible QPs |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in &rows {
+        println!(
+            "| {} | {} | {} | {:.4} | {} | {:.2} | {:.2} | {} | {} | {} | {} |",
+            r.scenario,
+            r.axis,
+            r.mca,
+            r.rmse,
+            r.correlation.map_or("n/a".into(), |c| format!("{c:.3}")),
+            r.ratio_to_optimum,
+            r.ratio_to_classical,
+            r.unreachable_ticks,
+            r.breaches,
+            r.collisions,
+            r.infeasible_qps
+        );
+    }
+    Ok(())
+}
