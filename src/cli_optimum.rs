@@ -28,9 +28,13 @@ pub struct OptimumArgs {
     /// clarabel's gap and feasibility tolerance.
     #[arg(long, default_value_t = 1e-8)]
     eps: f64,
-    /// The mechanism the optimal poses are checked against (reach).
+    /// The mechanism the optimal poses are checked against (reach), and the twin's.
     #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
     urdf: PathBuf,
+    /// Where the optimal commands are replayed: the ideal plant, the twin, or the twin with the
+    /// ideal plant beside it (its servos, monitor and events in the run folder).
+    #[arg(long, default_value = "ideal")]
+    plant: String,
 }
 
 /// The optimum of a drive: the four channels' QPs on all cores (`done` after each).
@@ -83,6 +87,11 @@ pub fn run(args: OptimumArgs) -> Result<()> {
         "--eps {}: give a tolerance in (0, 1e-3)",
         args.eps
     );
+    anyhow::ensure!(
+        matches!(args.plant.as_str(), "ideal" | "twin" | "both"),
+        "--plant `{}`: use ideal, twin or both",
+        args.plant
+    );
     let mech = crate::cli_mechanism::load(&args.urdf)?;
     let mut rows = Vec::new();
     for file in &files {
@@ -96,7 +105,15 @@ pub fn run(args: OptimumArgs) -> Result<()> {
         let opt = solve(&trace, &cfg, args.eps, &|| pb.inc(1))?;
         pb.finish_and_clear();
         let mut plant = IdealPlant::new(0.0, trace.ts_s)?;
-        let result = cueing::replay(&trace, &cfg, &opt.commands, &mut plant)?;
+        let ideal = cueing::replay(&trace, &cfg, &opt.commands, &mut plant)?;
+        let (result, twin_run) = match args.plant.as_str() {
+            "ideal" => (ideal, None),
+            p => {
+                let beside = (p == "both").then_some(ideal);
+                let (r, t) = twin::replay_commands(&trace, &cfg, &mech, &[], &opt.commands, beside)?;
+                (r, Some(t))
+            }
+        };
         let summary = result.summary();
         let reach = crate::cli_mechanism::check_reach(&mech, &result);
         let cost: f64 = opt.channels.iter().map(|c| c.cost).sum();
@@ -125,11 +142,11 @@ pub fn run(args: OptimumArgs) -> Result<()> {
         if let Some(dir) = &args.out {
             let out = dir.join(eval::suite::folder_name(&scen.name));
             output::clear_outputs(&out, &eval::RUN_OUTPUTS)?;
-            let ev = eval::evaluate(&result, None, &cfg, &mech, Default::default())?;
-            let doc = serde_json::json!({
+            let ev = eval::evaluate(&result, twin_run.as_ref(), &cfg, &mech, Default::default())?;
+            let mut doc = serde_json::json!({
                 "scenario": scen.name,
                 "scenario_file": scen.path,
-                "plant": "ideal",
+                "plant": summary.plant,
                 "mca": "optimum",
                 "summary": summary,
                 "reach": reach,
@@ -137,7 +154,12 @@ pub fn run(args: OptimumArgs) -> Result<()> {
                 "workspace": ev.workspace,
                 "optimum": opt.channels,
             });
-            crate::write_run_folder(&out, &scen, &cfg, &result, None, &ev, &mech, &doc)?;
+            if let (Some(t), Some(obj)) = (&twin_run, doc.as_object_mut()) {
+                if let serde_json::Value::Object(fields) = serde_json::to_value(t)? {
+                    obj.extend(fields);
+                }
+            }
+            crate::write_run_folder(&out, &scen, &cfg, &result, twin_run.as_ref(), &ev, &mech, &doc)?;
         }
     }
     if args.json {
