@@ -1,5 +1,9 @@
 //! `cuetwin fuzz`: the fuzz targets on all cores, a table of counts.
 
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
 use anyhow::{bail, Result};
 use fuzz::{FuzzReport, Harness, Target};
 use rayon::prelude::*;
@@ -41,6 +45,25 @@ pub fn run(args: FuzzArgs) -> Result<bool> {
     // panics are findings, counted and shown once in the table, not printed per input
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
+    // the watchdog: an input still running after HANG_S is a hang, reported with the command
+    // that reproduces it (the in-process run cannot be interrupted, so the command ends)
+    const HANG_S: u64 = 60;
+    let in_flight: Arc<Mutex<BTreeMap<(&'static str, u64), Instant>>> = Arc::default();
+    {
+        let in_flight = in_flight.clone();
+        let seed = args.seed;
+        std::thread::spawn(move || loop {
+            std::thread::sleep(Duration::from_secs(1));
+            let map = in_flight.lock().unwrap_or_else(|e| e.into_inner());
+            if let Some(((t, k), since)) = map.iter().find(|(_, s)| s.elapsed().as_secs() >= HANG_S) {
+                println!(
+                    "hang: {t} input {k} has run {} s (reproduce: cuetwin fuzz {t} --seed {seed} --start {k} --count 1)",
+                    since.elapsed().as_secs()
+                );
+                std::process::exit(1);
+            }
+        });
+    }
     let mut reports = Vec::new();
     for &t in &targets {
         let pb = crate::progress_bar(args.count, t.name());
@@ -51,7 +74,15 @@ pub fn run(args: FuzzArgs) -> Result<bool> {
         let parts: Vec<FuzzReport> = chunks
             .par_iter()
             .map(|&c| {
-                let r = fuzz::run_range(&harness, t, args.seed, c..(c + CHUNK).min(end));
+                let watch = |k: u64, starts: bool| {
+                    let mut map = in_flight.lock().unwrap_or_else(|e| e.into_inner());
+                    if starts {
+                        map.insert((t.name(), k), Instant::now());
+                    } else {
+                        map.remove(&(t.name(), k));
+                    }
+                };
+                let r = fuzz::run_range_watched(&harness, t, args.seed, c..(c + CHUNK).min(end), &watch);
                 pb.inc(r.inputs);
                 r
             })
@@ -84,6 +115,7 @@ pub fn run(args: FuzzArgs) -> Result<bool> {
                 r.wall_s
             );
         }
+        println!("no input ran past the {HANG_S} s hang limit (the watchdog would have ended the run)");
         for r in &reports {
             for (k, f) in &r.findings {
                 println!(

@@ -93,9 +93,29 @@ pub fn run(args: OptimumArgs) -> Result<()> {
         args.plant
     );
     let mech = crate::cli_mechanism::load(&args.urdf)?;
+    let scens: Vec<Scenario> = files.iter().map(Scenario::load).collect::<Result<_, _>>()?;
+    if let Some(dir) = &args.out {
+        // one folder per scenario, none shared; earlier outputs cleared before any work
+        let mut folders: Vec<(String, &str)> = scens
+            .iter()
+            .map(|s| (eval::suite::folder_name(&s.name), s.name.as_str()))
+            .collect();
+        folders.sort();
+        if let Some(w) = folders.windows(2).find(|w| w[0].0 == w[1].0) {
+            anyhow::bail!(
+                "scenarios `{}` and `{}` would share the output folder `{}`; fix: give them distinct names",
+                w[0].1,
+                w[1].1,
+                w[0].0
+            );
+        }
+        for (f, _) in &folders {
+            output::clear_outputs(&dir.join(f), &eval::RUN_OUTPUTS)?;
+        }
+    }
     let mut rows = Vec::new();
-    for file in &files {
-        let scen = Scenario::load(file)?;
+    let mut sets = Vec::new();
+    for scen in scens {
         let cfg = CueingConfig::from_table(&scen.cueing)?;
         let trace = match args.duration {
             Some(d) => scen.window_checked(d.min(scen.vehicle.duration_s()))?,
@@ -141,7 +161,6 @@ pub fn run(args: OptimumArgs) -> Result<()> {
         }
         if let Some(dir) = &args.out {
             let out = dir.join(eval::suite::folder_name(&scen.name));
-            output::clear_outputs(&out, &eval::RUN_OUTPUTS)?;
             let ev = eval::evaluate(&result, twin_run.as_ref(), &cfg, &mech, Default::default())?;
             let mut doc = serde_json::json!({
                 "scenario": scen.name,
@@ -159,8 +178,21 @@ pub fn run(args: OptimumArgs) -> Result<()> {
                     obj.extend(fields);
                 }
             }
-            crate::write_run_folder(&out, &scen, &cfg, &result, twin_run.as_ref(), &ev, &mech, &doc)?;
+            sets.push(crate::write_run_folder(
+                &out,
+                &scen,
+                &cfg,
+                &result,
+                twin_run.as_ref(),
+                &ev,
+                &mech,
+                &doc,
+            )?);
         }
+    }
+    // every scenario's folder appears together, once all are solved
+    for set in sets {
+        set.commit()?;
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);

@@ -85,9 +85,18 @@ pub fn render_dir(dir: &Path, o: &RenderOpts) -> Result<()> {
         (None, None) => Some(dir.join("review.mp4")),
         (None, Some(_)) => None,
     };
+    // a render that fails leaves no video or frames of its own, nor an earlier render's
+    // looking like its own: the video, adapter.txt and any frame_*.png are cleared first
+    output::clear_outputs(dir, &["adapter.txt"])?;
+    if let Some(d) = &o.frames {
+        clear_frames(d)?;
+    }
     if let Some(v) = &video {
         // a FIFO or a device under the video's name is refused, never replaced
         output::check_target(v)?;
+        if let (Some(parent), Some(name)) = (v.parent(), v.file_name().and_then(|n| n.to_str())) {
+            output::clear_outputs(parent, &[name])?;
+        }
     }
     let n = (run.duration_s() * o.fps as f64).round() as u64;
     let pb = crate::progress_bar(n, "render");
@@ -122,6 +131,23 @@ pub fn render_dir(dir: &Path, o: &RenderOpts) -> Result<()> {
             .map(|v| format!(", frames in {}", v.display()))
             .unwrap_or_default(),
     );
+    Ok(())
+}
+
+/// Removes the `frame_NNNNN.png` files (and their `.part`s) of an earlier render.
+#[cfg(feature = "render")]
+fn clear_frames(dir: &Path) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(());
+    };
+    for e in entries {
+        let p = e?.path();
+        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        if name.starts_with("frame_") && (name.ends_with(".png") || name.ends_with(".png.part")) {
+            output::check_target(&p)?;
+            std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+        }
+    }
     Ok(())
 }
 

@@ -115,8 +115,15 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
             "--duration {d}: give a positive number of seconds"
         );
     }
+    // a failing check must not leave an earlier check's verdict files for CI to read
     for p in args.report.junit.iter().chain(&args.report.json) {
         output::check_target(p)?;
+        match std::fs::remove_file(p) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(e).with_context(|| format!("removing the earlier {}", p.display()))
+            }
+            _ => {}
+        }
     }
     let mech = crate::cli_mechanism::load(&args.urdf)?;
     let all = eval::discover(&args.paths)?;
@@ -131,7 +138,7 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
         None => all,
     };
     let pb = crate::progress_bar(cases.len() as u64, "check");
-    let mut results: Vec<CaseResult> = cases
+    let ran: Vec<(CaseResult, Option<output::OutputSet>)> = cases
         .par_iter()
         .map(|c| {
             let r = eval::run_case(c, &mech, args.duration, Some(&args.out));
@@ -140,6 +147,14 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
         })
         .collect();
     pb.finish_and_clear();
+    // every case's files appear together, once the whole suite has run
+    let mut results = Vec::with_capacity(ran.len());
+    for (r, files) in ran {
+        if let Some(f) = files {
+            f.commit()?;
+        }
+        results.push(r);
+    }
     results.sort_by(|a, b| a.id.cmp(&b.id));
     if args.render_failures {
         for c in results.iter().filter(|c| !c.passed && c.error.is_none()) {

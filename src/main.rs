@@ -153,7 +153,7 @@ impl From<StrategyArg> for Strategy {
 enum PlantArg {
     Ideal,
     Twin,
-    /// The twin in the loop and the ideal plant fed the same commands beside it.
+    /// The twin in the loop and the ideal plant beside it, in its own closed loop.
     Both,
 }
 
@@ -272,7 +272,10 @@ fn main() {
                     ghost: plant == PlantArg::Both,
                     ..Default::default()
                 };
-                cli_render::render_dir(&out, &opts)
+                // a run whose render failed is a failed command: none of its outputs stay
+                cli_render::render_dir(&out, &opts).inspect_err(|_| {
+                    let _ = output::clear_outputs(&out, &eval::RUN_OUTPUTS);
+                })
             } else {
                 Ok(())
             }
@@ -384,7 +387,8 @@ fn cmd_run(
             obj.extend(fields);
         }
     }
-    let written = write_run_folder(out, &scen, &cfg, &result, twin_report.as_ref(), &ev, &mech, &doc)?;
+    let written = write_run_folder(out, &scen, &cfg, &result, twin_report.as_ref(), &ev, &mech, &doc)?
+        .commit()?;
     print_summary(&scen.name, &summary);
     if let Some(t) = &twin_report {
         println!(
@@ -417,7 +421,8 @@ fn cmd_run(
 }
 
 /// A run folder: `timeseries.csv`, `events.json` (twin runs), `run.mcap` and `summary.json`
-/// (`doc`), each a `.part` until all are written, then renamed together.
+/// (`doc`), each written as a `.part` and sealed; the caller commits the set (renames them
+/// together).
 #[allow(clippy::too_many_arguments)]
 pub fn write_run_folder(
     out: &Path,
@@ -428,7 +433,7 @@ pub fn write_run_folder(
     ev: &eval::Evaluation,
     mech: &mechanism::Mechanism,
     doc: &serde_json::Value,
-) -> Result<Vec<PathBuf>> {
+) -> Result<output::OutputSet> {
     let mut files = output::OutputSet::new();
     files.add_with(&out.join("timeseries.csv"), |csv| match twin_report {
         Some(rep) => result.write_timeseries_csv_with(
@@ -457,7 +462,8 @@ pub fn write_run_folder(
         },
     )?;
     files.add(&out.join("summary.json"), serde_json::to_string_pretty(doc)?.as_bytes())?;
-    Ok(files.commit()?)
+    files.seal()?;
+    Ok(files)
 }
 
 fn cmd_report(dir: &Path, urdf: &Path) -> Result<()> {

@@ -331,3 +331,110 @@ fn an_ambiguous_or_out_of_range_check_bound_names_the_field_and_the_fix() {
         assert!(e.contains(field) && e.contains(says) && e.contains("fix:"), "{extra}: {e}");
     }
 }
+
+#[test]
+fn a_failing_check_removes_the_earlier_verdict_files_and_an_errored_case_its_old_folder() {
+    let dir = suite("stale-check");
+    let (json, junit, out) = (dir.join("v.json"), dir.join("j.xml"), dir.join("out"));
+    // a passing run of the fault case first: its folder and verdict files exist
+    let o = cuetwin()
+        .arg("check")
+        .arg(dir.join("leg_stall.toml"))
+        .args(["--duration", "5", "--out"])
+        .arg(&out)
+        .arg("--json")
+        .arg(&json)
+        .arg("--junit")
+        .arg(&junit)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(json.is_file() && junit.is_file() && out.join("fault_leg_stall/summary.json").is_file());
+    // now the fault falls outside the shortened run: the case errors, nothing of the first
+    // run stays in its folder, and the verdict files are this run's
+    let o = cuetwin()
+        .arg("check")
+        .arg(dir.join("leg_stall.toml"))
+        .args(["--duration", "2", "--out"])
+        .arg(&out)
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(files_under(&out), Vec::<PathBuf>::new());
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(v["cases"][0]["error"].as_str().unwrap().contains("starts after the run ends"));
+    // a check that cannot start at all leaves no verdict file behind
+    let o = cuetwin()
+        .args(["check", "/nonexistent-suite", "--json"])
+        .arg(&json)
+        .arg("--junit")
+        .arg(&junit)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(!json.exists() && !junit.exists());
+}
+
+#[test]
+fn interrupting_a_check_after_a_case_finished_leaves_no_case_folder() {
+    let dir = suite("sigint-check");
+    // a third case, so one still runs when the first has finished (two cores)
+    for f in ["urban.toml", "highway.toml"] {
+        std::fs::copy(bundled(f), dir.join(f)).unwrap();
+    }
+    let out = dir.join("out");
+    let mut child = cuetwin()
+        .arg("check")
+        .arg(&dir)
+        .args(["--duration", "8", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // the first finished case's files are sealed .part files until the whole suite has run
+    let mut waited = 0;
+    while !(out.exists() && files_under(&out).iter().any(|f| f.to_string_lossy().ends_with(".part")))
+        && waited < 1200
+    {
+        std::thread::sleep(std::time::Duration::from_millis(25));
+        waited += 1;
+    }
+    assert!(waited < 1200, "no case finished");
+    // SAFETY: sending a signal to our own child process.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    let status = child.wait().unwrap();
+    if status.code() == Some(130) {
+        assert_eq!(files_under(&out), Vec::<PathBuf>::new());
+    } else {
+        // the suite ended before the signal landed: then everything is there, nothing partial
+        assert_eq!(status.code(), Some(0));
+        assert!(files_under(&out).iter().all(|f| !f.to_string_lossy().ends_with(".part")));
+    }
+}
+
+#[test]
+fn optimum_scenarios_that_would_share_a_folder_are_refused_before_any_work() {
+    let dir = tmp("optimum-collide");
+    let surge = std::fs::read_to_string(bundled("step_surge.toml")).unwrap();
+    for (i, name) in ["x/y", "x_y"].iter().enumerate() {
+        std::fs::write(
+            dir.join(format!("s{i}.toml")),
+            surge.replace("name = \"step_surge\"", &format!("name = {name:?}")),
+        )
+        .unwrap();
+    }
+    let o = cuetwin()
+        .args(["study", "optimum"])
+        .arg(dir.join("s0.toml"))
+        .arg(dir.join("s1.toml"))
+        .args(["--duration", "1", "--out"])
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("would share the output folder `x_y`"));
+    assert!(!dir.join("out").exists());
+}

@@ -143,7 +143,7 @@ fn equality_rows_outside_the_working_set_stay_consistent() {
 }
 
 /// Property tests run a fixed seed set (the same cases on every run and machine); failures are
-/// kept in `proptest-regressions/` and replayed first. `CUETWIN_PROPTEST_FRESH=1` explores with
+/// kept in `proptest-regressions/qp_backends.txt` (this crate) and replayed first. `CUETWIN_PROPTEST_FRESH=1` explores with
 /// fresh seeds, `PROPTEST_CASES=N` changes the count.
 fn proptest_config(default_cases: u32) -> ProptestConfig {
     let fresh = std::env::var_os("CUETWIN_PROPTEST_FRESH").is_some();
@@ -157,8 +157,8 @@ fn proptest_config(default_cases: u32) -> ProptestConfig {
         } else {
             RngSeed::Fixed(0x00C0_E7A1_5EED)
         },
-        failure_persistence: Some(Box::new(FileFailurePersistence::SourceParallel(
-            "proptest-regressions",
+        failure_persistence: Some(Box::new(FileFailurePersistence::Direct(
+            "proptest-regressions/qp_backends.txt",
         ))),
         ..ProptestConfig::default()
     }

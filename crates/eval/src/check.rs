@@ -82,6 +82,17 @@ pub struct Outcome {
     pub workspace: Workspace,
 }
 
+/// The message of a failed upper bound: the figure over it, NaN, or not measured.
+fn over(name: &str, measured: Option<f64>, max: f64, unit: &str) -> String {
+    match measured {
+        Some(r) if r.is_nan() => format!("{name}: undefined (NaN) against {max}{unit}"),
+        Some(r) => format!("{name}: {r:.4}{unit} > {max}{unit}"),
+        None => format!(
+            "{name}: not measured on this run (twin-vs-ideal figures need the twin with the ideal plant beside it)"
+        ),
+    }
+}
+
 /// Largest perception threshold accepted (m/s² or deg/s).
 const THRESHOLD_MAX: f64 = 100.0;
 
@@ -318,8 +329,9 @@ impl Criteria {
                             u.iter()
                                 .max_by(|a, b| a.peak_fraction.total_cmp(&b.peak_fraction))
                         });
-                    if let Some(u) = worst.filter(|u| u.peak_fraction > *max) {
-                        fail(
+                    match worst {
+                        Some(u) if u.peak_fraction <= *max => {}
+                        Some(u) => fail(
                             "max_peak_use".into(),
                             u.peak_fraction,
                             *max,
@@ -327,7 +339,13 @@ impl Criteria {
                                 "max_peak_use: {} at {:.3} of its limit > {max}",
                                 u.name, u.peak_fraction
                             ),
-                        );
+                        ),
+                        None => fail(
+                            "max_peak_use".into(),
+                            f64::NAN,
+                            *max,
+                            "max_peak_use: not measured on this run".into(),
+                        ),
                     }
                 }
                 Criterion::MinCorrelation(a, min) => {
@@ -344,38 +362,27 @@ impl Criteria {
                         );
                     }
                 }
+                // a bound whose figure this run did not measure (or measured as NaN) fails:
+                // a gate must not pass what it could not check
                 Criterion::MaxRmse(a, max) => {
-                    if let Some(m) = twin_axis(*a).filter(|m| m.rmse > *max) {
-                        fail(
-                            format!("max_rmse_{}", AXES[*a]),
-                            m.rmse,
-                            *max,
-                            format!("max_rmse_{}: {:.4} > {max}", AXES[*a], m.rmse),
-                        );
+                    let r = twin_axis(*a).map(|m| m.rmse);
+                    if !r.is_some_and(|r| r <= *max) {
+                        let name = format!("max_rmse_{}", AXES[*a]);
+                        fail(name.clone(), r.unwrap_or(f64::NAN), *max, over(&name, r, *max, ""));
                     }
                 }
                 Criterion::MaxRmseTwinVsIdeal(a, max) => {
-                    let m = o.fidelity.axes.get(*a).and_then(|x| x.twin_vs_ideal);
-                    if let Some(m) = m.filter(|m| m.rmse > *max) {
-                        fail(
-                            format!("max_rmse_twin_vs_ideal_{}", AXES[*a]),
-                            m.rmse,
-                            *max,
-                            format!("max_rmse_twin_vs_ideal_{}: {:.4} > {max}", AXES[*a], m.rmse),
-                        );
+                    let r = o.fidelity.axes.get(*a).and_then(|x| x.twin_vs_ideal).map(|m| m.rmse);
+                    if !r.is_some_and(|r| r <= *max) {
+                        let name = format!("max_rmse_twin_vs_ideal_{}", AXES[*a]);
+                        fail(name.clone(), r.unwrap_or(f64::NAN), *max, over(&name, r, *max, ""));
                     }
                 }
                 Criterion::MaxFalseCueS(a, max) => {
-                    if let Some(m) = twin_axis(*a).filter(|m| m.false_cue_duration_s > *max) {
-                        fail(
-                            format!("max_false_cue_s_{}", AXES[*a]),
-                            m.false_cue_duration_s,
-                            *max,
-                            format!(
-                                "max_false_cue_s_{}: {:.2} s > {max} s",
-                                AXES[*a], m.false_cue_duration_s
-                            ),
-                        );
+                    let r = twin_axis(*a).map(|m| m.false_cue_duration_s);
+                    if !r.is_some_and(|r| r <= *max) {
+                        let name = format!("max_false_cue_s_{}", AXES[*a]);
+                        fail(name.clone(), r.unwrap_or(f64::NAN), *max, over(&name, r, *max, " s"));
                     }
                 }
                 _ => {}

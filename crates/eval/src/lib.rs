@@ -200,29 +200,44 @@ pub fn outcome(
 }
 
 /// Runs one case on both plants (the twin in the loop, the ideal plant beside it) and judges
-/// it; `duration_s` shortens the scenario; with `out`, the case's recording goes to
-/// `out/<case id>/run.mcap`. Failures to run become an errored result.
+/// it; `duration_s` shortens the scenario; with `out`, the case's folder `out/<case folder>/`
+/// is cleared first and its files (run.mcap, summary.json, events.json) come back written and
+/// sealed but not yet renamed: the caller commits every case's files once the whole suite ran,
+/// so an interrupted suite leaves none. Failures to run become an errored result (and no files).
 pub fn run_case(
     case: &Case,
     mech: &Mechanism,
     duration_s: Option<f64>,
     out: Option<&Path>,
-) -> CaseResult {
+) -> (CaseResult, Option<output::OutputSet>) {
     let start = Instant::now();
-    match run_case_inner(case, mech, duration_s, out) {
-        Ok((failures, outcome)) => {
-            CaseResult::judge(case, failures, outcome, start.elapsed().as_secs_f64())
-        }
-        Err(e) => CaseResult::errored(case, e.to_string(), start.elapsed().as_secs_f64()),
+    let cleared = match out {
+        Some(dir) => output::clear_outputs(&dir.join(&case.folder), &RUN_OUTPUTS),
+        None => Ok(()),
+    };
+    let ran = cleared
+        .map_err(EvalError::from)
+        .and_then(|()| run_case_inner(case, mech, duration_s, out));
+    match ran {
+        Ok((failures, outcome, files)) => (
+            CaseResult::judge(case, failures, outcome, start.elapsed().as_secs_f64()),
+            files,
+        ),
+        Err(e) => (
+            CaseResult::errored(case, e.to_string(), start.elapsed().as_secs_f64()),
+            None,
+        ),
     }
 }
+
+type CaseRun = (Vec<Failure>, Outcome, Option<output::OutputSet>);
 
 fn run_case_inner(
     case: &Case,
     mech: &Mechanism,
     duration_s: Option<f64>,
     out: Option<&Path>,
-) -> Result<(Vec<Failure>, Outcome), EvalError> {
+) -> Result<CaseRun, EvalError> {
     let scen = scenario::Scenario::load(&case.file)?;
     let cfg = CueingConfig::from_table(&case.cueing)?;
     let trace = match duration_s {
@@ -249,9 +264,6 @@ fn run_case_inner(
             problem: format!("{f:?} at {t} s starts after the run ends ({end_s:.2} s)"),
             fix: "schedule the fault inside the run, or run longer (--duration)".into(),
         });
-    }
-    if let Some(dir) = out {
-        output::clear_outputs(&dir.join(&case.folder), &RUN_OUTPUTS)?;
     }
     let (result, run) = twin::run_closed_loop(&trace, &cfg, mech, &faults, true, &mut |_, _| {})?;
     let ev = evaluate(&result, Some(&run), &cfg, mech, case.criteria.thresholds)?;
@@ -302,6 +314,9 @@ fn run_case_inner(
             &serde_json::to_value(&run.events).expect("events serialise"),
         )?;
     }
-    files.commit()?;
-    Ok((failures, outcome))
+    if out.is_none() {
+        return Ok((failures, outcome, None));
+    }
+    files.seal()?;
+    Ok((failures, outcome, Some(files)))
 }

@@ -4,8 +4,9 @@
 //! CSV trace made from a bundled scenario, a `[check]` table with variants, CLI strings, a real
 //! recording) and feeds [`mutate`]d copies to the code that reads it. An input passes when it is
 //! refused with an error that says something, or accepted with every number it produces finite;
-//! a panic or a non-finite output is a finding. Aborts and hangs cannot be caught in-process:
-//! they end or stall the command, which is the finding. Input k of a seed is the same on every
+//! a panic or a non-finite output is a finding. An abort cannot be caught in-process: it ends
+//! the command, which is the finding; `cuetwin fuzz` times every input with a watchdog and
+//! reports one that runs past a limit as a hang. Input k of a seed is the same on every
 //! machine (one [`mutate::SplitMix64`] stream per input), so a finding is reproduced by
 //! `cuetwin fuzz TARGET --seed S --start K --count 1`.
 
@@ -156,6 +157,18 @@ pub fn run_range(
     seed: u64,
     range: std::ops::Range<u64>,
 ) -> FuzzReport {
+    run_range_watched(harness, target, seed, range, &|_, _| {})
+}
+
+/// [`run_range`], telling `watch(k, true)` before input k and `watch(k, false)` after it, so a
+/// caller can time each input (a watchdog that reports a hang).
+pub fn run_range_watched(
+    harness: &Harness,
+    target: Target,
+    seed: u64,
+    range: std::ops::Range<u64>,
+    watch: &(dyn Fn(u64, bool) + Sync),
+) -> FuzzReport {
     let mut r = FuzzReport {
         target: target.name().into(),
         seed,
@@ -164,6 +177,7 @@ pub fn run_range(
     for k in range {
         let mut rng = mutate::SplitMix64(seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ target as u64);
         let start = Instant::now();
+        watch(k, true);
         let v = match catch_unwind(AssertUnwindSafe(|| harness.one(target, &mut rng, k))) {
             Ok(Ok(v)) => v,
             Ok(Err(e)) if e.trim().is_empty() => Verdict::Mute,
@@ -175,6 +189,7 @@ pub fn run_range(
                     .unwrap_or_else(|| "(no message)".into()),
             ),
         };
+        watch(k, false);
         r.add(k, v, start.elapsed().as_secs_f64());
     }
     r

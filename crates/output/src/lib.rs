@@ -72,16 +72,68 @@ pub fn check_target(path: &Path) -> Result<(), OutputError> {
     }
 }
 
+/// A registered `.part` file and its final name: renamed by [`PartGuard::commit`], removed
+/// when dropped uncommitted (and by [`abandon_all`]). For writers that own their `File`
+/// (a recording, a video): see [`PartFile::into_file`].
+pub struct PartGuard {
+    path: PathBuf,
+    /// Empty once committed.
+    part: PathBuf,
+}
+
+impl PartGuard {
+    /// The final path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Where the bytes go until commit.
+    pub fn part(&self) -> &Path {
+        &self.part
+    }
+
+    fn io(&self, e: std::io::Error) -> OutputError {
+        OutputError::Io {
+            path: self.part.clone(),
+            problem: e.to_string(),
+        }
+    }
+
+    /// Renames the `.part` to the final name (the caller holds the lock).
+    fn rename(&mut self, open: &mut Vec<PathBuf>) -> Result<(), OutputError> {
+        check_target(&self.path)?;
+        std::fs::rename(&self.part, &self.path).map_err(|e| self.io(e))?;
+        open.retain(|p| p != &self.part);
+        self.part.clear();
+        Ok(())
+    }
+
+    /// The file is whole (its writer flushed and closed it): rename it to its final name.
+    pub fn commit(mut self) -> Result<PathBuf, OutputError> {
+        self.rename(&mut open_parts())?;
+        Ok(self.path.clone())
+    }
+}
+
+impl Drop for PartGuard {
+    fn drop(&mut self) {
+        if self.part.as_os_str().is_empty() {
+            return;
+        }
+        let _ = std::fs::remove_file(&self.part);
+        open_parts().retain(|p| p != &self.part);
+    }
+}
+
 /// An output being written: `NAME.part` until [`PartFile::commit`]; removed when dropped
 /// uncommitted.
 pub struct PartFile {
-    path: PathBuf,
-    part: PathBuf,
+    guard: PartGuard,
     writer: Option<BufWriter<File>>,
 }
 
 impl PartFile {
-    /// Checks `path` ([`check_target`]), creates its folder and `path.part`.
+    /// Checks `path` and its `.part` ([`check_target`]), creates the folder and `path.part`.
     pub fn create(path: &Path) -> Result<Self, OutputError> {
         check_target(path)?;
         let part = part_path(path);
@@ -97,8 +149,10 @@ impl PartFile {
         let file = File::create(&part).map_err(|e| io(&part, e))?;
         open.push(part.clone());
         Ok(Self {
-            path: path.to_path_buf(),
-            part,
+            guard: PartGuard {
+                path: path.to_path_buf(),
+                part,
+            },
             writer: Some(BufWriter::new(file)),
         })
     }
@@ -111,15 +165,17 @@ impl PartFile {
         check_target(&part)?;
         open_parts().push(part.clone());
         Ok(Self {
-            path: path.to_path_buf(),
-            part,
+            guard: PartGuard {
+                path: path.to_path_buf(),
+                part,
+            },
             writer: None,
         })
     }
 
     /// The final path.
     pub fn path(&self) -> &Path {
-        &self.path
+        &self.guard.path
     }
 
     /// Where the bytes go until commit.
@@ -128,16 +184,14 @@ impl PartFile {
     }
 
     fn io(&self, e: std::io::Error) -> OutputError {
-        OutputError::Io {
-            path: self.part.clone(),
-            problem: e.to_string(),
-        }
+        self.guard.io(e)
     }
 
-    /// Flushes and syncs the `.part` (the expensive half of a commit, done outside the lock).
+    /// Flushes, syncs and closes the `.part` (the expensive half of a commit, done outside the
+    /// lock).
     fn finish_writing(&mut self) -> Result<(), OutputError> {
         let Some(mut w) = self.writer.take() else {
-            // staged: its writer has finished it (or failed, and rename says so)
+            // staged, or already sealed
             return Ok(());
         };
         w.flush().map_err(|e| self.io(e))?;
@@ -145,31 +199,32 @@ impl PartFile {
         file.sync_all().map_err(|e| self.io(e))
     }
 
-    /// Renames the `.part` to the final name (the caller holds the lock).
-    fn rename(&mut self, open: &mut Vec<PathBuf>) -> Result<(), OutputError> {
-        check_target(&self.path)?;
-        std::fs::rename(&self.part, &self.path).map_err(|e| self.io(e))?;
-        open.retain(|p| p != &self.part);
-        self.part.clear();
-        Ok(())
-    }
-
     /// The file is whole: rename it to its final name.
     pub fn commit(mut self) -> Result<PathBuf, OutputError> {
         self.finish_writing()?;
-        self.rename(&mut open_parts())?;
-        Ok(self.path.clone())
+        let guard = std::mem::replace(
+            &mut self.guard,
+            PartGuard {
+                path: PathBuf::new(),
+                part: PathBuf::new(),
+            },
+        );
+        guard.commit()
     }
-}
 
-impl Drop for PartFile {
-    fn drop(&mut self) {
-        if self.part.as_os_str().is_empty() {
-            return;
-        }
-        self.writer = None;
-        let _ = std::fs::remove_file(&self.part);
-        open_parts().retain(|p| p != &self.part);
+    /// The open `.part` as a plain `File` (for a writer that must own it) and the guard that
+    /// renames it on commit or removes it when dropped.
+    pub fn into_file(mut self) -> Result<(File, PartGuard), OutputError> {
+        let w = self.writer.take().expect("a created part file");
+        let file = w.into_inner().map_err(|e| self.io(e.into_error()))?;
+        let guard = std::mem::replace(
+            &mut self.guard,
+            PartGuard {
+                path: PathBuf::new(),
+                part: PathBuf::new(),
+            },
+        );
+        Ok((file, guard))
     }
 }
 
@@ -216,9 +271,18 @@ impl OutputSet {
     /// must write to (`path.part`, complete when that writer returns); renamed with the rest.
     pub fn stage(&mut self, path: &Path) -> Result<PathBuf, OutputError> {
         let f = PartFile::staged(path)?;
-        let part = f.part.clone();
+        let part = f.guard.part.clone();
         self.files.push(f);
         Ok(part)
+    }
+
+    /// Flushes and closes every file now (no handle stays open), leaving the renames for
+    /// [`OutputSet::commit`]: a command with many sets commits them all at its end.
+    pub fn seal(&mut self) -> Result<(), OutputError> {
+        for f in &mut self.files {
+            f.finish_writing()?;
+        }
+        Ok(())
     }
 
     /// Renames every file to its final name, in the order added; an interrupt waits for it.
@@ -229,8 +293,8 @@ impl OutputSet {
         let mut open = open_parts();
         let mut done = Vec::new();
         for f in &mut self.files {
-            f.rename(&mut open)?;
-            done.push(f.path.clone());
+            f.guard.rename(&mut open)?;
+            done.push(f.guard.path.clone());
         }
         Ok(done)
     }

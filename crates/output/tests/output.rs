@@ -83,14 +83,48 @@ fn a_staged_file_is_renamed_with_the_set_or_removed_with_it() {
     let p = dir.path().join("run.mcap");
     let mut set = OutputSet::new();
     let staging = set.stage(&p).unwrap();
-    std::fs::write(&staging, b"mcap").unwrap();
+    // the other writer (e.g. the recorder) writes the staging path through its own part file
+    let mut f = PartFile::create(&staging).unwrap();
+    f.writer().write_all(b"mcap").unwrap();
+    f.commit().unwrap();
     assert!(!p.exists());
     set.commit().unwrap();
     assert_eq!(std::fs::read(&p).unwrap(), b"mcap");
+    assert!(!staging.exists() && !part_path(&staging).exists());
     let q = dir.path().join("other.mcap");
     let mut set = OutputSet::new();
     let staging = set.stage(&q).unwrap();
     std::fs::write(&staging, b"half").unwrap();
     drop(set);
     assert!(!q.exists() && !staging.exists());
+}
+
+#[test]
+fn a_fifo_under_the_part_name_is_refused_not_opened() {
+    // opening a FIFO for writing would block forever
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("report.html");
+    let c = CString::new(part_path(&p).as_os_str().as_encoded_bytes()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o644) }, 0);
+    let e = write_atomic(&p, b"x").unwrap_err().to_string();
+    assert!(e.contains("a FIFO") && e.contains("report.html.part"), "{e}");
+    assert!(!p.exists());
+}
+
+#[test]
+fn a_guard_renames_the_file_its_writer_owned() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("review.mp4");
+    let (mut file, guard) = PartFile::create(&p).unwrap().into_file().unwrap();
+    file.write_all(b"mp4").unwrap();
+    drop(file);
+    assert!(guard.part().exists() && !p.exists());
+    guard.commit().unwrap();
+    assert_eq!(std::fs::read(&p).unwrap(), b"mp4");
+    let q = dir.path().join("other.mp4");
+    let (_file, guard) = PartFile::create(&q).unwrap().into_file().unwrap();
+    let part = guard.part().to_path_buf();
+    drop(guard);
+    assert!(!part.exists() && !q.exists());
 }

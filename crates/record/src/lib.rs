@@ -88,6 +88,8 @@ pub fn to_ns(t_s: f64) -> u64 {
 pub struct Recorder {
     writer: Option<mcap::Writer<BufWriter<File>>>,
     part: PathBuf,
+    /// Renames `part` to `path` on finish, removes it otherwise.
+    guard: Option<output::PartGuard>,
     path: PathBuf,
     schemas: HashMap<String, u16>,
     channels: HashMap<String, u16>,
@@ -97,20 +99,15 @@ pub struct Recorder {
 impl Recorder {
     /// Starts a recording at `path` (its folder is created; the file appears on `finish`).
     pub fn create(path: &Path) -> Result<Self, RecordError> {
-        let io = |p: &Path, e: std::io::Error, fix: &str| RecordError::Io {
-            path: p.to_path_buf(),
-            problem: e.to_string(),
-            fix: fix.to_string(),
-        };
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| io(dir, e, "choose an output folder you can write to (--out)"))?;
-        }
-        let mut part = path.as_os_str().to_owned();
-        part.push(".part");
-        let part = PathBuf::from(part);
-        let file = File::create(&part)
-            .map_err(|e| io(&part, e, "choose an output folder you can write to (--out)"))?;
+        // registered with the output crate: an interrupt removes it, a FIFO is refused
+        let (file, guard) = output::PartFile::create(path)
+            .and_then(|f| f.into_file())
+            .map_err(|e| RecordError::Io {
+                path: path.to_path_buf(),
+                problem: e.to_string(),
+                fix: "choose an output folder you can write to (--out)".into(),
+            })?;
+        let part = guard.part().to_path_buf();
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .profile("")
@@ -123,6 +120,7 @@ impl Recorder {
         Ok(Self {
             writer: Some(writer),
             part,
+            guard: Some(guard),
             path: path.to_path_buf(),
             schemas: HashMap::new(),
             channels: HashMap::new(),
@@ -291,20 +289,20 @@ impl Recorder {
             fix: "free disk space or choose another output folder".into(),
         })?;
         drop(buf);
-        std::fs::rename(&self.part, &self.path).map_err(|e| RecordError::Io {
+        let guard = self.guard.take().expect("finish once");
+        guard.commit().map_err(|e| RecordError::Io {
             path: self.path.clone(),
             problem: e.to_string(),
             fix: "choose an output folder you can write to (--out)".into(),
-        })?;
-        Ok(self.path.clone())
+        })
     }
 }
 
 impl Drop for Recorder {
     fn drop(&mut self) {
-        if self.writer.take().is_some() {
-            let _ = std::fs::remove_file(&self.part);
-        }
+        // close the file before its guard removes it
+        self.writer.take();
+        self.guard.take();
     }
 }
 

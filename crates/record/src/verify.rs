@@ -281,14 +281,22 @@ impl Walk {
                     mi.records.iter().map(|r| (r.offset, r.log_time)).collect();
                 theirs.sort_unstable();
                 if ours != theirs {
+                    // the first entry where the index and the chunk part
+                    let first = theirs
+                        .iter()
+                        .zip(&ours)
+                        .position(|(a, b)| a != b)
+                        .unwrap_or(theirs.len().min(ours.len()));
                     return fail(
                         pos,
                         format!(
-                            "{at}: the message index of channel {} lists {} messages that are not the {} the chunk at byte {} holds on that channel",
+                            "{at}: the message index of channel {} ({} entries) differs from the chunk at byte {} ({} messages on that channel) from entry {first} on: index {:?}, chunk {:?} (offset, log time)",
                             mi.channel_id,
                             theirs.len(),
+                            self.last_chunk.unwrap_or_default(),
                             ours.len(),
-                            self.last_chunk.unwrap_or_default()
+                            theirs.get(first),
+                            ours.get(first)
                         ),
                     );
                 }

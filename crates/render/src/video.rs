@@ -30,7 +30,8 @@ pub struct VideoWriter {
     mp4: Option<mp4::Mp4Writer<BufWriter<File>>>,
     file: Option<BufWriter<File>>,
     path: PathBuf,
-    part: PathBuf,
+    /// Renames the `.part` on finish, removes it otherwise.
+    guard: Option<output::PartGuard>,
     fps: u32,
     width: u32,
     height: u32,
@@ -59,21 +60,17 @@ impl VideoWriter {
             .intra_frame_period(IntraFramePeriod::from_num_frames(2 * fps));
         let encoder = Encoder::with_api_config(OpenH264API::from_source(), config)
             .map_err(|e| err(format!("encoder: {e}")))?;
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| err(format!("{e}; fix: choose a folder you can write to")))?;
-        }
-        // a FIFO or a device under the video's name is refused, never replaced
-        output::check_target(path).map_err(|e| err(e.to_string()))?;
-        let part = output::part_path(path);
-        let file = File::create(&part)
-            .map_err(|e| err(format!("{e}; fix: choose a folder you can write to")))?;
+        // registered with the output crate (an interrupt removes it); a FIFO or a device
+        // under the video's name or its .part is refused, never replaced
+        let (file, guard) = output::PartFile::create(path)
+            .and_then(|f| f.into_file())
+            .map_err(|e| err(format!("{e}; fix: choose a regular file in a folder you can write to")))?;
         Ok(Self {
             encoder,
             mp4: None,
             file: Some(BufWriter::new(file)),
             path: path.to_path_buf(),
-            part,
+            guard: Some(guard),
             fps,
             width,
             height,
@@ -202,17 +199,17 @@ impl VideoWriter {
         let mut file = w.into_writer();
         std::io::Write::flush(&mut file).map_err(|e| self.err(e.to_string()))?;
         drop(file);
-        std::fs::rename(&self.part, &self.path).map_err(|e| self.err(e.to_string()))?;
-        Ok(self.path.clone())
+        let guard = self.guard.take().expect("finish once");
+        guard.commit().map_err(|e| self.err(e.to_string()))
     }
 }
 
 impl Drop for VideoWriter {
     fn drop(&mut self) {
-        if self.path.exists() {
-            return;
-        }
-        let _ = std::fs::remove_file(&self.part);
+        // close the file before its guard removes it
+        self.mp4.take();
+        self.file.take();
+        self.guard.take();
     }
 }
 

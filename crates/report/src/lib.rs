@@ -569,15 +569,9 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
             .unwrap_or("none (no render feature or nothing rendered)"))
     );
     // written whole under a temporary name, then renamed: report.html is never half a page
+    // (through the output crate: registered for interrupts, a FIFO under the name refused)
     let path = dir.join("report.html");
-    let part = dir.join("report.html.part");
-    let written = std::fs::write(&part, h)
-        .map_err(|e| input(&part, e.to_string()))
-        .and_then(|()| std::fs::rename(&part, &path).map_err(|e| input(&path, e.to_string())));
-    if let Err(e) = written {
-        let _ = std::fs::remove_file(&part);
-        return Err(e);
-    }
+    output::write_atomic(&path, h.as_bytes()).map_err(|e| input(&path, e.to_string()))?;
     Ok(ReportStats {
         path,
         plots,
