@@ -75,6 +75,18 @@ fn json_without_timing(path: &Path) -> String {
     serde_json::to_string_pretty(&v).unwrap()
 }
 
+/// `dir/s<i>.toml`: the step scenario renamed to each of `names`.
+fn named_copies(dir: &Path, names: &[&str]) {
+    let surge = std::fs::read_to_string(bundled("step_surge.toml")).unwrap();
+    for (i, name) in names.iter().enumerate() {
+        std::fs::write(
+            dir.join(format!("s{i}.toml")),
+            surge.replace("name = \"step_surge\"", &format!("name = {name:?}")),
+        )
+        .unwrap();
+    }
+}
+
 /// A suite of a nominal scenario and a fault scenario, shortened by `--duration 5`.
 fn suite(name: &str) -> PathBuf {
     let dir = tmp(name);
@@ -144,14 +156,7 @@ fn hostile_case_names_stay_inside_the_output_folder() {
     let root = tmp("names");
     let dir = root.join("suite");
     std::fs::create_dir_all(&dir).unwrap();
-    let surge = std::fs::read_to_string(bundled("step_surge.toml")).unwrap();
-    for (i, name) in ["../../escaped", "..", ".", "/tmp/absolute"].iter().enumerate() {
-        std::fs::write(
-            dir.join(format!("s{i}.toml")),
-            surge.replace("name = \"step_surge\"", &format!("name = {name:?}")),
-        )
-        .unwrap();
-    }
+    named_copies(&dir, &["../../escaped", "..", ".", "/tmp/absolute"]);
     let out = root.join("out");
     let o = cuetwin()
         .arg("check")
@@ -183,14 +188,7 @@ fn hostile_case_names_stay_inside_the_output_folder() {
 #[test]
 fn case_names_that_would_share_a_folder_are_refused() {
     let dir = tmp("collide");
-    let surge = std::fs::read_to_string(bundled("step_surge.toml")).unwrap();
-    for (i, name) in ["a/b", "a_b"].iter().enumerate() {
-        std::fs::write(
-            dir.join(format!("s{i}.toml")),
-            surge.replace("name = \"step_surge\"", &format!("name = {name:?}")),
-        )
-        .unwrap();
-    }
+    named_copies(&dir, &["a/b", "a_b"]);
     let o = cuetwin()
         .arg("check")
         .arg(&dir)
@@ -418,14 +416,7 @@ fn interrupting_a_check_after_a_case_finished_leaves_no_case_folder() {
 #[test]
 fn optimum_scenarios_that_would_share_a_folder_are_refused_before_any_work() {
     let dir = tmp("optimum-collide");
-    let surge = std::fs::read_to_string(bundled("step_surge.toml")).unwrap();
-    for (i, name) in ["x/y", "x_y"].iter().enumerate() {
-        std::fs::write(
-            dir.join(format!("s{i}.toml")),
-            surge.replace("name = \"step_surge\"", &format!("name = {name:?}")),
-        )
-        .unwrap();
-    }
+    named_copies(&dir, &["x/y", "x_y"]);
     let o = cuetwin()
         .args(["study", "optimum"])
         .arg(dir.join("s0.toml"))
