@@ -79,6 +79,9 @@ pub enum StudyCommand {
     /// The comparison: per paper scenario and axis, the optimum, the default MCA, `normal`,
     /// the default with oracle preview and the classical washout, on the ideal plant or the twin.
     Fidelity(crate::cli_fidelity::FidelityArgs),
+    /// A reproducible sweep of the braking law (T, c_v, c_a) and the reference prediction on the
+    /// paper scenarios, scored by the worst RMSE ratio to the classical washout.
+    Tune(crate::cli_tune::TuneArgs),
 }
 
 #[derive(Args)]
@@ -181,6 +184,7 @@ pub fn run_study(cmd: StudyCommand) -> Result<()> {
     match cmd {
         StudyCommand::Optimum(args) => return crate::cli_optimum::run(args),
         StudyCommand::Fidelity(args) => return crate::cli_fidelity::run(args),
+        StudyCommand::Tune(args) => return crate::cli_tune::run(args),
         StudyCommand::Feasibility { plant_lag, opts } => {
             let base = opts.base()?;
             let mech = opts.mechanism()?;

@@ -6,6 +6,7 @@ mod cli_mechanism;
 mod cli_optimum;
 mod cli_render;
 mod cli_study;
+mod cli_tune;
 mod cli_twin;
 
 use std::io::IsTerminal;

@@ -1,0 +1,163 @@
+//! `cuetwin study tune`: a reproducible sweep of the causal MPC's braking law and reference
+//! prediction on the paper scenarios, scored against the classical washout.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use cueing::{CueingConfig, Mca, Preview, RunResult};
+use rayon::prelude::*;
+use scenario::Scenario;
+use serde::Serialize;
+
+#[derive(clap::Args)]
+pub struct TuneArgs {
+    /// Only the first S seconds of each scenario.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// JSON rows on stdout instead of Markdown.
+    #[arg(long)]
+    json: bool,
+    /// Folder holding the bundled scenarios.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+    /// The mechanism every commanded pose is checked against.
+    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
+    urdf: PathBuf,
+}
+
+/// The grid: braking-law horizon T (s) and c_v (c_a = c_v / 2), and the preview.
+const T_S: [f64; 4] = [0.4, 0.6, 0.8, 1.2];
+const C_V: [f64; 2] = [2.0, 4.0];
+const PREVIEWS: [&str; 4] = ["constant", "decay:1", "decay:2.5", "decay:5"];
+
+#[derive(Serialize)]
+struct Row {
+    t_s: f64,
+    c_v: f64,
+    c_a: f64,
+    preview: String,
+    /// Per paper scenario: [f̂x, f̂y] RMSE, m/s².
+    rmse: Vec<(String, [f64; 2])>,
+    /// The largest RMSE / classical RMSE over the six scenario-axes (the score; lower is better).
+    worst_ratio_to_classical: f64,
+    unreachable_ticks: usize,
+    infeasible_qps: usize,
+    is_default: bool,
+}
+
+pub fn run(args: TuneArgs) -> Result<()> {
+    if let Some(d) = args.duration {
+        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration {d}: give a positive number of seconds");
+    }
+    let mech = crate::cli_mechanism::load(&args.urdf)?;
+    let scens: Vec<Scenario> = cueing::study::PAPER_SCENARIOS
+        .iter()
+        .map(|s| Ok(Scenario::load(args.scenarios.join(format!("{s}.toml")))?))
+        .collect::<Result<_>>()?;
+    let mut configs: Vec<CueingConfig> = vec![CueingConfig {
+        mca: Mca::Classical,
+        ..CueingConfig::default()
+    }];
+    for &t_s in &T_S {
+        for &c_v in &C_V {
+            for p in PREVIEWS {
+                let mut c = CueingConfig::default();
+                c.braking.t_s = t_s;
+                c.braking.c_v = c_v;
+                c.braking.c_a = c_v / 2.0;
+                c.preview = p.parse::<Preview>().map_err(anyhow::Error::msg)?;
+                configs.push(c);
+            }
+        }
+    }
+    let jobs: Vec<(usize, usize)> = (0..configs.len())
+        .flat_map(|c| (0..scens.len()).map(move |s| (c, s)))
+        .collect();
+    let pb = crate::progress_bar(jobs.len() as u64, "tuning sweep");
+    let runs: Vec<RunResult> = jobs
+        .par_iter()
+        .map(|&(c, s)| {
+            let scen = &scens[s];
+            let trace = match args.duration {
+                Some(d) => scen.window_checked(d.min(scen.vehicle.duration_s()))?,
+                None => scen.vehicle.clone(),
+            };
+            let r = cueing::run(&trace, &configs[c], &mut |_, _| {})?;
+            pb.inc(1);
+            Ok(r)
+        })
+        .collect::<Result<_>>()?;
+    pb.finish_and_clear();
+    let n = scens.len();
+    let rmse = |r: &RunResult| {
+        let f = r.summary().fidelity;
+        [f[0].rmse, f[1].rmse]
+    };
+    let classical: Vec<[f64; 2]> = (0..n).map(|s| rmse(&runs[s])).collect();
+    let default = CueingConfig::default();
+    let mut rows: Vec<Row> = (1..configs.len())
+        .map(|c| {
+            let mine: Vec<[f64; 2]> = (0..n).map(|s| rmse(&runs[c * n + s])).collect();
+            let worst = mine
+                .iter()
+                .zip(&classical)
+                .flat_map(|(m, k)| [m[0] / k[0], m[1] / k[1]])
+                .fold(0.0, f64::max);
+            let cfg = &configs[c];
+            Row {
+                t_s: cfg.braking.t_s,
+                c_v: cfg.braking.c_v,
+                c_a: cfg.braking.c_a,
+                preview: cfg.preview.to_string(),
+                rmse: scens.iter().map(|s| s.name.clone()).zip(mine).collect(),
+                worst_ratio_to_classical: worst,
+                unreachable_ticks: (0..n)
+                    .map(|s| crate::cli_mechanism::check_reach(&mech, &runs[c * n + s]).unreachable_ticks)
+                    .sum(),
+                infeasible_qps: (0..n).map(|s| runs[c * n + s].summary().qp.infeasible).sum(),
+                is_default: cfg.braking == default.braking && cfg.preview == default.preview,
+            }
+        })
+        .collect();
+    rows.sort_by(|a, b| a.worst_ratio_to_classical.total_cmp(&b.worst_ratio_to_classical));
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    println!(
+        "Braking law × preview on the ideal plant, {} configurations × {n} scenarios; classical washout f̂x/f̂y: {}\n",
+        rows.len(),
+        scens
+            .iter()
+            .zip(&classical)
+            .map(|(s, k)| format!("{} {:.3}/{:.3}", s.name, k[0], k[1]))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let names: Vec<String> = scens.iter().map(|s| format!("{} f̂x / f̂y", s.name)).collect();
+    println!(
+        "| T [s] | c_v | c_a | preview | {} | worst × classical | unreachable ticks | infeasible QPs |",
+        names.join(" | ")
+    );
+    println!("|---|---|---|---|{}---|---|---|", "---|".repeat(n));
+    for r in &rows {
+        let cells: Vec<String> = r
+            .rmse
+            .iter()
+            .map(|(_, v)| format!("{:.3} / {:.3}", v[0], v[1]))
+            .collect();
+        println!(
+            "| {}{} | {} | {} | {} | {} | {:.2} | {} | {} |",
+            r.t_s,
+            if r.is_default { " (default)" } else { "" },
+            r.c_v,
+            r.c_a,
+            r.preview,
+            cells.join(" | "),
+            r.worst_ratio_to_classical,
+            r.unreachable_ticks,
+            r.infeasible_qps
+        );
+    }
+    Ok(())
+}
