@@ -1,31 +1,15 @@
 //! `cuetwin study fidelity`: the paper scenarios' cues under the offline optimum, the default
 //! MCA, `normal`, the default with oracle preview and the classical washout, on one plant.
 
-use std::path::PathBuf;
-
 use anyhow::Result;
 use cueing::{CueingConfig, Mca, Preview, RunResult, Strategy};
 use rayon::prelude::*;
-use scenario::Scenario;
 use serde::Serialize;
 
 #[derive(clap::Args)]
 pub struct FidelityArgs {
-    /// `ideal` (the double integrators) or `twin` (the URDF mechanism in Rapier).
-    #[arg(long, default_value = "ideal")]
-    plant: String,
-    /// Only the first S seconds of each scenario.
-    #[arg(long)]
-    duration: Option<f64>,
-    /// JSON rows on stdout instead of Markdown.
-    #[arg(long)]
-    json: bool,
-    /// Folder holding the bundled scenarios.
-    #[arg(long, default_value = "scenarios")]
-    scenarios: PathBuf,
-    /// The mechanism: the twin, and the reach check of every commanded pose.
-    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
-    urdf: PathBuf,
+    #[command(flatten)]
+    opts: crate::cli_study::StudyOptions,
 }
 
 /// The MCAs compared, by their names in the rows.
@@ -60,19 +44,15 @@ fn config(base: &CueingConfig, mca: &str) -> CueingConfig {
 }
 
 pub fn run(args: FidelityArgs) -> Result<()> {
-    let twin = match args.plant.as_str() {
+    let opts = &args.opts;
+    let twin = match opts.plant.as_str() {
         "ideal" => false,
         "twin" => true,
         other => anyhow::bail!("--plant `{other}`: use ideal or twin"),
     };
-    if let Some(d) = args.duration {
-        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration {d}: give a positive number of seconds");
-    }
-    let mech = crate::cli_mechanism::load(&args.urdf)?;
-    let scens: Vec<Scenario> = cueing::study::PAPER_SCENARIOS
-        .iter()
-        .map(|s| Ok(Scenario::load(args.scenarios.join(format!("{s}.toml")))?))
-        .collect::<Result<_>>()?;
+    let mech = crate::cli_mechanism::load(&opts.urdf)?;
+    let scens = opts.paper_scenarios()?;
+    let qp = opts.base()?.qp;
     let jobs: Vec<(usize, &str)> = (0..scens.len())
         .flat_map(|i| MCAS.iter().map(move |m| (i, *m)))
         .collect();
@@ -82,12 +62,10 @@ pub fn run(args: FidelityArgs) -> Result<()> {
         .par_iter()
         .map(|&(i, mca)| {
             let scen = &scens[i];
-            let base = CueingConfig::from_table(&scen.cueing)?;
+            let mut base = CueingConfig::from_table(&scen.cueing)?;
+            base.qp = qp;
             let cfg = config(&base, mca);
-            let trace = match args.duration {
-                Some(d) => scen.window_checked(d.min(scen.vehicle.duration_s()))?,
-                None => scen.vehicle.clone(),
-            };
+            let trace = opts.trace(scen)?;
             let (result, breaches, collisions) = if mca == "optimum" {
                 let opt = crate::cli_optimum::solve(&trace, &cfg, 1e-8, &|| {})?;
                 if twin {
@@ -117,7 +95,7 @@ pub fn run(args: FidelityArgs) -> Result<()> {
                 scenario: scens[*i].name.clone(),
                 axis: f.axis.name(),
                 mca,
-                plant: args.plant.clone(),
+                plant: opts.plant.clone(),
                 rmse: f.rmse,
                 correlation: f.correlation,
                 unreachable_ticks: reach.unreachable_ticks,
@@ -139,13 +117,13 @@ pub fn run(args: FidelityArgs) -> Result<()> {
         r.ratio_to_optimum = r.rmse / rmse_of(&r.scenario, r.axis, "optimum");
         r.ratio_to_classical = r.rmse / rmse_of(&r.scenario, r.axis, "classical");
     }
-    if args.json {
+    if opts.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
     }
     println!(
         "Perceived specific-force fidelity on the {} plant ({} runs in {:.0} s)\n",
-        args.plant,
+        opts.plant,
         runs.len(),
         start.elapsed().as_secs_f64()
     );

@@ -16,23 +16,44 @@ use crate::{progress_bar, Tuning};
 pub struct StudyOptions {
     /// Folder holding the bundled scenarios.
     #[arg(long, default_value = "scenarios")]
-    scenarios: PathBuf,
+    pub scenarios: PathBuf,
     /// Only the first S seconds of each scenario (a quick look; the paper's figures use all 50 s).
     #[arg(long)]
-    duration: Option<f64>,
+    pub duration: Option<f64>,
     /// JSON on stdout instead of Markdown.
     #[arg(long)]
-    json: bool,
+    pub json: bool,
     /// QP backend of every run (clarabel takes milliseconds per QP: minutes per study).
     #[arg(long, default_value = "active-set")]
-    qp: String,
+    pub qp: String,
     /// Plant of every run: `ideal` (double integrators) or `twin` (the URDF mechanism in
     /// Rapier; the actuator-lag cases are then skipped, the twin being the real mismatch).
     #[arg(long, default_value = "ideal")]
-    plant: String,
-    /// The mechanism for --plant twin.
+    pub plant: String,
+    /// The mechanism for --plant twin (and the reach check of every commanded pose).
     #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
-    urdf: PathBuf,
+    pub urdf: PathBuf,
+}
+
+impl StudyOptions {
+    /// The paper's three scenarios from `--scenarios`.
+    pub fn paper_scenarios(&self) -> Result<Vec<Scenario>> {
+        study::PAPER_SCENARIOS
+            .iter()
+            .map(|s| load(&self.scenarios, s))
+            .collect()
+    }
+
+    /// The scenario's trace, cut to `--duration` (all of it when that is longer).
+    pub fn trace(&self, scen: &Scenario) -> Result<scenario::VehicleTrace> {
+        match self.duration {
+            Some(d) if !(d.is_finite() && d > 0.0) => {
+                anyhow::bail!("--duration {d}: give a positive number of seconds")
+            }
+            Some(d) => Ok(scen.window_checked(d.min(scen.vehicle.duration_s()))?),
+            None => Ok(scen.vehicle.clone()),
+        }
+    }
 }
 
 impl StudyOptions {
@@ -44,7 +65,7 @@ impl StudyOptions {
         }
     }
 
-    fn base(&self) -> Result<CueingConfig> {
+    pub fn base(&self) -> Result<CueingConfig> {
         Ok(CueingConfig {
             qp: backend_named(&self.qp)?,
             ..CueingConfig::default()

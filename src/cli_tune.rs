@@ -1,28 +1,15 @@
 //! `cuetwin study tune`: a reproducible sweep of the causal MPC's braking law and reference
 //! prediction on the paper scenarios, scored against the classical washout.
 
-use std::path::PathBuf;
-
 use anyhow::Result;
 use cueing::{CueingConfig, Mca, Preview, RunResult};
 use rayon::prelude::*;
-use scenario::Scenario;
 use serde::Serialize;
 
 #[derive(clap::Args)]
 pub struct TuneArgs {
-    /// Only the first S seconds of each scenario.
-    #[arg(long)]
-    duration: Option<f64>,
-    /// JSON rows on stdout instead of Markdown.
-    #[arg(long)]
-    json: bool,
-    /// Folder holding the bundled scenarios.
-    #[arg(long, default_value = "scenarios")]
-    scenarios: PathBuf,
-    /// The mechanism every commanded pose is checked against.
-    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
-    urdf: PathBuf,
+    #[command(flatten)]
+    opts: crate::cli_study::StudyOptions,
 }
 
 /// The grid: braking-law horizon T (s) and c_v (c_a = c_v / 2), and the preview.
@@ -46,22 +33,19 @@ struct Row {
 }
 
 pub fn run(args: TuneArgs) -> Result<()> {
-    if let Some(d) = args.duration {
-        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration {d}: give a positive number of seconds");
-    }
-    let mech = crate::cli_mechanism::load(&args.urdf)?;
-    let scens: Vec<Scenario> = cueing::study::PAPER_SCENARIOS
-        .iter()
-        .map(|s| Ok(Scenario::load(args.scenarios.join(format!("{s}.toml")))?))
-        .collect::<Result<_>>()?;
+    let opts = &args.opts;
+    anyhow::ensure!(opts.plant == "ideal", "study tune runs on the ideal plant; fix: drop --plant");
+    let mech = crate::cli_mechanism::load(&opts.urdf)?;
+    let scens = opts.paper_scenarios()?;
+    let base = opts.base()?;
     let mut configs: Vec<CueingConfig> = vec![CueingConfig {
         mca: Mca::Classical,
-        ..CueingConfig::default()
+        ..base.clone()
     }];
     for &t_s in &T_S {
         for &c_v in &C_V {
             for p in PREVIEWS {
-                let mut c = CueingConfig::default();
+                let mut c = base.clone();
                 c.braking.t_s = t_s;
                 c.braking.c_v = c_v;
                 c.braking.c_a = c_v / 2.0;
@@ -78,10 +62,7 @@ pub fn run(args: TuneArgs) -> Result<()> {
         .par_iter()
         .map(|&(c, s)| {
             let scen = &scens[s];
-            let trace = match args.duration {
-                Some(d) => scen.window_checked(d.min(scen.vehicle.duration_s()))?,
-                None => scen.vehicle.clone(),
-            };
+            let trace = opts.trace(scen)?;
             let r = cueing::run(&trace, &configs[c], &mut |_, _| {})?;
             pb.inc(1);
             Ok(r)
@@ -120,7 +101,7 @@ pub fn run(args: TuneArgs) -> Result<()> {
         })
         .collect();
     rows.sort_by(|a, b| a.worst_ratio_to_classical.total_cmp(&b.worst_ratio_to_classical));
-    if args.json {
+    if opts.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
     }
