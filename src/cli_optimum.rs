@@ -35,6 +35,84 @@ pub struct OptimumArgs {
     /// ideal plant beside it (its servos, monitor and events in the run folder).
     #[arg(long, default_value = "ideal")]
     plant: String,
+    /// `boxes`: Table I's per-axis boxes (and the tilt rate); `legs`: also the machine's real
+    /// workspace (leg strokes, U-joint and spherical-joint angles), by sequential convex
+    /// programming on the mechanism's kinematics.
+    #[arg(long, default_value = "boxes")]
+    constraints: String,
+}
+
+/// The mechanism's workspace for the optimum: the six leg strokes (exact inverse kinematics
+/// and pose Jacobian), the twelve U-joint angles and six spherical-joint cones (central
+/// differences of the mechanism's own joint angles, step 1e-6).
+struct MechanismWorkspace<'a>(&'a mechanism::Mechanism);
+
+fn pose6(p: &[f64; 6]) -> mechanism::Pose6 {
+    mechanism::Pose6 {
+        x: p[0],
+        y: p[1],
+        z: p[2],
+        roll: p[3],
+        pitch: p[4],
+        yaw: p[5],
+    }
+}
+
+/// The U-joint and cone angles of every leg at a pose, flattened (18 values).
+fn joint_values(m: &mechanism::Mechanism, p: &[f64; 6]) -> Vec<f64> {
+    m.joint_angles(&pose6(p))
+        .iter()
+        .flat_map(|a| [a.ujoint_rad[0], a.ujoint_rad[1], a.cone_rad])
+        .collect()
+}
+
+impl cueing::optimum::WorkspaceModel for MechanismWorkspace<'_> {
+    fn limits(&self, p: &[f64; 6]) -> Vec<cueing::optimum::NonlinearLimit> {
+        use cueing::optimum::NonlinearLimit;
+        let m = self.0;
+        let pose = pose6(p);
+        let lengths = m.inverse(&pose).lengths_m;
+        let j = m.pose_jacobian(&pose);
+        let mut out: Vec<NonlinearLimit> = (0..6)
+            .map(|i| {
+                let (lo, hi) = m.legs[i].length_range_m();
+                NonlinearLimit {
+                    value: lengths[i],
+                    gradient: std::array::from_fn(|c| j[(i, c)]),
+                    lo,
+                    hi,
+                    margin: LEG_MARGIN_M,
+                }
+            })
+            .collect();
+        const H: f64 = 1e-6;
+        let value = joint_values(m, p);
+        let mut grad = vec![[0.0; 6]; value.len()];
+        for c in 0..6 {
+            let (mut a, mut b) = (*p, *p);
+            a[c] += H;
+            b[c] -= H;
+            let (va, vb) = (joint_values(m, &a), joint_values(m, &b));
+            for (g, (x, y)) in grad.iter_mut().zip(va.iter().zip(&vb)) {
+                g[c] = (x - y) / (2.0 * H);
+            }
+        }
+        for (k, (v, g)) in value.iter().zip(&grad).enumerate() {
+            let leg = &m.legs[k / 3];
+            let (lo, hi) = match k % 3 {
+                2 => (f64::NEG_INFINITY, leg.spherical_cone_limit_rad),
+                axis => leg.ujoint_limits_rad[axis],
+            };
+            out.push(NonlinearLimit {
+                value: *v,
+                gradient: *g,
+                lo,
+                hi,
+                margin: JOINT_MARGIN_RAD,
+            });
+        }
+        out
+    }
 }
 
 /// The optimum of a drive: the four channels' QPs on all cores (`done` after each).
@@ -54,6 +132,11 @@ pub fn solve(
         .collect::<Result<Vec<_>, _>>()?;
     Ok(assemble(solved, trace.len()))
 }
+
+/// Workspace rows enter the QP on every tick where a leg comes within this of its range, m,
+/// or a joint angle within `JOINT_MARGIN_RAD` of its limit.
+const LEG_MARGIN_M: f64 = 0.02;
+const JOINT_MARGIN_RAD: f64 = 0.02;
 
 /// One row of `--json`.
 #[derive(Serialize)]
@@ -86,6 +169,11 @@ pub fn run(args: OptimumArgs) -> Result<()> {
         args.eps.is_finite() && args.eps > 0.0 && args.eps < 1e-3,
         "--eps {}: give a tolerance in (0, 1e-3)",
         args.eps
+    );
+    anyhow::ensure!(
+        matches!(args.constraints.as_str(), "boxes" | "legs"),
+        "--constraints `{}`: use boxes or legs",
+        args.constraints
     );
     anyhow::ensure!(
         matches!(args.plant.as_str(), "ideal" | "twin" | "both"),
@@ -122,7 +210,18 @@ pub fn run(args: OptimumArgs) -> Result<()> {
             None => scen.vehicle.clone(),
         };
         let pb = crate::progress_bar(4, &format!("{} optimum", scen.name));
-        let opt = solve(&trace, &cfg, args.eps, &|| pb.inc(1))?;
+        let (opt, legs) = match args.constraints.as_str() {
+            "boxes" => (solve(&trace, &cfg, args.eps, &|| pb.inc(1))?, None),
+            _ => {
+                let (o, l) = cueing::optimum::solve_in_workspace(
+                    &problems(&trace, &cfg)?,
+                    &MechanismWorkspace(&mech),
+                    args.eps,
+                    10,
+                )?;
+                (o, Some(l))
+            }
+        };
         pb.finish_and_clear();
         let mut plant = IdealPlant::new(0.0, trace.ts_s)?;
         let ideal = cueing::replay(&trace, &cfg, &opt.commands, &mut plant)?;
@@ -146,6 +245,12 @@ pub fn run(args: OptimumArgs) -> Result<()> {
             .find(|s| *s != "solved")
             .unwrap_or("solved")
             .to_string();
+        if let Some(l) = &legs {
+            eprintln!(
+                "{}: {} workspace iteration(s), ticks outside the workspace per iteration {:?}, worst crossing {:.2e} (m or rad), largest linearisation error {:.2e}",
+                scen.name, l.iterations, l.ticks_outside, l.max_overshoot, l.max_linearisation_error
+            );
+        }
         for f in summary.fidelity.iter().take(2) {
             rows.push(Row {
                 scenario: scen.name.clone(),
@@ -172,6 +277,8 @@ pub fn run(args: OptimumArgs) -> Result<()> {
                 "fidelity": ev.fidelity,
                 "workspace": ev.workspace,
                 "optimum": opt.channels,
+                "constraints": args.constraints,
+                "leg_iterations": legs,
             });
             if let (Some(t), Some(obj)) = (&twin_run, doc.as_object_mut()) {
                 if let serde_json::Value::Object(fields) = serde_json::to_value(t)? {

@@ -800,3 +800,29 @@ fn study_tune_sweeps_32_configurations_sorted_by_their_worst_ratio_to_classical(
         assert!((r["c_a"].as_f64().unwrap() - r["c_v"].as_f64().unwrap() / 2.0).abs() < 1e-12);
     }
 }
+
+#[test]
+fn the_workspace_optimum_is_reachable_where_the_box_optimum_is_not() {
+    // Table I boxes widened (and a faster tilt allowed): the box optimum commands poses the
+    // legs and joints cannot reach; `--constraints legs` keeps every tick in the workspace
+    let dir = tmp("optimum-legs");
+    let wide = std::fs::read_to_string("scenarios/emergency_braking.toml").unwrap()
+        + "\n[cueing]\ntilt_rate_limit_dps = 20.0\n\
+           limits.x = { position = 0.6, velocity = 1.5, acceleration = 6.0 }\n\
+           limits.pitch = { position = 0.6, velocity = 1.0, acceleration = 6.0 }\n";
+    let path = dir.join("wide.toml");
+    std::fs::write(&path, wide).unwrap();
+    let rows = |constraints: &str| -> serde_json::Value {
+        let o = succeeds(
+            cuetwin()
+                .args(["study", "optimum"])
+                .arg(&path)
+                .args(["--json", "--constraints", constraints]),
+        );
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (boxes, legs) = (rows("boxes"), rows("legs"));
+    assert!(boxes[0]["unreachable_ticks"].as_u64().unwrap() > 50, "{boxes}");
+    assert_eq!(legs[0]["unreachable_ticks"], 0, "{legs}");
+    assert!(legs[0]["cost"].as_f64().unwrap() > boxes[0]["cost"].as_f64().unwrap());
+}

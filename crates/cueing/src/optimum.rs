@@ -33,7 +33,7 @@ use scenario::VehicleTrace;
 use serde::Serialize;
 
 use crate::channel::{organ_for, Channel, ChannelKind};
-use crate::config::CueingConfig;
+use crate::config::{CueingConfig, Dof};
 use crate::mpc::{planning_limits, CostWeights};
 use crate::CueingError;
 
@@ -243,30 +243,228 @@ impl Triplets {
     }
 }
 
-/// Variable layout of one tick: `[u (nd), Δu (nd), ŷ (ny), s_{k+1} (ns)]`.
+/// Variable layout of one tick: `[u (nd), Δu (nd), ŷ (ny), s_{k+1} (ns)]`, from `offset`.
+#[derive(Debug, Clone, Copy)]
 struct Layout {
+    offset: usize,
     nd: usize,
     ny: usize,
     ns: usize,
 }
 
 impl Layout {
+    fn of(p: &ChannelProblem, offset: usize) -> Self {
+        Layout {
+            offset,
+            nd: p.n_dofs(),
+            ny: p.n_cues(),
+            ns: p.n_states(),
+        }
+    }
     fn block(&self) -> usize {
         2 * self.nd + self.ny + self.ns
     }
     fn u(&self, k: usize, j: usize) -> usize {
-        k * self.block() + j
+        self.offset + k * self.block() + j
     }
     fn du(&self, k: usize, j: usize) -> usize {
-        k * self.block() + self.nd + j
+        self.offset + k * self.block() + self.nd + j
     }
     fn y(&self, k: usize, i: usize) -> usize {
-        k * self.block() + 2 * self.nd + i
+        self.offset + k * self.block() + 2 * self.nd + i
     }
+    /// Component `i` of `s_{k+1}`.
     fn s(&self, k: usize, i: usize) -> usize {
-        // s_{k+1}
-        k * self.block() + 2 * self.nd + self.ny + i
+        self.offset + k * self.block() + 2 * self.nd + self.ny + i
     }
+}
+
+/// One sparse QP under construction: channels side by side, equality rows (zero cone) and
+/// one-sided rows `a·z ≤ b` (non-negative cone).
+#[derive(Default)]
+struct Assembly {
+    n: usize,
+    p: Triplets,
+    q: Vec<f64>,
+    eq: Triplets,
+    b_eq: Vec<f64>,
+    ineq: Triplets,
+    b_in: Vec<f64>,
+}
+
+/// A solved assembly.
+struct Solved {
+    x: Vec<f64>,
+    status: &'static str,
+    iterations: u32,
+    solve_s: f64,
+    max_equality_residual: f64,
+}
+
+impl Assembly {
+    /// Appends a channel's variables, cost, dynamics and bounds; returns its layout.
+    fn add_channel(&mut self, p: &ChannelProblem) -> Layout {
+        let lay = Layout::of(p, self.n);
+        let n_ticks = p.reference.len();
+        self.n += n_ticks * lay.block();
+        self.q.resize(self.n, 0.0);
+        let w = &p.weights;
+        let (nd, ny, ns) = (lay.nd, lay.ny, lay.ns);
+        for k in 0..n_ticks {
+            for j in 0..nd {
+                self.p.push(lay.u(k, j), lay.u(k, j), 2.0 * w.acceleration[j]);
+                self.p.push(lay.du(k, j), lay.du(k, j), 2.0 * w.moves[j]);
+                self.p.push(lay.s(k, 2 * j), lay.s(k, 2 * j), 2.0 * w.position[j]);
+                self.p.push(lay.s(k, 2 * j + 1), lay.s(k, 2 * j + 1), 2.0 * w.velocity[j]);
+            }
+            for i in 0..ny {
+                self.p.push(lay.y(k, i), lay.y(k, i), 2.0 * w.cues[i]);
+                self.q[lay.y(k, i)] = -2.0 * w.cues[i] * p.reference[k][i];
+            }
+            // s_{k+1} − A_s s_k − B_s u_k = 0
+            for i in 0..ns {
+                let row = self.b_eq.len();
+                self.eq.push(row, lay.s(k, i), 1.0);
+                if k > 0 {
+                    for c in 0..ns {
+                        self.eq.push(row, lay.s(k - 1, c), -p.a_s[(i, c)]);
+                    }
+                }
+                for j in 0..nd {
+                    self.eq.push(row, lay.u(k, j), -p.b_s[(i, j)]);
+                }
+                self.b_eq.push(0.0);
+            }
+            // ŷ_k − C_y s_k − D_y u_k = 0
+            for i in 0..ny {
+                let row = self.b_eq.len();
+                self.eq.push(row, lay.y(k, i), 1.0);
+                if k > 0 {
+                    for c in 0..ns {
+                        self.eq.push(row, lay.s(k - 1, c), -p.c_y[(i, c)]);
+                    }
+                }
+                for j in 0..nd {
+                    self.eq.push(row, lay.u(k, j), -p.d_y[(i, j)]);
+                }
+                self.b_eq.push(0.0);
+            }
+            // Δu_k − u_k + u_{k−1} = 0
+            for j in 0..nd {
+                let row = self.b_eq.len();
+                self.eq.push(row, lay.du(k, j), 1.0);
+                self.eq.push(row, lay.u(k, j), -1.0);
+                if k > 0 {
+                    self.eq.push(row, lay.u(k - 1, j), 1.0);
+                }
+                self.b_eq.push(0.0);
+            }
+            for (j, bd) in p.bounds.iter().enumerate() {
+                for (var, bound) in [
+                    (lay.s(k, 2 * j), bd[0]),
+                    (lay.s(k, 2 * j + 1), bd[1]),
+                    (lay.u(k, j), bd[2]),
+                ] {
+                    self.two_sided(&[(var, 1.0)], -bound, bound);
+                }
+            }
+        }
+        lay
+    }
+
+    /// `lo ≤ Σ coef · z_var ≤ hi`.
+    fn two_sided(&mut self, terms: &[(usize, f64)], lo: f64, hi: f64) {
+        for (sign, bound) in [(1.0, hi), (-1.0, -lo)] {
+            let row = self.b_in.len();
+            for &(var, coef) in terms {
+                self.ineq.push(row, var, sign * coef);
+            }
+            self.b_in.push(bound);
+        }
+    }
+
+    fn solve(self, eps: f64, what: &str) -> Result<Solved, CueingError> {
+        let (n, n_eq) = (self.n, self.b_eq.len());
+        let m = n_eq + self.b_in.len();
+        // the inequality rows below the equalities
+        let mut a = self.eq;
+        for ((r, c), v) in self.ineq.rows.iter().zip(&self.ineq.cols).zip(&self.ineq.vals) {
+            a.push(n_eq + r, *c, *v);
+        }
+        let mut b = self.b_eq;
+        b.extend(self.b_in);
+        let cones = [
+            SupportedConeT::ZeroConeT(n_eq),
+            SupportedConeT::NonnegativeConeT(m - n_eq),
+        ];
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(200)
+            .tol_gap_abs(eps)
+            .tol_gap_rel(eps)
+            .tol_feas(eps)
+            .build()
+            .map_err(|e| CueingError::Model(format!("clarabel settings: {e:?}")))?;
+        let start = Instant::now();
+        let pcsc = self.p.csc(n, n);
+        let acsc = a.csc(m, n);
+        let mut solver = DefaultSolver::new(&pcsc, &self.q, &acsc, &b, &cones, settings)
+            .map_err(|e| CueingError::Model(format!("clarabel setup of {what}: {e:?}")))?;
+        solver.solve();
+        let solve_s = start.elapsed().as_secs_f64();
+        let sol = &solver.solution;
+        let status = match sol.status {
+            SolverStatus::Solved => "solved",
+            SolverStatus::AlmostSolved => "almost_solved",
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => "infeasible",
+            SolverStatus::MaxIterations => "iteration_limit",
+            _ => "numerical_error",
+        };
+        if !matches!(status, "solved" | "almost_solved") {
+            return Err(CueingError::Model(format!(
+                "{what} ended {status} after {} iterations",
+                sol.iterations
+            )));
+        }
+        // the residual of the equality rows, from the matrix itself
+        let mut ax = vec![0.0; m];
+        for (col, w) in acsc.colptr.windows(2).enumerate() {
+            for idx in w[0]..w[1] {
+                ax[acsc.rowval[idx]] += acsc.nzval[idx] * sol.x[col];
+            }
+        }
+        let residual = (0..n_eq).map(|r| (ax[r] - b[r]).abs()).fold(0.0, f64::max);
+        Ok(Solved {
+            x: sol.x.clone(),
+            status,
+            iterations: sol.iterations,
+            solve_s,
+            max_equality_residual: residual,
+        })
+    }
+}
+
+/// The accelerations of a channel from a solved assembly, and its figures.
+fn channel_result(
+    p: &ChannelProblem,
+    lay: Layout,
+    s: &Solved,
+) -> (Vec<Vec<f64>>, ChannelSolve) {
+    let u: Vec<Vec<f64>> = (0..p.reference.len())
+        .map(|k| (0..lay.nd).map(|j| s.x[lay.u(k, j)]).collect())
+        .collect();
+    let report = ChannelSolve {
+        channel: p.kind,
+        status: s.status.into(),
+        iterations: s.iterations,
+        solve_s: s.solve_s,
+        variables: p.reference.len() * lay.block(),
+        constraints: p.reference.len() * (lay.ns + lay.ny + lay.nd + 6 * lay.nd),
+        cost: p.cost(&u),
+        max_violation: p.max_violation(&u),
+        max_equality_residual: s.max_equality_residual,
+    };
+    (u, report)
 }
 
 /// Solves one channel's whole-drive QP; the optimal accelerations per tick and the solve's
@@ -275,149 +473,174 @@ pub fn solve_channel(
     p: &ChannelProblem,
     eps: f64,
 ) -> Result<(Vec<Vec<f64>>, ChannelSolve), CueingError> {
-    let (nd, ny, ns) = (p.n_dofs(), p.n_cues(), p.n_states());
-    let n_ticks = p.reference.len();
-    let lay = Layout { nd, ny, ns };
-    let n = n_ticks * lay.block();
-    let w = &p.weights;
-    // cost ½ zᵀPz + qᵀz: P upper triangle, diagonal here
-    let mut pm = Triplets::default();
-    let mut q = vec![0.0; n];
-    for k in 0..n_ticks {
-        for j in 0..nd {
-            pm.push(lay.u(k, j), lay.u(k, j), 2.0 * w.acceleration[j]);
-            pm.push(lay.du(k, j), lay.du(k, j), 2.0 * w.moves[j]);
-            pm.push(lay.s(k, 2 * j), lay.s(k, 2 * j), 2.0 * w.position[j]);
-            pm.push(lay.s(k, 2 * j + 1), lay.s(k, 2 * j + 1), 2.0 * w.velocity[j]);
-        }
-        for i in 0..ny {
-            pm.push(lay.y(k, i), lay.y(k, i), 2.0 * w.cues[i]);
-            q[lay.y(k, i)] = -2.0 * w.cues[i] * p.reference[k][i];
-        }
+    let mut asm = Assembly::default();
+    let lay = asm.add_channel(p);
+    let what = format!("the {} channel's whole-drive optimum", p.kind.name());
+    let solved = asm.solve(eps, &what)?;
+    Ok(channel_result(p, lay, &solved))
+}
+
+/// One nonlinear limit of the mechanism at a hexapod pose: `lo ≤ value ≤ hi`, with the
+/// value's gradient with respect to `[x, y, z, roll, pitch, yaw]` (m, rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NonlinearLimit {
+    pub value: f64,
+    pub gradient: [f64; 6],
+    pub lo: f64,
+    pub hi: f64,
+    /// Within this of a bound the limit enters the QP (its units).
+    pub margin: f64,
+}
+
+/// The machine's workspace as nonlinear limits of the hexapod pose (leg strokes, passive
+/// joint angles) — the interface through which the optimum learns it (the mechanism crate
+/// implements it in the CLI).
+pub trait WorkspaceModel: Sync {
+    /// Every limit at a hexapod pose `[x, y, z, roll, pitch, yaw]` (m, rad), in a fixed order.
+    fn limits(&self, pose: &[f64; 6]) -> Vec<NonlinearLimit>;
+}
+
+/// How the leg-constrained optimum converged.
+#[derive(Debug, Clone, Serialize)]
+pub struct LegIterations {
+    /// Sequential convex iterations (each a coupled QP of the four channels).
+    pub iterations: usize,
+    /// Per iteration: ticks with a limit crossed (before that iteration's QP).
+    pub ticks_outside: Vec<usize>,
+    /// Largest crossing of the final trajectory, in the limit's units (m or rad; 0 when none).
+    pub max_overshoot: f64,
+    /// Largest difference between a linearised and the exact limit value at the solution
+    /// (m or rad): the margin the linearisation needs.
+    pub max_linearisation_error: f64,
+}
+
+/// Which hexapod pose coordinate a DOF is, if any.
+fn pose_index(d: Dof) -> Option<usize> {
+    match d {
+        Dof::X => Some(0),
+        Dof::Y => Some(1),
+        Dof::Z => Some(2),
+        Dof::Roll => Some(3),
+        Dof::Pitch => Some(4),
+        Dof::Yaw => Some(5),
+        _ => None,
     }
-    // equalities A z = b (zero cone), then bounds A z ≤ b (non-negative cone)
-    let mut am = Triplets::default();
-    let mut b = Vec::new();
-    let mut row = 0;
-    for k in 0..n_ticks {
-        // s_{k+1} − A_s s_k − B_s u_k = 0
-        for i in 0..ns {
-            am.push(row, lay.s(k, i), 1.0);
-            if k > 0 {
-                for c in 0..ns {
-                    am.push(row, lay.s(k - 1, c), -p.a_s[(i, c)]);
-                }
-            }
-            for j in 0..nd {
-                am.push(row, lay.u(k, j), -p.b_s[(i, j)]);
-            }
-            b.push(0.0);
-            row += 1;
-        }
-        // ŷ_k − C_y s_k − D_y u_k = 0
-        for i in 0..ny {
-            am.push(row, lay.y(k, i), 1.0);
-            if k > 0 {
-                for c in 0..ns {
-                    am.push(row, lay.s(k - 1, c), -p.c_y[(i, c)]);
-                }
-            }
-            for j in 0..nd {
-                am.push(row, lay.u(k, j), -p.d_y[(i, j)]);
-            }
-            b.push(0.0);
-            row += 1;
-        }
-        // Δu_k − u_k + u_{k−1} = 0
-        for j in 0..nd {
-            am.push(row, lay.du(k, j), 1.0);
-            am.push(row, lay.u(k, j), -1.0);
-            if k > 0 {
-                am.push(row, lay.u(k - 1, j), 1.0);
-            }
-            b.push(0.0);
-            row += 1;
-        }
-    }
-    let n_eq = row;
-    for k in 0..n_ticks {
-        for (j, bd) in p.bounds.iter().enumerate() {
-            for (var, bound) in [
-                (lay.s(k, 2 * j), bd[0]),
-                (lay.s(k, 2 * j + 1), bd[1]),
-                (lay.u(k, j), bd[2]),
-            ] {
-                for sign in [1.0, -1.0] {
-                    am.push(row, var, sign);
-                    b.push(bound);
-                    row += 1;
+}
+
+/// The hexapod pose of every tick (states `s_{k+1}`) from the channels' accelerations.
+fn poses(problems: &[ChannelProblem], u: &[Vec<Vec<f64>>]) -> Vec<[f64; 6]> {
+    let n_ticks = problems.first().map_or(0, |p| p.reference.len());
+    let mut out = vec![[0.0; 6]; n_ticks];
+    for (p, uc) in problems.iter().zip(u) {
+        let (states, _) = p.simulate(uc);
+        for (j, d) in p.channel.dofs.iter().enumerate() {
+            if let Some(i) = pose_index(*d) {
+                for (k, s) in states.iter().enumerate() {
+                    out[k][i] = s[2 * j];
                 }
             }
         }
     }
-    let m = row;
-    let cones = [
-        SupportedConeT::ZeroConeT(n_eq),
-        SupportedConeT::NonnegativeConeT(m - n_eq),
-    ];
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(200)
-        .tol_gap_abs(eps)
-        .tol_gap_rel(eps)
-        .tol_feas(eps)
-        .build()
-        .map_err(|e| CueingError::Model(format!("clarabel settings: {e:?}")))?;
-    let setup = |e: clarabel::solver::SolverError| {
-        CueingError::Model(format!("clarabel setup of the {} optimum: {e:?}", p.kind.name()))
+    out
+}
+
+/// The optimum inside the machine's real workspace (`--constraints legs`): the workspace's
+/// limits are nonlinear in the pose, so sequential convex programming — the four channels
+/// solved as one QP whose limit rows are linearised about the previous iterate on every tick
+/// where a limit comes within its margin, until no tick crosses a limit (or `max_iter`).
+/// Starts from the box-constrained optimum.
+pub fn solve_in_workspace(
+    problems: &[ChannelProblem],
+    workspace: &dyn WorkspaceModel,
+    eps: f64,
+    max_iter: usize,
+) -> Result<(Optimum, LegIterations), CueingError> {
+    let n_ticks = problems.first().map_or(0, |p| p.reference.len());
+    let mut u: Vec<Vec<Vec<f64>>> = Vec::new();
+    let mut reports = Vec::new();
+    for p in problems {
+        let (uc, r) = solve_channel(p, eps)?;
+        u.push(uc);
+        reports.push(r);
+    }
+    // how far the worst limit is past its bound (negative: inside), and the nearest approach
+    // relative to margin
+    let crossing = |lims: &[NonlinearLimit]| {
+        lims.iter()
+            .map(|l| (l.lo - l.value).max(l.value - l.hi))
+            .fold(f64::NEG_INFINITY, f64::max)
     };
-    let start = Instant::now();
-    let pcsc = pm.csc(n, n);
-    let acsc = am.csc(m, n);
-    let mut solver = DefaultSolver::new(&pcsc, &q, &acsc, &b, &cones, settings).map_err(setup)?;
-    solver.solve();
-    let solve_s = start.elapsed().as_secs_f64();
-    let sol = &solver.solution;
-    let status = match sol.status {
-        SolverStatus::Solved => "solved",
-        SolverStatus::AlmostSolved => "almost_solved",
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => "infeasible",
-        SolverStatus::MaxIterations => "iteration_limit",
-        _ => "numerical_error",
+    let near = |lims: &[NonlinearLimit]| {
+        lims.iter()
+            .any(|l| (l.lo - l.value).max(l.value - l.hi) > -l.margin)
     };
-    let u: Vec<Vec<f64>> = (0..n_ticks)
-        .map(|k| (0..nd).map(|j| sol.x[lay.u(k, j)]).collect())
-        .collect();
-    // the residual of the equality rows, from the matrix itself
-    let mut residual: f64 = 0.0;
-    let mut ax = vec![0.0; m];
-    for (col, w) in acsc.colptr.windows(2).enumerate() {
-        for idx in w[0]..w[1] {
-            ax[acsc.rowval[idx]] += acsc.nzval[idx] * sol.x[col];
+    let mut log = LegIterations {
+        iterations: 0,
+        ticks_outside: Vec::new(),
+        max_overshoot: 0.0,
+        max_linearisation_error: 0.0,
+    };
+    let mut lin_at: Vec<Option<[f64; 6]>> = vec![None; n_ticks];
+    loop {
+        let pose = poses(problems, &u);
+        let lims: Vec<Vec<NonlinearLimit>> = pose.iter().map(|p| workspace.limits(p)).collect();
+        let over: Vec<f64> = lims.iter().map(|l| crossing(l)).collect();
+        log.ticks_outside.push(over.iter().filter(|o| **o > 1e-7).count());
+        log.max_overshoot = over.iter().copied().fold(0.0, f64::max);
+        log.max_linearisation_error = 0.0;
+        for (k, at) in lin_at.iter().enumerate() {
+            if let Some(p0) = at {
+                for (l0, l1) in workspace.limits(p0).iter().zip(&lims[k]) {
+                    let lin = l0.value
+                        + (0..6).map(|c| l0.gradient[c] * (pose[k][c] - p0[c])).sum::<f64>();
+                    log.max_linearisation_error = log.max_linearisation_error.max((lin - l1.value).abs());
+                }
+            }
+        }
+        if log.ticks_outside.last() == Some(&0) || log.iterations >= max_iter {
+            break;
+        }
+        log.iterations += 1;
+        // a tick once near a limit keeps its rows (re-linearised at the new iterate)
+        for k in 0..n_ticks {
+            if lin_at[k].is_some() || near(&lims[k]) {
+                lin_at[k] = Some(pose[k]);
+            }
+        }
+    let mut asm = Assembly::default();
+        let lays: Vec<Layout> = problems.iter().map(|p| asm.add_channel(p)).collect();
+        // where each pose coordinate lives: (layout, DOF index in its channel)
+        let mut coord: [Option<(Layout, usize)>; 6] = [None; 6];
+        for (p, lay) in problems.iter().zip(&lays) {
+            for (j, d) in p.channel.dofs.iter().enumerate() {
+                if let Some(i) = pose_index(*d) {
+                    coord[i] = Some((*lay, j));
+                }
+            }
+        }
+        for k in 0..n_ticks {
+            let Some(p0) = lin_at[k] else { continue };
+            for l in workspace.limits(&p0) {
+                // lo ≤ v0 + g·(p − p0) ≤ hi  ⇔  lo − v0 + g·p0 ≤ g·p ≤ hi − v0 + g·p0
+                let gp0: f64 = (0..6).map(|c| l.gradient[c] * p0[c]).sum();
+                let terms: Vec<(usize, f64)> = (0..6)
+                    .filter_map(|c| coord[c].map(|(lay, j)| (lay.s(k, 2 * j), l.gradient[c])))
+                    .filter(|(_, g)| *g != 0.0)
+                    .collect();
+                asm.two_sided(&terms, l.lo - l.value + gp0, l.hi - l.value + gp0);
+            }
+        }
+        let solved = asm.solve(eps, "the workspace-constrained optimum")?;
+        u.clear();
+        reports.clear();
+        for (p, lay) in problems.iter().zip(&lays) {
+            let (uc, r) = channel_result(p, *lay, &solved);
+            u.push(uc);
+            reports.push(r);
         }
     }
-    for r in 0..n_eq {
-        residual = residual.max((ax[r] - b[r]).abs());
-    }
-    let report = ChannelSolve {
-        channel: p.kind,
-        status: status.into(),
-        iterations: sol.iterations,
-        solve_s,
-        variables: n,
-        constraints: m,
-        cost: p.cost(&u),
-        max_violation: p.max_violation(&u),
-        max_equality_residual: residual,
-    };
-    if !matches!(status, "solved" | "almost_solved") {
-        return Err(CueingError::Model(format!(
-            "the {} channel's whole-drive optimum ended {status} after {} iterations",
-            p.kind.name(),
-            sol.iterations
-        )));
-    }
-    Ok((u, report))
+    let solved = problems.iter().cloned().zip(u).zip(reports).map(|((p, u), r)| (p, u, r)).collect();
+    Ok((assemble(solved, n_ticks), log))
 }
 
 /// The optimum of a whole drive: every channel's QP (in parallel on the caller's threads if it

@@ -167,3 +167,57 @@ fn with_bounds_active_the_optimum_agrees_with_the_dense_active_set_solver() {
     assert!(diff < 1e-3, "inputs differ by {diff}");
     assert!(report.max_violation < 1e-7, "{report:?}");
 }
+
+/// A round workspace for the hexapod's surge and sway: x² + y² ≤ r² (nonlinear, coupling the
+/// longitudinal and lateral channels).
+struct Disc(f64);
+
+impl cueing::optimum::WorkspaceModel for Disc {
+    fn limits(&self, p: &[f64; 6]) -> Vec<cueing::optimum::NonlinearLimit> {
+        vec![cueing::optimum::NonlinearLimit {
+            value: p[0] * p[0] + p[1] * p[1],
+            gradient: [2.0 * p[0], 2.0 * p[1], 0.0, 0.0, 0.0, 0.0],
+            lo: f64::NEG_INFINITY,
+            hi: self.0 * self.0,
+            margin: 0.1 * self.0 * self.0,
+        }]
+    }
+}
+
+#[test]
+fn the_workspace_optimum_keeps_a_nonlinear_coupled_limit_that_the_box_optimum_crosses() {
+    let trace = surge(6.0);
+    let cfg = CueingConfig::default();
+    let mut ps = problems(&trace, &cfg).unwrap();
+    // a braking-and-turning drive: surge from the step, sway from a copy of it
+    let fx: Vec<f64> = ps[0].reference.iter().map(|r| r[0]).collect();
+    for (r, f) in ps[1].reference.iter_mut().zip(&fx) {
+        r[0] = 0.8 * f;
+    }
+    // the rails carry most of the translation: the hexapod itself moves millimetres
+    let r = 0.002;
+    let hex = |opt: &cueing::optimum::Optimum| -> Vec<(f64, f64)> {
+        let mut plant = IdealPlant::new(0.0, trace.ts_s).unwrap();
+        let run = replay(&trace, &cfg, &opt.commands, &mut plant).unwrap();
+        run.ticks
+            .iter()
+            .map(|t| (t.platform.pos[cueing::Dof::X.index()], t.platform.pos[cueing::Dof::Y.index()]))
+            .collect()
+    };
+    let mut solved = Vec::new();
+    for p in &ps {
+        let (u, rep) = solve_channel(p, 1e-9).unwrap();
+        solved.push((p.clone(), u, rep));
+    }
+    let boxes = assemble(solved, trace.len());
+    let box_reach = hex(&boxes).iter().map(|(x, y)| (x * x + y * y).sqrt()).fold(0.0, f64::max);
+    assert!(box_reach > 1.5 * r, "the box optimum leaves the disc: {box_reach}");
+    let (inside, log) = cueing::optimum::solve_in_workspace(&ps, &Disc(r), 1e-9, 10).unwrap();
+    assert_eq!(*log.ticks_outside.last().unwrap(), 0, "{log:?}");
+    // the replayed poses (states s_{k+1} are next tick's platform) stay in the disc
+    let worst = hex(&inside).iter().map(|(x, y)| (x * x + y * y).sqrt()).fold(0.0, f64::max);
+    assert!(worst <= r + 1e-6, "{worst} > {r}");
+    // more constrained, so no cheaper
+    let cost = |o: &cueing::optimum::Optimum| o.channels.iter().map(|c| c.cost).sum::<f64>();
+    assert!(cost(&inside) >= cost(&boxes) - 1e-6 * cost(&boxes).abs());
+}

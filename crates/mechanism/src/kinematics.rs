@@ -8,6 +8,15 @@ use serde::{Deserialize, Serialize};
 use crate::model::Mechanism;
 use crate::MechanismError;
 
+/// A leg's passive joint angles at a pose (see [`Mechanism::joint_angles`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointAngles {
+    /// About the U-joint cross's x then y axis, rad.
+    pub ujoint_rad: [f64; 2],
+    /// The spherical joint's cone angle from neutral, rad.
+    pub cone_rad: f64,
+}
+
 /// How far past a limit (m or rad) a pose may sit and still count as at it: the MPC holds its
 /// bounds to its solver's tolerance (1e-9 in scaled units) and rounding adds ~1e-13, so a rail
 /// planned onto its ±2.6 m stop reads 2.600000000000048 m; a micrometre is no overshoot.
@@ -307,12 +316,36 @@ impl Mechanism {
         out
     }
 
+    /// Each leg's U-joint angles (about its cross's x then y axis) and spherical-joint cone
+    /// angle (the leg's direction seen from the platform against its neutral one), rad.
+    pub fn joint_angles(&self, pose: &Pose6) -> [JointAngles; 6] {
+        self.joint_angles_of(pose, &self.inverse(pose))
+    }
+
+    fn joint_angles_of(&self, pose: &Pose6, legs: &LegState) -> [JointAngles; 6] {
+        let r = pose.rotation();
+        std::array::from_fn(|i| {
+            let leg = &self.legs[i];
+            // U-joint: Rx(a1)·Ry(a2)·ẑ = leg direction in the U-joint frame
+            let u = leg.ujoint_frame.inverse() * legs.directions[i];
+            let a2 = u.x.clamp(-1.0, 1.0).asin();
+            let a1 = (-u.y).atan2(u.z);
+            // Spherical joint: the leg's direction seen from the platform, against neutral.
+            let neutral = (leg.ujoint_frame * Vector3::z()).normalize();
+            let seen = r.inverse() * legs.directions[i];
+            JointAngles {
+                ujoint_rad: [a1, a2],
+                cone_rad: seen.dot(&neutral).clamp(-1.0, 1.0).acos(),
+            }
+        })
+    }
+
     /// Every limit `pose` crosses by more than [`REACH_TOLERANCE`].
     pub fn violations(&self, pose: &Pose8) -> Vec<Violation> {
         const TOL: f64 = REACH_TOLERANCE;
         let mut out = Vec::new();
         let legs = self.inverse(&pose.hexapod);
-        let r = pose.hexapod.rotation();
+        let joints = self.joint_angles_of(&pose.hexapod, &legs);
         for (i, leg) in self.legs.iter().enumerate() {
             let (lo, hi) = leg.length_range_m();
             let l = legs.lengths_m[i];
@@ -333,13 +366,10 @@ impl Mechanism {
                     margin: l - lo,
                 });
             }
-            // U-joint: Rx(a1)·Ry(a2)·ẑ = leg direction in the U-joint frame
-            let u = leg.ujoint_frame.inverse() * legs.directions[i];
-            let a2 = u.x.clamp(-1.0, 1.0).asin();
-            let a1 = (-u.y).atan2(u.z);
+            let angles = &joints[i];
             for (k, (a, (alo, ahi))) in [
-                (a1, leg.ujoint_limits_rad[0]),
-                (a2, leg.ujoint_limits_rad[1]),
+                (angles.ujoint_rad[0], leg.ujoint_limits_rad[0]),
+                (angles.ujoint_rad[1], leg.ujoint_limits_rad[1]),
             ]
             .into_iter()
             .enumerate()
@@ -356,10 +386,7 @@ impl Mechanism {
                     });
                 }
             }
-            // Spherical joint: the leg's direction seen from the platform, against neutral.
-            let neutral = (leg.ujoint_frame * Vector3::z()).normalize();
-            let seen = r.inverse() * legs.directions[i];
-            let cone = seen.dot(&neutral).clamp(-1.0, 1.0).acos();
+            let cone = angles.cone_rad;
             if cone > leg.spherical_cone_limit_rad + TOL {
                 out.push(Violation {
                     kind: ViolationKind::SphericalJoint,
