@@ -618,8 +618,8 @@ pub fn solve_in_workspace(
                 }
             }
         }
-        for k in 0..n_ticks {
-            let Some(p0) = lin_at[k] else { continue };
+        for (k, at) in lin_at.iter().enumerate() {
+            let Some(p0) = *at else { continue };
             for l in workspace.limits(&p0) {
                 // lo ≤ v0 + g·(p − p0) ≤ hi  ⇔  lo − v0 + g·p0 ≤ g·p ≤ hi − v0 + g·p0
                 let gp0: f64 = (0..6).map(|c| l.gradient[c] * p0[c]).sum();

@@ -32,7 +32,7 @@ fn an_output_set_appears_only_when_committed_and_vanishes_when_dropped() {
     let (a, b) = (dir.path().join("a.json"), dir.path().join("b.csv"));
     let mut set = OutputSet::new();
     set.add(&a, b"1").unwrap();
-    set.add_with(&b, &mut |w: &mut dyn Write| w.write_all(b"2")).unwrap();
+    set.add_with(&b, |w: &mut dyn Write| w.write_all(b"2")).unwrap();
     assert!(!a.exists() && !b.exists());
     set.commit().unwrap();
     assert_eq!(std::fs::read(&a).unwrap(), b"1");
