@@ -103,6 +103,9 @@ pub enum StudyCommand {
     /// A reproducible sweep of the braking law (T, c_v, c_a) and the reference prediction on the
     /// paper scenarios, scored by the worst RMSE ratio to the classical washout.
     Tune(crate::cli_tune::TuneArgs),
+    /// The margin for linearised leg constraints: how far the leg lengths of the MPC's plans
+    /// stray from their linearisation about the previous plan shifted by one tick.
+    Margin(crate::cli_margin::MarginArgs),
 }
 
 #[derive(Args)]
@@ -206,6 +209,7 @@ pub fn run_study(cmd: StudyCommand) -> Result<()> {
         StudyCommand::Optimum(args) => return crate::cli_optimum::run(args),
         StudyCommand::Fidelity(args) => return crate::cli_fidelity::run(args),
         StudyCommand::Tune(args) => return crate::cli_tune::run(args),
+        StudyCommand::Margin(args) => return crate::cli_margin::run(args),
         StudyCommand::Feasibility { plant_lag, opts } => {
             let base = opts.base()?;
             let mech = opts.mechanism()?;

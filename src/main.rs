@@ -2,6 +2,7 @@
 
 mod cli_fidelity;
 mod cli_fuzz;
+mod cli_margin;
 mod cli_mechanism;
 mod cli_optimum;
 mod cli_render;

@@ -826,3 +826,22 @@ fn the_workspace_optimum_is_reachable_where_the_box_optimum_is_not() {
     assert_eq!(legs[0]["unreachable_ticks"], 0, "{legs}");
     assert!(legs[0]["cost"].as_f64().unwrap() > boxes[0]["cost"].as_f64().unwrap());
 }
+
+#[test]
+fn study_margin_reports_small_nonzero_linearisation_errors_for_each_paper_scenario() {
+    let o = succeeds(cuetwin().args(["study", "margin", "--duration", "10", "--json"]));
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    for r in rows {
+        let (max, p99, first) = (
+            r["max_error_m"].as_f64().unwrap(),
+            r["p99_error_m"].as_f64().unwrap(),
+            r["max_error_first_s_m"].as_f64().unwrap(),
+        );
+        assert!(r["ticks"].as_u64().unwrap() > 900, "{r}");
+        // the linearisation is exact to first order: errors are small but not zero
+        assert!(max > 0.0 && max < 0.05, "{r}");
+        assert!(p99 <= max && first <= max, "{r}");
+    }
+}

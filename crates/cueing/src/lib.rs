@@ -49,7 +49,9 @@ pub use channel::{ChannelKind, CueAxis};
 pub use config::{CueingConfig, Dof, Mca, Preview, QpBackend, Strategy};
 pub use plant::{Plant, PlantTick, PlatformState};
 pub use qp::{QpProblem, QpSolution, QpSolver, QpStatus};
-pub use sim::{replay, run, run_logged, run_on, QpLog, QpRecord, RunResult, RunSummary};
+pub use sim::{
+    replay, run, run_logged, run_observed, run_on, QpLog, QpRecord, RunResult, RunSummary,
+};
 
 /// Errors of the cueing layer.
 #[derive(Debug, thiserror::Error)]

@@ -529,6 +529,22 @@ impl ChannelMpc {
         &self.x0
     }
 
+    /// The last solve's predicted position of every DOF of the channel at the end of every
+    /// prediction step (`step_end_s` from now): `[step][dof]`, from `X_i = Φ_i x + Γ_i ΔU`.
+    pub fn predicted_positions(&self) -> Vec<Vec<f64>> {
+        let n_du = self.n_du;
+        if self.last_solution.z.len() < n_du {
+            return Vec::new();
+        }
+        let du = DVector::from_column_slice(&self.last_solution.z[..n_du]);
+        (1..self.phi.len())
+            .map(|i| {
+                let x = &self.phi[i] * &self.x0 + &self.gamma[i] * &du;
+                (0..self.nu).map(|j| x[2 * j]).collect()
+            })
+            .collect()
+    }
+
     /// Solves this tick's QP from the assembled state.
     ///
     /// `reference(t)` gives the perceived reference of this channel's cues `t` seconds from now

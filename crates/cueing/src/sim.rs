@@ -140,6 +140,19 @@ pub fn run_on(
     log_every: usize,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(RunResult, QpLog), CueingError> {
+    run_observed(trace, cfg, plant, log_every, progress, &mut |_, _| {})
+}
+
+/// [`run_on`], showing `observe(k, mpcs)` the channel MPCs after every tick's solves (their
+/// state and plan, for studies of the plans themselves; not called for the classical MCA).
+pub fn run_observed(
+    trace: &VehicleTrace,
+    cfg: &CueingConfig,
+    plant: &mut dyn Plant,
+    log_every: usize,
+    progress: &mut dyn FnMut(usize, usize),
+    observe: &mut dyn FnMut(usize, &[ChannelMpc]),
+) -> Result<(RunResult, QpLog), CueingError> {
     cfg.validate()?;
     let ts = trace.ts_s;
     if (cfg.horizon[0].step_s - ts).abs() > 1e-12 {
@@ -233,6 +246,7 @@ pub fn run_on(
                     }
                     channels.push(out);
                 }
+                observe(k, chs);
             }
             Controller::Classical(c) => command = c.tick(&veh),
         }
