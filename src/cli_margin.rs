@@ -7,6 +7,8 @@ use cueing::mpc::ChannelMpc;
 use cueing::{CueingConfig, Dof};
 use serde::Serialize;
 
+use crate::cli_optimum::pose6;
+
 #[derive(clap::Args)]
 pub struct MarginArgs {
     #[command(flatten)]
@@ -67,17 +69,6 @@ fn at(plan: &Plan, t: f64) -> [f64; 6] {
     let ((t0, a), (t1, b)) = (plan[k - 1], plan[k]);
     let w = (t - t0) / (t1 - t0);
     std::array::from_fn(|i| a[i] + w * (b[i] - a[i]))
-}
-
-fn pose6(p: &[f64; 6]) -> mechanism::Pose6 {
-    mechanism::Pose6 {
-        x: p[0],
-        y: p[1],
-        z: p[2],
-        roll: p[3],
-        pitch: p[4],
-        yaw: p[5],
-    }
 }
 
 pub fn run(args: MarginArgs) -> Result<()> {

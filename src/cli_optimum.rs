@@ -47,7 +47,8 @@ pub struct OptimumArgs {
 /// differences of the mechanism's own joint angles, step 1e-6).
 struct MechanismWorkspace<'a>(&'a mechanism::Mechanism);
 
-fn pose6(p: &[f64; 6]) -> mechanism::Pose6 {
+/// `[x, y, z, roll, pitch, yaw]` (m, rad) as a hexapod pose.
+pub fn pose6(p: &[f64; 6]) -> mechanism::Pose6 {
     mechanism::Pose6 {
         x: p[0],
         y: p[1],
