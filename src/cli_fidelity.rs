@@ -30,6 +30,25 @@ struct Row {
     /// RMSE over the optimum's and over the classical washout's on the same scenario and axis.
     ratio_to_optimum: f64,
     ratio_to_classical: f64,
+    /// Cost (14) of the run's commands over the whole drive (the optimum's own measure; the
+    /// four channels together), and over the optimum's cost.
+    cost: f64,
+    cost_ratio_to_optimum: f64,
+}
+
+/// Cost (14) of a run's 8-DOF commands under the whole-drive problems of its drive.
+fn cost_of(problems: &[cueing::optimum::ChannelProblem], result: &RunResult) -> f64 {
+    problems
+        .iter()
+        .map(|p| {
+            let u: Vec<Vec<f64>> = result
+                .ticks
+                .iter()
+                .map(|t| p.channel.dofs.iter().map(|d| t.command[d.index()]).collect())
+                .collect();
+            p.cost(&u)
+        })
+        .sum()
 }
 
 fn config(base: &CueingConfig, mca: &str) -> CueingConfig {
@@ -87,7 +106,15 @@ pub fn run(args: FidelityArgs) -> Result<()> {
         .collect::<Result<_>>()?;
     pb.finish_and_clear();
     let mut rows = Vec::new();
-    for (i, mca, result, breaches, collisions) in &runs {
+    let costs: Vec<f64> = runs
+        .iter()
+        .map(|(i, _, result, _, _)| {
+            let scen = &scens[*i];
+            let cfg = CueingConfig::from_table(&scen.cueing)?;
+            Ok(cost_of(&cueing::optimum::problems(&opts.trace(scen)?, &cfg)?, result))
+        })
+        .collect::<Result<_>>()?;
+    for ((i, mca, result, breaches, collisions), cost) in runs.iter().zip(&costs) {
         let s = result.summary();
         let reach = crate::cli_mechanism::check_reach(&mech, result);
         for f in s.fidelity.iter().take(2) {
@@ -104,6 +131,8 @@ pub fn run(args: FidelityArgs) -> Result<()> {
                 infeasible_qps: s.qp.infeasible,
                 ratio_to_optimum: f64::NAN,
                 ratio_to_classical: f64::NAN,
+                cost: *cost,
+                cost_ratio_to_optimum: f64::NAN,
             });
         }
     }
@@ -113,9 +142,15 @@ pub fn run(args: FidelityArgs) -> Result<()> {
             .find(|r| r.scenario == scen && r.axis == axis && r.mca == mca)
             .map_or(f64::NAN, |r| r.rmse)
     };
+    let cost_of_optimum = |scen: &str| {
+        all.iter()
+            .find(|r| r.scenario == scen && r.mca == "optimum")
+            .map_or(f64::NAN, |r| r.cost)
+    };
     for r in &mut rows {
         r.ratio_to_optimum = r.rmse / rmse_of(&r.scenario, r.axis, "optimum");
         r.ratio_to_classical = r.rmse / rmse_of(&r.scenario, r.axis, "classical");
+        r.cost_ratio_to_optimum = r.cost / cost_of_optimum(&r.scenario);
     }
     if opts.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
@@ -127,11 +162,11 @@ pub fn run(args: FidelityArgs) -> Result<()> {
         runs.len(),
         start.elapsed().as_secs_f64()
     );
-    println!("| scenario | axis | MCA | RMSE [m/s²] | correlation | × optimum | × classical | unreachable ticks | breaches | collisions | infeasible QPs |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| scenario | axis | MCA | RMSE [m/s²] | correlation | × optimum | × classical | cost (14) × optimum | unreachable ticks | breaches | collisions | infeasible QPs |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         println!(
-            "| {} | {} | {} | {:.4} | {} | {:.2} | {:.2} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {:.4} | {} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} |",
             r.scenario,
             r.axis,
             r.mca,
@@ -139,6 +174,7 @@ pub fn run(args: FidelityArgs) -> Result<()> {
             r.correlation.map_or("n/a".into(), |c| format!("{c:.3}")),
             r.ratio_to_optimum,
             r.ratio_to_classical,
+            r.cost_ratio_to_optimum,
             r.unreachable_ticks,
             r.breaches,
             r.collisions,

@@ -781,6 +781,21 @@ fn study_fidelity_compares_five_mcas_per_scenario_and_axis_with_the_optimum_best
             }
         }
     }
+    // and it minimises cost (14) over everything inside the same bounds, which the braking
+    // law keeps on the exact plant, with or without the oracle
+    let ratio = |s: &str, m: &str| {
+        rows.iter()
+            .find(|r| r["scenario"] == s && r["mca"] == m)
+            .unwrap()["cost_ratio_to_optimum"]
+            .as_f64()
+            .unwrap()
+    };
+    for s in ["urban", "highway", "slalom"] {
+        assert!((ratio(s, "optimum") - 1.0).abs() < 1e-12);
+        for m in ["default", "default_oracle"] {
+            assert!(ratio(s, m) >= 1.0 - 1e-6, "{s} {m}: {}", ratio(s, m));
+        }
+    }
 }
 
 #[test]
