@@ -13,7 +13,13 @@ pub struct FidelityArgs {
 }
 
 /// The MCAs compared, by their names in the rows.
-const MCAS: [&str; 5] = ["optimum", "default", "normal", "default_oracle", "classical"];
+const MCAS: [&str; 5] = [
+    "optimum",
+    "default",
+    "normal",
+    "default_oracle",
+    "classical",
+];
 
 #[derive(Serialize, Clone)]
 struct Row {
@@ -44,7 +50,13 @@ fn cost_of(problems: &[cueing::optimum::ChannelProblem], result: &RunResult) -> 
             let u: Vec<Vec<f64>> = result
                 .ticks
                 .iter()
-                .map(|t| p.channel.dofs.iter().map(|d| t.command[d.index()]).collect())
+                .map(|t| {
+                    p.channel
+                        .dofs
+                        .iter()
+                        .map(|d| t.command[d.index()])
+                        .collect()
+                })
                 .collect();
             p.cost(&u)
         })
@@ -88,14 +100,20 @@ pub fn run(args: FidelityArgs) -> Result<()> {
             let (result, breaches, collisions) = if mca == "optimum" {
                 let opt = crate::cli_optimum::solve(&trace, &cfg, 1e-8, &|| {})?;
                 if twin {
-                    let (r, t) = twin::replay_commands(&trace, &cfg, &mech, &[], &opt.commands, None)?;
+                    let (r, t) =
+                        twin::replay_commands(&trace, &cfg, &mech, &[], &opt.commands, None)?;
                     (r, t.breaches.values().sum(), t.collisions)
                 } else {
                     let mut plant = cueing::plant::IdealPlant::new(0.0, trace.ts_s)?;
-                    (cueing::replay(&trace, &cfg, &opt.commands, &mut plant)?, 0, 0)
+                    (
+                        cueing::replay(&trace, &cfg, &opt.commands, &mut plant)?,
+                        0,
+                        0,
+                    )
                 }
             } else if twin {
-                let (r, t) = twin::run_closed_loop(&trace, &cfg, &mech, &[], false, &mut |_, _| {})?;
+                let (r, t) =
+                    twin::run_closed_loop(&trace, &cfg, &mech, &[], false, &mut |_, _| {})?;
                 (r, t.breaches.values().sum(), t.collisions)
             } else {
                 (cueing::run(&trace, &cfg, &mut |_, _| {})?, 0, 0)
@@ -111,7 +129,10 @@ pub fn run(args: FidelityArgs) -> Result<()> {
         .map(|(i, _, result, _, _)| {
             let scen = &scens[*i];
             let cfg = CueingConfig::from_table(&scen.cueing)?;
-            Ok(cost_of(&cueing::optimum::problems(&opts.trace(scen)?, &cfg)?, result))
+            Ok(cost_of(
+                &cueing::optimum::problems(&opts.trace(scen)?, &cfg)?,
+                result,
+            ))
         })
         .collect::<Result<_>>()?;
     for ((i, mca, result, breaches, collisions), cost) in runs.iter().zip(&costs) {

@@ -34,9 +34,9 @@ pub fn run(args: FuzzArgs) -> Result<bool> {
             .iter()
             .map(|t| match Target::from_name(t) {
                 Some(t) => Ok(t),
-                None => bail!(
-                    "fuzz target `{t}`: use scenario, csv_trace, urdf, check, cli or mcap"
-                ),
+                None => {
+                    bail!("fuzz target `{t}`: use scenario, csv_trace, urdf, check, cli or mcap")
+                }
             })
             .collect::<Result<_>>()?
     };
@@ -55,7 +55,8 @@ pub fn run(args: FuzzArgs) -> Result<bool> {
         std::thread::spawn(move || loop {
             std::thread::sleep(Duration::from_secs(1));
             let map = in_flight.lock().unwrap_or_else(|e| e.into_inner());
-            if let Some(((t, k), since)) = map.iter().find(|(_, s)| s.elapsed().as_secs() >= HANG_S) {
+            if let Some(((t, k), since)) = map.iter().find(|(_, s)| s.elapsed().as_secs() >= HANG_S)
+            {
                 println!(
                     "hang: {t} input {k} has run {} s (reproduce: cuetwin fuzz {t} --seed {seed} --start {k} --count 1)",
                     since.elapsed().as_secs()
@@ -82,7 +83,13 @@ pub fn run(args: FuzzArgs) -> Result<bool> {
                         map.remove(&(t.name(), k));
                     }
                 };
-                let r = fuzz::run_range_watched(&harness, t, args.seed, c..(c + CHUNK).min(end), &watch);
+                let r = fuzz::run_range_watched(
+                    &harness,
+                    t,
+                    args.seed,
+                    c..(c + CHUNK).min(end),
+                    &watch,
+                );
                 pb.inc(r.inputs);
                 r
             })
@@ -115,7 +122,9 @@ pub fn run(args: FuzzArgs) -> Result<bool> {
                 r.wall_s
             );
         }
-        println!("no input ran past the {HANG_S} s hang limit (the watchdog would have ended the run)");
+        println!(
+            "no input ran past the {HANG_S} s hang limit (the watchdog would have ended the run)"
+        );
         for r in &reports {
             for (k, f) in &r.findings {
                 println!(

@@ -82,28 +82,41 @@ pub fn run(args: MarginArgs) -> Result<()> {
         let mut per_tick: Vec<f64> = Vec::new();
         let (mut worst, mut worst_first) = (0.0_f64, 0.0_f64);
         let mut plant = cueing::plant::IdealPlant::new(0.0, trace.ts_s)?;
-        cueing::run_observed(&trace, &cfg, &mut plant, 0, &mut |_, _| {}, &mut |k, mpcs| {
-            let now = plan_of(k as f64 * trace.ts_s, mpcs);
-            if let (Some(p), Some(c)) = (&prev, &now) {
-                let mut tick_worst: f64 = 0.0;
-                for &(t, pose) in c {
-                    let bar = at(p, t);
-                    let (l0, j) = (mech.inverse(&pose6(&bar)).lengths_m, mech.pose_jacobian(&pose6(&bar)));
-                    let exact = mech.inverse(&pose6(&pose)).lengths_m;
-                    for leg in 0..6 {
-                        let lin = l0[leg] + (0..6).map(|c| j[(leg, c)] * (pose[c] - bar[c])).sum::<f64>();
-                        let e = (lin - exact[leg]).abs();
-                        tick_worst = tick_worst.max(e);
-                        if t - k as f64 * trace.ts_s <= 1.0 + 1e-9 {
-                            worst_first = worst_first.max(e);
+        cueing::run_observed(
+            &trace,
+            &cfg,
+            &mut plant,
+            0,
+            &mut |_, _| {},
+            &mut |k, mpcs| {
+                let now = plan_of(k as f64 * trace.ts_s, mpcs);
+                if let (Some(p), Some(c)) = (&prev, &now) {
+                    let mut tick_worst: f64 = 0.0;
+                    for &(t, pose) in c {
+                        let bar = at(p, t);
+                        let (l0, j) = (
+                            mech.inverse(&pose6(&bar)).lengths_m,
+                            mech.pose_jacobian(&pose6(&bar)),
+                        );
+                        let exact = mech.inverse(&pose6(&pose)).lengths_m;
+                        for leg in 0..6 {
+                            let lin = l0[leg]
+                                + (0..6)
+                                    .map(|c| j[(leg, c)] * (pose[c] - bar[c]))
+                                    .sum::<f64>();
+                            let e = (lin - exact[leg]).abs();
+                            tick_worst = tick_worst.max(e);
+                            if t - k as f64 * trace.ts_s <= 1.0 + 1e-9 {
+                                worst_first = worst_first.max(e);
+                            }
                         }
                     }
+                    worst = worst.max(tick_worst);
+                    per_tick.push(tick_worst);
                 }
-                worst = worst.max(tick_worst);
-                per_tick.push(tick_worst);
-            }
-            prev = now;
-        })?;
+                prev = now;
+            },
+        )?;
         let p99 = cueing::metrics::Percentiles::of(&per_tick).p99;
         rows.push(Row {
             scenario: scen.name.clone(),

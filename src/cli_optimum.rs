@@ -164,7 +164,10 @@ pub fn run(args: OptimumArgs) -> Result<()> {
         args.scenarios.clone()
     };
     if let Some(d) = args.duration {
-        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration {d}: give a positive number of seconds");
+        anyhow::ensure!(
+            d.is_finite() && d > 0.0,
+            "--duration {d}: give a positive number of seconds"
+        );
     }
     anyhow::ensure!(
         args.eps.is_finite() && args.eps > 0.0 && args.eps < 1e-3,
@@ -230,7 +233,8 @@ pub fn run(args: OptimumArgs) -> Result<()> {
             "ideal" => (ideal, None),
             p => {
                 let beside = (p == "both").then_some(ideal);
-                let (r, t) = twin::replay_commands(&trace, &cfg, &mech, &[], &opt.commands, beside)?;
+                let (r, t) =
+                    twin::replay_commands(&trace, &cfg, &mech, &[], &opt.commands, beside)?;
                 (r, Some(t))
             }
         };
@@ -238,7 +242,11 @@ pub fn run(args: OptimumArgs) -> Result<()> {
         let reach = crate::cli_mechanism::check_reach(&mech, &result);
         let cost: f64 = opt.channels.iter().map(|c| c.cost).sum();
         let solve_s: f64 = opt.channels.iter().map(|c| c.solve_s).sum();
-        let max_violation = opt.channels.iter().map(|c| c.max_violation).fold(0.0, f64::max);
+        let max_violation = opt
+            .channels
+            .iter()
+            .map(|c| c.max_violation)
+            .fold(0.0, f64::max);
         let status = opt
             .channels
             .iter()

@@ -61,7 +61,12 @@ pub fn parse_size(s: &str) -> Result<(u32, u32)> {
         .split_once('x')
         .with_context(|| format!("--size `{s}`: write WIDTHxHEIGHT, e.g. 1280x720"))?;
     // up to 8K: a larger frame is a multi-gigabyte allocation on the GPU and the encoder
-    let parse = |v: &str, max: u32| v.trim().parse::<u32>().ok().filter(|n| (16..=max).contains(n));
+    let parse = |v: &str, max: u32| {
+        v.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|n| (16..=max).contains(n))
+    };
     match (parse(w, 7680), parse(h, 4320)) {
         (Some(w), Some(h)) => Ok((w, h)),
         _ => bail!(
@@ -115,7 +120,10 @@ pub fn render_dir(dir: &Path, o: &RenderOpts) -> Result<()> {
         &mut |k, _| pb.set_position(k as u64),
     )?;
     pb.finish_and_clear();
-    output::write_atomic(&dir.join("adapter.txt"), format!("{}\n", r.adapter).as_bytes())?;
+    output::write_atomic(
+        &dir.join("adapter.txt"),
+        format!("{}\n", r.adapter).as_bytes(),
+    )?;
     println!(
         "rendered {} frames at {w}x{h} on {} ({:.1} fps render, {:.1} fps with encoding){}{}",
         stats.frames,

@@ -34,7 +34,10 @@ struct Row {
 
 pub fn run(args: TuneArgs) -> Result<()> {
     let opts = &args.opts;
-    anyhow::ensure!(opts.plant == "ideal", "study tune runs on the ideal plant; fix: drop --plant");
+    anyhow::ensure!(
+        opts.plant == "ideal",
+        "study tune runs on the ideal plant; fix: drop --plant"
+    );
     let mech = crate::cli_mechanism::load(&opts.urdf)?;
     let scens = opts.paper_scenarios()?;
     let base = opts.base()?;
@@ -93,14 +96,21 @@ pub fn run(args: TuneArgs) -> Result<()> {
                 rmse: scens.iter().map(|s| s.name.clone()).zip(mine).collect(),
                 worst_ratio_to_classical: worst,
                 unreachable_ticks: (0..n)
-                    .map(|s| crate::cli_mechanism::check_reach(&mech, &runs[c * n + s]).unreachable_ticks)
+                    .map(|s| {
+                        crate::cli_mechanism::check_reach(&mech, &runs[c * n + s]).unreachable_ticks
+                    })
                     .sum(),
-                infeasible_qps: (0..n).map(|s| runs[c * n + s].summary().qp.infeasible).sum(),
+                infeasible_qps: (0..n)
+                    .map(|s| runs[c * n + s].summary().qp.infeasible)
+                    .sum(),
                 is_default: cfg.braking == default.braking && cfg.preview == default.preview,
             }
         })
         .collect();
-    rows.sort_by(|a, b| a.worst_ratio_to_classical.total_cmp(&b.worst_ratio_to_classical));
+    rows.sort_by(|a, b| {
+        a.worst_ratio_to_classical
+            .total_cmp(&b.worst_ratio_to_classical)
+    });
     if opts.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
@@ -115,7 +125,10 @@ pub fn run(args: TuneArgs) -> Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let names: Vec<String> = scens.iter().map(|s| format!("{} f̂x / f̂y", s.name)).collect();
+    let names: Vec<String> = scens
+        .iter()
+        .map(|s| format!("{} f̂x / f̂y", s.name))
+        .collect();
     println!(
         "| T [s] | c_v | c_a | preview | {} | worst × classical | unreachable ticks | infeasible QPs |",
         names.join(" | ")

@@ -171,7 +171,6 @@ enum QpArg {
     Clarabel,
 }
 
-
 impl Tuning {
     /// The scenario's `[cueing]` table, then these flags.
     pub fn config_for(&self, scen: &Scenario) -> Result<CueingConfig> {
@@ -389,8 +388,17 @@ fn cmd_run(
             obj.extend(fields);
         }
     }
-    let written = write_run_folder(out, &scen, &cfg, &result, twin_report.as_ref(), &ev, &mech, &doc)?
-        .commit()?;
+    let written = write_run_folder(
+        out,
+        &scen,
+        &cfg,
+        &result,
+        twin_report.as_ref(),
+        &ev,
+        &mech,
+        &doc,
+    )?
+    .commit()?;
     print_summary(&scen.name, &summary);
     if let Some(t) = &twin_report {
         println!(
@@ -463,7 +471,10 @@ pub fn write_run_folder(
             mech,
         },
     )?;
-    files.add(&out.join("summary.json"), serde_json::to_string_pretty(doc)?.as_bytes())?;
+    files.add(
+        &out.join("summary.json"),
+        serde_json::to_string_pretty(doc)?.as_bytes(),
+    )?;
     files.seal()?;
     Ok(files)
 }

@@ -722,7 +722,15 @@ fn study_optimum_gives_rows_per_axis_and_a_run_folder_that_reads_back() {
     let out = tmp("optimum");
     let o = succeeds(
         cuetwin()
-            .args(["study", "optimum", "scenarios/step_surge.toml", "--duration", "6", "--json", "--out"])
+            .args([
+                "study",
+                "optimum",
+                "scenarios/step_surge.toml",
+                "--duration",
+                "6",
+                "--json",
+                "--out",
+            ])
             .arg(&out),
     );
     let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -741,17 +749,29 @@ fn study_optimum_gives_rows_per_axis_and_a_run_folder_that_reads_back() {
     let mpc = tmp("optimum-mpc");
     succeeds(
         cuetwin()
-            .args(["run", "scenarios/step_surge.toml", "--duration", "6", "--out"])
+            .args([
+                "run",
+                "scenarios/step_surge.toml",
+                "--duration",
+                "6",
+                "--out",
+            ])
             .arg(&mpc),
     );
     let fx = |v: &serde_json::Value| -> f64 {
-        v["fidelity"]["axes"][0]["ideal_vs_vehicle"]["rmse"].as_f64().unwrap()
+        v["fidelity"]["axes"][0]["ideal_vs_vehicle"]["rmse"]
+            .as_f64()
+            .unwrap()
     };
     let opt_doc = json(&out.join("step_surge/summary.json"));
     assert_eq!(opt_doc["mca"], "optimum");
     assert!(fx(&opt_doc) < fx(&json(&mpc.join("summary.json"))));
     assert!((fx(&opt_doc) - rows[0]["rmse"].as_f64().unwrap()).abs() < 1e-9);
-    succeeds(cuetwin().arg("inspect").arg(out.join("step_surge/run.mcap")));
+    succeeds(
+        cuetwin()
+            .arg("inspect")
+            .arg(out.join("step_surge/run.mcap")),
+    );
 }
 
 #[test]
@@ -761,7 +781,18 @@ fn study_fidelity_compares_five_mcas_per_scenario_and_axis_with_the_optimum_best
     let rows = rows.as_array().unwrap();
     assert_eq!(rows.len(), 3 * 2 * 5);
     for r in rows {
-        for k in ["scenario", "axis", "mca", "plant", "rmse", "correlation", "unreachable_ticks", "breaches", "collisions", "infeasible_qps"] {
+        for k in [
+            "scenario",
+            "axis",
+            "mca",
+            "plant",
+            "rmse",
+            "correlation",
+            "unreachable_ticks",
+            "breaches",
+            "collisions",
+            "infeasible_qps",
+        ] {
             assert!(r.get(k).is_some(), "{k} missing in {r}");
         }
         assert_eq!(r["plant"], "ideal");
@@ -828,16 +859,18 @@ fn the_workspace_optimum_is_reachable_where_the_box_optimum_is_not() {
     let path = dir.join("wide.toml");
     std::fs::write(&path, wide).unwrap();
     let rows = |constraints: &str| -> serde_json::Value {
-        let o = succeeds(
-            cuetwin()
-                .args(["study", "optimum"])
-                .arg(&path)
-                .args(["--json", "--constraints", constraints]),
-        );
+        let o = succeeds(cuetwin().args(["study", "optimum"]).arg(&path).args([
+            "--json",
+            "--constraints",
+            constraints,
+        ]));
         serde_json::from_slice(&o.stdout).unwrap()
     };
     let (boxes, legs) = (rows("boxes"), rows("legs"));
-    assert!(boxes[0]["unreachable_ticks"].as_u64().unwrap() > 50, "{boxes}");
+    assert!(
+        boxes[0]["unreachable_ticks"].as_u64().unwrap() > 50,
+        "{boxes}"
+    );
     assert_eq!(legs[0]["unreachable_ticks"], 0, "{legs}");
     assert!(legs[0]["cost"].as_f64().unwrap() > boxes[0]["cost"].as_f64().unwrap());
 }

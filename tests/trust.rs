@@ -20,7 +20,9 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn bundled(f: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(f)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(f)
 }
 
 /// Every file under `dir`, relative, sorted.
@@ -146,7 +148,10 @@ fn check_gives_the_same_verdict_bit_for_bit_idle_and_beside_a_cpu_hog() {
             assert_eq!(json_without_timing(&a), json_without_timing(&b), "{f:?}");
         } else {
             // the recording holds simulation time only
-            assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(), "{f:?}");
+            assert!(
+                std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+                "{f:?}"
+            );
         }
     }
 }
@@ -165,7 +170,11 @@ fn hostile_case_names_stay_inside_the_output_folder() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(o.status.code().is_some(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.code().is_some(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     // nothing beside the suite and the output folder, nothing at the absolute path
     let mut top: Vec<_> = std::fs::read_dir(&root)
         .unwrap()
@@ -206,15 +215,32 @@ fn case_names_that_would_share_a_folder_are_refused() {
 fn a_failing_run_leaves_none_of_an_earlier_runs_outputs_in_its_folder() {
     let out = tmp("stale");
     let ok = cuetwin()
-        .args(["run", "scenarios/step_surge.toml", "--duration", "1", "--out"])
+        .args([
+            "run",
+            "scenarios/step_surge.toml",
+            "--duration",
+            "1",
+            "--out",
+        ])
         .arg(&out)
         .output()
         .unwrap();
-    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
     assert!(out.join("summary.json").is_file() && out.join("run.mcap").is_file());
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
     let bad = cuetwin()
-        .args(["run", "scenarios/step_surge.toml", "--duration", "1", "--plant", "twin"])
+        .args([
+            "run",
+            "scenarios/step_surge.toml",
+            "--duration",
+            "1",
+            "--plant",
+            "twin",
+        ])
         .args(["--fault", "leg_stall:1@9", "--out"])
         .arg(&out)
         .output()
@@ -275,12 +301,23 @@ fn interrupting_a_run_leaves_no_output_that_looks_complete() {
 fn a_video_onto_a_fifo_or_a_device_is_refused_and_the_file_left_alone() {
     let out = tmp("fifo");
     let ok = cuetwin()
-        .args(["run", "scenarios/step_surge.toml", "--duration", "0.5", "--plant", "twin"])
+        .args([
+            "run",
+            "scenarios/step_surge.toml",
+            "--duration",
+            "0.5",
+            "--plant",
+            "twin",
+        ])
         .arg("--out")
         .arg(&out)
         .output()
         .unwrap();
-    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
     let fifo = out.join("video.mp4");
     let c = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
     // SAFETY: a valid NUL-terminated path.
@@ -310,13 +347,29 @@ fn an_ambiguous_or_out_of_range_check_bound_names_the_field_and_the_fix() {
     let dir = tmp("bounds");
     let surge = std::fs::read_to_string(bundled("step_surge.toml")).unwrap();
     for (extra, field, says) in [
-        ("deadline_misses = 0", "deadline_misses", "solver_budget_misses"),
-        ("min_correlation_wz = -1e300", "min_correlation_wz", "[-1, 1]"),
+        (
+            "deadline_misses = 0",
+            "deadline_misses",
+            "solver_budget_misses",
+        ),
+        (
+            "min_correlation_wz = -1e300",
+            "min_correlation_wz",
+            "[-1, 1]",
+        ),
         ("max_rmse_fy = nan", "max_rmse_fy", "outside"),
-        ("thresholds = { surge_mps2 = nan }", "thresholds.surge_mps2", "outside"),
+        (
+            "thresholds = { surge_mps2 = nan }",
+            "thresholds.surge_mps2",
+            "outside",
+        ),
     ] {
         let path = dir.join("s.toml");
-        std::fs::write(&path, surge.replace("[check]\n", &format!("[check]\n{extra}\n"))).unwrap();
+        std::fs::write(
+            &path,
+            surge.replace("[check]\n", &format!("[check]\n{extra}\n")),
+        )
+        .unwrap();
         let o = cuetwin()
             .args(["run"])
             .arg(&path)
@@ -326,7 +379,10 @@ fn an_ambiguous_or_out_of_range_check_bound_names_the_field_and_the_fix() {
             .unwrap();
         assert_eq!(o.status.code(), Some(1), "{extra}");
         let e = String::from_utf8_lossy(&o.stderr);
-        assert!(e.contains(field) && e.contains(says) && e.contains("fix:"), "{extra}: {e}");
+        assert!(
+            e.contains(field) && e.contains(says) && e.contains("fix:"),
+            "{extra}: {e}"
+        );
     }
 }
 
@@ -346,8 +402,15 @@ fn a_failing_check_removes_the_earlier_verdict_files_and_an_errored_case_its_old
         .arg(&junit)
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
-    assert!(json.is_file() && junit.is_file() && out.join("fault_leg_stall/summary.json").is_file());
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert!(
+        json.is_file() && junit.is_file() && out.join("fault_leg_stall/summary.json").is_file()
+    );
     // now the fault falls outside the shortened run: the case errors, nothing of the first
     // run stays in its folder, and the verdict files are this run's
     let o = cuetwin()
@@ -361,8 +424,12 @@ fn a_failing_check_removes_the_earlier_verdict_files_and_an_errored_case_its_old
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert_eq!(files_under(&out), Vec::<PathBuf>::new());
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert!(v["cases"][0]["error"].as_str().unwrap().contains("starts after the run ends"));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(v["cases"][0]["error"]
+        .as_str()
+        .unwrap()
+        .contains("starts after the run ends"));
     // a check that cannot start at all leaves no verdict file behind
     let o = cuetwin()
         .args(["check", "/nonexistent-suite", "--json"])
@@ -394,7 +461,10 @@ fn interrupting_a_check_after_a_case_finished_leaves_no_case_folder() {
         .unwrap();
     // the first finished case's files are sealed .part files until the whole suite has run
     let mut waited = 0;
-    while !(out.exists() && files_under(&out).iter().any(|f| f.to_string_lossy().ends_with(".part")))
+    while !(out.exists()
+        && files_under(&out)
+            .iter()
+            .any(|f| f.to_string_lossy().ends_with(".part")))
         && waited < 1200
     {
         std::thread::sleep(std::time::Duration::from_millis(25));
@@ -409,7 +479,9 @@ fn interrupting_a_check_after_a_case_finished_leaves_no_case_folder() {
     } else {
         // the suite ended before the signal landed: then everything is there, nothing partial
         assert_eq!(status.code(), Some(0));
-        assert!(files_under(&out).iter().all(|f| !f.to_string_lossy().ends_with(".part")));
+        assert!(files_under(&out)
+            .iter()
+            .all(|f| !f.to_string_lossy().ends_with(".part")));
     }
 }
 

@@ -586,48 +586,192 @@ pub const MAX_CHORDS: usize = 64;
 fn ranges(c: &CueingConfig) -> Vec<(String, f64, f64, f64, bool)> {
     let w = &c.weights;
     let mut r = vec![
-        ("weights.specific_force".into(), w.specific_force, 0.0, 1e9, true),
-        ("weights.angular_rate".into(), w.angular_rate, 0.0, 1e9, true),
-        ("weights.hexapod_position".into(), w.hexapod_position, 0.0, 1e9, true),
-        ("weights.hexapod_velocity".into(), w.hexapod_velocity, 0.0, 1e9, true),
-        ("weights.rail_position".into(), w.rail_position, 0.0, 1e9, true),
-        ("weights.rail_velocity".into(), w.rail_velocity, 0.0, 1e9, true),
-        ("weights.rotation_angle".into(), w.rotation_angle, 0.0, 1e9, true),
-        ("weights.rotation_rate".into(), w.rotation_rate, 0.0, 1e9, true),
+        (
+            "weights.specific_force".into(),
+            w.specific_force,
+            0.0,
+            1e9,
+            true,
+        ),
+        (
+            "weights.angular_rate".into(),
+            w.angular_rate,
+            0.0,
+            1e9,
+            true,
+        ),
+        (
+            "weights.hexapod_position".into(),
+            w.hexapod_position,
+            0.0,
+            1e9,
+            true,
+        ),
+        (
+            "weights.hexapod_velocity".into(),
+            w.hexapod_velocity,
+            0.0,
+            1e9,
+            true,
+        ),
+        (
+            "weights.rail_position".into(),
+            w.rail_position,
+            0.0,
+            1e9,
+            true,
+        ),
+        (
+            "weights.rail_velocity".into(),
+            w.rail_velocity,
+            0.0,
+            1e9,
+            true,
+        ),
+        (
+            "weights.rotation_angle".into(),
+            w.rotation_angle,
+            0.0,
+            1e9,
+            true,
+        ),
+        (
+            "weights.rotation_rate".into(),
+            w.rotation_rate,
+            0.0,
+            1e9,
+            true,
+        ),
         // the input weights make H positive definite: they must be > 0
-        ("weights.acceleration".into(), w.acceleration, 0.0, 1e9, false),
-        ("weights.hexapod_move".into(), w.hexapod_move, 0.0, 1e9, true),
+        (
+            "weights.acceleration".into(),
+            w.acceleration,
+            0.0,
+            1e9,
+            false,
+        ),
+        (
+            "weights.hexapod_move".into(),
+            w.hexapod_move,
+            0.0,
+            1e9,
+            true,
+        ),
         ("weights.rail_move".into(), w.rail_move, 0.0, 1e9, true),
         ("soft.l1".into(), c.soft.l1, 0.0, 1e12, true),
         ("soft.l2".into(), c.soft.l2, 0.0, 1e12, false),
         ("braking.c_v".into(), c.braking.c_v, 0.0, 1e3, false),
         ("braking.c_a".into(), c.braking.c_a, 0.0, 1e3, false),
         ("braking.t_s".into(), c.braking.t_s, 0.0, 60.0, false),
-        ("invariant.a_s_mps2".into(), c.invariant.a_s_mps2, 0.0, 100.0, false),
-        ("invariant.alpha_s_radps2".into(), c.invariant.alpha_s_radps2, 0.0, 100.0, false),
-        ("classical.gain_specific_force".into(), c.classical.gain_specific_force, 0.0, 10.0, true),
-        ("classical.gain_angular_rate".into(), c.classical.gain_angular_rate, 0.0, 10.0, true),
-        ("classical.hp_break_radps".into(), c.classical.hp_break_radps, 0.0, 1e3, false),
-        ("classical.tilt_lp_omega_radps".into(), c.classical.tilt_lp_omega_radps, 0.0, 1e3, false),
-        ("classical.tilt_lp_zeta".into(), c.classical.tilt_lp_zeta, 0.0, 100.0, false),
-        ("classical.rot_hp_omega_radps".into(), c.classical.rot_hp_omega_radps, 0.0, 1e3, false),
-        ("tilt_rate_limit_dps".into(), c.tilt_rate_limit_dps, 0.0, 360.0, false),
+        (
+            "invariant.a_s_mps2".into(),
+            c.invariant.a_s_mps2,
+            0.0,
+            100.0,
+            false,
+        ),
+        (
+            "invariant.alpha_s_radps2".into(),
+            c.invariant.alpha_s_radps2,
+            0.0,
+            100.0,
+            false,
+        ),
+        (
+            "classical.gain_specific_force".into(),
+            c.classical.gain_specific_force,
+            0.0,
+            10.0,
+            true,
+        ),
+        (
+            "classical.gain_angular_rate".into(),
+            c.classical.gain_angular_rate,
+            0.0,
+            10.0,
+            true,
+        ),
+        (
+            "classical.hp_break_radps".into(),
+            c.classical.hp_break_radps,
+            0.0,
+            1e3,
+            false,
+        ),
+        (
+            "classical.tilt_lp_omega_radps".into(),
+            c.classical.tilt_lp_omega_radps,
+            0.0,
+            1e3,
+            false,
+        ),
+        (
+            "classical.tilt_lp_zeta".into(),
+            c.classical.tilt_lp_zeta,
+            0.0,
+            100.0,
+            false,
+        ),
+        (
+            "classical.rot_hp_omega_radps".into(),
+            c.classical.rot_hp_omega_radps,
+            0.0,
+            1e3,
+            false,
+        ),
+        (
+            "tilt_rate_limit_dps".into(),
+            c.tilt_rate_limit_dps,
+            0.0,
+            360.0,
+            false,
+        ),
         ("plant_lag_s".into(), c.plant_lag_s, 0.0, 10.0, true),
         ("tick_budget_s".into(), c.tick_budget_s, 0.0, 1.0, false),
-        ("feedback.position_gain".into(), c.feedback.position_gain, 0.0, 1.0, false),
-        ("feedback.velocity_gain".into(), c.feedback.velocity_gain, 0.0, 1.0, false),
+        (
+            "feedback.position_gain".into(),
+            c.feedback.position_gain,
+            0.0,
+            1.0,
+            false,
+        ),
+        (
+            "feedback.velocity_gain".into(),
+            c.feedback.velocity_gain,
+            0.0,
+            1.0,
+            false,
+        ),
     ];
     for (i, x) in c.classical.hp_omega_radps.iter().enumerate() {
-        r.push((format!("classical.hp_omega_radps[{i}]"), *x, 0.0, 1e3, false));
+        r.push((
+            format!("classical.hp_omega_radps[{i}]"),
+            *x,
+            0.0,
+            1e3,
+            false,
+        ));
     }
     for (i, x) in c.classical.hexapod_hp_omega_radps.iter().enumerate() {
-        r.push((format!("classical.hexapod_hp_omega_radps[{i}]"), *x, 0.0, 1e3, false));
+        r.push((
+            format!("classical.hexapod_hp_omega_radps[{i}]"),
+            *x,
+            0.0,
+            1e3,
+            false,
+        ));
     }
     for (i, s) in c.horizon.iter().enumerate() {
         r.push((format!("horizon[{i}].step_s"), s.step_s, 0.0, 10.0, false));
     }
     if let Preview::Decay { tau_s } = c.preview {
-        r.push(("preview (decay tau)".into(), tau_s, 0.0, MAX_DECAY_TAU_S, false));
+        r.push((
+            "preview (decay tau)".into(),
+            tau_s,
+            0.0,
+            MAX_DECAY_TAU_S,
+            false,
+        ));
     }
     for dof in Dof::ALL {
         let l = c.limits.get(dof);
@@ -657,7 +801,11 @@ impl CueingConfig {
                 });
             }
         }
-        let np: usize = self.horizon.iter().map(|s| s.count).fold(0, usize::saturating_add);
+        let np: usize = self
+            .horizon
+            .iter()
+            .map(|s| s.count)
+            .fold(0, usize::saturating_add);
         if np > MAX_PREDICTION_STEPS {
             return Err(CueingError::Config {
                 field: "horizon".into(),

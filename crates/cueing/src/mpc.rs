@@ -412,7 +412,10 @@ impl ChannelMpc {
         };
         let mut solver = build_solver(cfg.qp, &problem).map_err(|e| CueingError::Config {
             field: "weights".into(),
-            problem: format!("the {} channel's QP cannot be built: {e}", channel.kind.name()),
+            problem: format!(
+                "the {} channel's QP cannot be built: {e}",
+                channel.kind.name()
+            ),
             fix: "make weights.acceleration, weights.hexapod_move and weights.rail_move > 0 \
                   (they make the cost strictly convex) and the other weights ≥ 0"
                 .into(),

@@ -27,7 +27,9 @@
 use std::time::Instant;
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 use nalgebra::{DMatrix, DVector};
 use scenario::VehicleTrace;
 use serde::Serialize;
@@ -312,10 +314,16 @@ impl Assembly {
         let (nd, ny, ns) = (lay.nd, lay.ny, lay.ns);
         for k in 0..n_ticks {
             for j in 0..nd {
-                self.p.push(lay.u(k, j), lay.u(k, j), 2.0 * w.acceleration[j]);
+                self.p
+                    .push(lay.u(k, j), lay.u(k, j), 2.0 * w.acceleration[j]);
                 self.p.push(lay.du(k, j), lay.du(k, j), 2.0 * w.moves[j]);
-                self.p.push(lay.s(k, 2 * j), lay.s(k, 2 * j), 2.0 * w.position[j]);
-                self.p.push(lay.s(k, 2 * j + 1), lay.s(k, 2 * j + 1), 2.0 * w.velocity[j]);
+                self.p
+                    .push(lay.s(k, 2 * j), lay.s(k, 2 * j), 2.0 * w.position[j]);
+                self.p.push(
+                    lay.s(k, 2 * j + 1),
+                    lay.s(k, 2 * j + 1),
+                    2.0 * w.velocity[j],
+                );
             }
             for i in 0..ny {
                 self.p.push(lay.y(k, i), lay.y(k, i), 2.0 * w.cues[i]);
@@ -388,7 +396,13 @@ impl Assembly {
         let m = n_eq + self.b_in.len();
         // the inequality rows below the equalities
         let mut a = self.eq;
-        for ((r, c), v) in self.ineq.rows.iter().zip(&self.ineq.cols).zip(&self.ineq.vals) {
+        for ((r, c), v) in self
+            .ineq
+            .rows
+            .iter()
+            .zip(&self.ineq.cols)
+            .zip(&self.ineq.vals)
+        {
             a.push(n_eq + r, *c, *v);
         }
         let mut b = self.b_eq;
@@ -445,11 +459,7 @@ impl Assembly {
 }
 
 /// The accelerations of a channel from a solved assembly, and its figures.
-fn channel_result(
-    p: &ChannelProblem,
-    lay: Layout,
-    s: &Solved,
-) -> (Vec<Vec<f64>>, ChannelSolve) {
+fn channel_result(p: &ChannelProblem, lay: Layout, s: &Solved) -> (Vec<Vec<f64>>, ChannelSolve) {
     let u: Vec<Vec<f64>> = (0..p.reference.len())
         .map(|k| (0..lay.nd).map(|j| s.x[lay.u(k, j)]).collect())
         .collect();
@@ -585,15 +595,19 @@ pub fn solve_in_workspace(
         let pose = poses(problems, &u);
         let lims: Vec<Vec<NonlinearLimit>> = pose.iter().map(|p| workspace.limits(p)).collect();
         let over: Vec<f64> = lims.iter().map(|l| crossing(l)).collect();
-        log.ticks_outside.push(over.iter().filter(|o| **o > 1e-7).count());
+        log.ticks_outside
+            .push(over.iter().filter(|o| **o > 1e-7).count());
         log.max_overshoot = over.iter().copied().fold(0.0, f64::max);
         log.max_linearisation_error = 0.0;
         for (k, at) in lin_at.iter().enumerate() {
             if let Some(p0) = at {
                 for (l0, l1) in workspace.limits(p0).iter().zip(&lims[k]) {
                     let lin = l0.value
-                        + (0..6).map(|c| l0.gradient[c] * (pose[k][c] - p0[c])).sum::<f64>();
-                    log.max_linearisation_error = log.max_linearisation_error.max((lin - l1.value).abs());
+                        + (0..6)
+                            .map(|c| l0.gradient[c] * (pose[k][c] - p0[c]))
+                            .sum::<f64>();
+                    log.max_linearisation_error =
+                        log.max_linearisation_error.max((lin - l1.value).abs());
                 }
             }
         }
@@ -607,7 +621,7 @@ pub fn solve_in_workspace(
                 lin_at[k] = Some(pose[k]);
             }
         }
-    let mut asm = Assembly::default();
+        let mut asm = Assembly::default();
         let lays: Vec<Layout> = problems.iter().map(|p| asm.add_channel(p)).collect();
         // where each pose coordinate lives: (layout, DOF index in its channel)
         let mut coord: [Option<(Layout, usize)>; 6] = [None; 6];
@@ -639,7 +653,13 @@ pub fn solve_in_workspace(
             reports.push(r);
         }
     }
-    let solved = problems.iter().cloned().zip(u).zip(reports).map(|((p, u), r)| (p, u, r)).collect();
+    let solved = problems
+        .iter()
+        .cloned()
+        .zip(u)
+        .zip(reports)
+        .map(|((p, u), r)| (p, u, r))
+        .collect();
     Ok((assemble(solved, n_ticks), log))
 }
 
@@ -653,7 +673,10 @@ pub struct Optimum {
 }
 
 /// The four channels' problems of a drive.
-pub fn problems(trace: &VehicleTrace, cfg: &CueingConfig) -> Result<Vec<ChannelProblem>, CueingError> {
+pub fn problems(
+    trace: &VehicleTrace,
+    cfg: &CueingConfig,
+) -> Result<Vec<ChannelProblem>, CueingError> {
     let perceived = crate::sim::perceive_vehicle(trace, cfg)?;
     ChannelKind::ALL
         .iter()
@@ -662,7 +685,10 @@ pub fn problems(trace: &VehicleTrace, cfg: &CueingConfig) -> Result<Vec<ChannelP
 }
 
 /// Joins solved channels into 8-DOF commands.
-pub fn assemble(solved: Vec<(ChannelProblem, Vec<Vec<f64>>, ChannelSolve)>, n_ticks: usize) -> Optimum {
+pub fn assemble(
+    solved: Vec<(ChannelProblem, Vec<Vec<f64>>, ChannelSolve)>,
+    n_ticks: usize,
+) -> Optimum {
     let mut commands = vec![[0.0; 8]; n_ticks];
     let mut channels = Vec::new();
     for (p, u, report) in solved {

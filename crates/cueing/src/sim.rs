@@ -597,7 +597,11 @@ impl RunResult {
         let tick_iterations: Vec<f64> = self
             .ticks
             .iter()
-            .map(|t| t.channels.iter().fold(0.0, |s, c| s + f64::from(c.iterations)))
+            .map(|t| {
+                t.channels
+                    .iter()
+                    .fold(0.0, |s, c| s + f64::from(c.iterations))
+            })
             .collect();
         let budget_iterations = f64::from(cfg.tick_iteration_budget);
         let budget_ms = cfg.tick_budget_s * 1e3;

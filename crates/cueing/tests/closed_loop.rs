@@ -195,7 +195,15 @@ fn a_preview_is_written_and_read_as_constant_oracle_or_decay_tau() {
         let t: toml::Table = toml::from_str(&format!("preview = \"{text}\"")).unwrap();
         assert_eq!(CueingConfig::from_table(&t).unwrap().preview, p);
     }
-    for bad in ["decay:0", "decay:-1", "decay:nan", "decay:inf", "decay:", "fade:2", "decay:1e9"] {
+    for bad in [
+        "decay:0",
+        "decay:-1",
+        "decay:nan",
+        "decay:inf",
+        "decay:",
+        "fade:2",
+        "decay:1e9",
+    ] {
         let e = bad.parse::<Preview>().unwrap_err();
         assert!(e.contains("decay:TAU"), "{bad}: {e}");
     }

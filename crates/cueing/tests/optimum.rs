@@ -9,8 +9,12 @@ use cueing::{replay, CueingConfig, QpProblem, QpSolution, QpSolver, QpStatus};
 use nalgebra::{DMatrix, DVector};
 
 fn surge(seconds: f64) -> scenario::VehicleTrace {
-    let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/step_surge.toml");
-    scenario::Scenario::load(p).unwrap().window_checked(seconds).unwrap()
+    let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios/step_surge.toml");
+    scenario::Scenario::load(p)
+        .unwrap()
+        .window_checked(seconds)
+        .unwrap()
 }
 
 #[test]
@@ -129,8 +133,15 @@ fn with_no_bound_active_the_optimum_is_the_closed_form_least_squares_solution() 
     let got = flat(&u);
     let scale = truth.amax();
     assert!(scale > 1e-4, "the drive moves the platform");
-    assert!((&got - &truth).amax() < 1e-5 * scale, "{} of {scale}", (&got - &truth).amax());
-    let active = (&d.rows * &truth).iter().zip(d.bound.iter()).any(|(x, b)| x.abs() > 0.5 * b);
+    assert!(
+        (&got - &truth).amax() < 1e-5 * scale,
+        "{} of {scale}",
+        (&got - &truth).amax()
+    );
+    let active = (&d.rows * &truth)
+        .iter()
+        .zip(d.bound.iter())
+        .any(|(x, b)| x.abs() > 0.5 * b);
     assert!(!active, "no bound is near");
     assert!(report.max_violation == 0.0);
 }
@@ -158,7 +169,11 @@ fn with_bounds_active_the_optimum_agrees_with_the_dense_active_set_solver() {
     let hi: Vec<f64> = qp.upper.iter().copied().collect();
     let f: Vec<f64> = d.f.iter().copied().collect();
     assert_eq!(solver.solve(&f, &lo, &hi, &mut sol), QpStatus::Solved);
-    assert!(sol.active.len() >= 3, "bounds are active: {:?}", sol.active.len());
+    assert!(
+        sol.active.len() >= 3,
+        "bounds are active: {:?}",
+        sol.active.len()
+    );
     // the same cost: the active set's objective plus the constant, against the simulated cost
     let dense_u: Vec<Vec<f64>> = sol.z.chunks(p.n_dofs()).map(<[f64]>::to_vec).collect();
     let (a, b) = (p.cost(&dense_u), report.cost);
@@ -201,7 +216,12 @@ fn the_workspace_optimum_keeps_a_nonlinear_coupled_limit_that_the_box_optimum_cr
         let run = replay(&trace, &cfg, &opt.commands, &mut plant).unwrap();
         run.ticks
             .iter()
-            .map(|t| (t.platform.pos[cueing::Dof::X.index()], t.platform.pos[cueing::Dof::Y.index()]))
+            .map(|t| {
+                (
+                    t.platform.pos[cueing::Dof::X.index()],
+                    t.platform.pos[cueing::Dof::Y.index()],
+                )
+            })
             .collect()
     };
     let mut solved = Vec::new();
@@ -210,12 +230,21 @@ fn the_workspace_optimum_keeps_a_nonlinear_coupled_limit_that_the_box_optimum_cr
         solved.push((p.clone(), u, rep));
     }
     let boxes = assemble(solved, trace.len());
-    let box_reach = hex(&boxes).iter().map(|(x, y)| (x * x + y * y).sqrt()).fold(0.0, f64::max);
-    assert!(box_reach > 1.5 * r, "the box optimum leaves the disc: {box_reach}");
+    let box_reach = hex(&boxes)
+        .iter()
+        .map(|(x, y)| (x * x + y * y).sqrt())
+        .fold(0.0, f64::max);
+    assert!(
+        box_reach > 1.5 * r,
+        "the box optimum leaves the disc: {box_reach}"
+    );
     let (inside, log) = cueing::optimum::solve_in_workspace(&ps, &Disc(r), 1e-9, 10).unwrap();
     assert_eq!(*log.ticks_outside.last().unwrap(), 0, "{log:?}");
     // the replayed poses (states s_{k+1} are next tick's platform) stay in the disc
-    let worst = hex(&inside).iter().map(|(x, y)| (x * x + y * y).sqrt()).fold(0.0, f64::max);
+    let worst = hex(&inside)
+        .iter()
+        .map(|(x, y)| (x * x + y * y).sqrt())
+        .fold(0.0, f64::max);
     assert!(worst <= r + 1e-6, "{worst} > {r}");
     // more constrained, so no cheaper
     let cost = |o: &cueing::optimum::Optimum| o.channels.iter().map(|c| c.cost).sum::<f64>();

@@ -292,7 +292,12 @@ fn dependent_rows_with_a_spurious_blocker_end_infeasible_not_at_the_iteration_li
         let (p, f) = cueing::qp::random::family_qp(1, k);
         let ((sa, a), (sc, _)) = solve_both(&p, &f);
         assert_eq!(sc, QpStatus::Infeasible, "QP {k}");
-        assert_eq!(sa, QpStatus::Infeasible, "QP {k}: {} iterations", a.iterations);
+        assert_eq!(
+            sa,
+            QpStatus::Infeasible,
+            "QP {k}: {} iterations",
+            a.iterations
+        );
         assert!(a.iterations < 20, "QP {k}: {} iterations", a.iterations);
         assert_certificate(&p, &a.dual);
     }

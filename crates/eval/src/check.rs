@@ -368,21 +368,41 @@ impl Criteria {
                     let r = twin_axis(*a).map(|m| m.rmse);
                     if !r.is_some_and(|r| r <= *max) {
                         let name = format!("max_rmse_{}", AXES[*a]);
-                        fail(name.clone(), r.unwrap_or(f64::NAN), *max, over(&name, r, *max, ""));
+                        fail(
+                            name.clone(),
+                            r.unwrap_or(f64::NAN),
+                            *max,
+                            over(&name, r, *max, ""),
+                        );
                     }
                 }
                 Criterion::MaxRmseTwinVsIdeal(a, max) => {
-                    let r = o.fidelity.axes.get(*a).and_then(|x| x.twin_vs_ideal).map(|m| m.rmse);
+                    let r = o
+                        .fidelity
+                        .axes
+                        .get(*a)
+                        .and_then(|x| x.twin_vs_ideal)
+                        .map(|m| m.rmse);
                     if !r.is_some_and(|r| r <= *max) {
                         let name = format!("max_rmse_twin_vs_ideal_{}", AXES[*a]);
-                        fail(name.clone(), r.unwrap_or(f64::NAN), *max, over(&name, r, *max, ""));
+                        fail(
+                            name.clone(),
+                            r.unwrap_or(f64::NAN),
+                            *max,
+                            over(&name, r, *max, ""),
+                        );
                     }
                 }
                 Criterion::MaxFalseCueS(a, max) => {
                     let r = twin_axis(*a).map(|m| m.false_cue_duration_s);
                     if !r.is_some_and(|r| r <= *max) {
                         let name = format!("max_false_cue_s_{}", AXES[*a]);
-                        fail(name.clone(), r.unwrap_or(f64::NAN), *max, over(&name, r, *max, " s"));
+                        fail(
+                            name.clone(),
+                            r.unwrap_or(f64::NAN),
+                            *max,
+                            over(&name, r, *max, " s"),
+                        );
                     }
                 }
                 _ => {}

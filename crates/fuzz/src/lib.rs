@@ -175,7 +175,8 @@ pub fn run_range_watched(
         ..FuzzReport::default()
     };
     for k in range {
-        let mut rng = mutate::SplitMix64(seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ target as u64);
+        let mut rng =
+            mutate::SplitMix64(seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ target as u64);
         let start = Instant::now();
         watch(k, true);
         let v = match catch_unwind(AssertUnwindSafe(|| harness.one(target, &mut rng, k))) {

@@ -7,15 +7,33 @@ pub use cueing::qp::random::SplitMix64;
 
 /// Values that break naive numeric code: non-finite, huge, tiny, negative, integer extremes.
 pub const HOSTILE_NUMBERS: [&str; 22] = [
-    "nan", "inf", "-inf", "1e300", "-1e300", "1.8e308", "-1.8e308", "0", "-0.0", "-1", "1e-300",
-    "4.9e-324", "9223372036854775807", "-9223372036854775808", "18446744073709551616", "1e7",
-    "3.15e7", "1e12", "1e9", "1e6", "0.0001", "100000",
+    "nan",
+    "inf",
+    "-inf",
+    "1e300",
+    "-1e300",
+    "1.8e308",
+    "-1.8e308",
+    "0",
+    "-0.0",
+    "-1",
+    "1e-300",
+    "4.9e-324",
+    "9223372036854775807",
+    "-9223372036854775808",
+    "18446744073709551616",
+    "1e7",
+    "3.15e7",
+    "1e12",
+    "1e9",
+    "1e6",
+    "0.0001",
+    "100000",
 ];
 
 /// Text fragments that break parsers: quotes, brackets, separators, control bytes.
 const HOSTILE_TOKENS: [&str; 16] = [
-    "\"", "[", "]", "{", "}", "=", ",", "\n", "\0", "../../", "/", "..", "@", ":", "\u{feff}",
-    "é",
+    "\"", "[", "]", "{", "}", "=", ",", "\n", "\0", "../../", "/", "..", "@", ":", "\u{feff}", "é",
 ];
 
 /// Byte ranges of the numbers in `text` (an optional sign, digits, `.`, exponent).

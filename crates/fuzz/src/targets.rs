@@ -61,7 +61,10 @@ pub struct Harness {
 
 fn finite_trace(t: &scenario::VehicleTrace) -> Result<Verdict, String> {
     if t.len() > scenario::MAX_SAMPLES || t.is_empty() {
-        return Ok(Verdict::NonFinite(format!("a trace of {} samples", t.len())));
+        return Ok(Verdict::NonFinite(format!(
+            "a trace of {} samples",
+            t.len()
+        )));
     }
     let bad = t
         .specific_force_mps2
@@ -117,7 +120,8 @@ impl Harness {
     /// A real recording: half a second of the step on the ideal plant.
     fn recording(dir: &Path, scen: &scenario::Scenario) -> Result<Vec<u8>, String> {
         let s = |e: &dyn std::fmt::Display| e.to_string();
-        let mech = mechanism::Mechanism::from_str(URDF, Path::new("ultimate8.urdf")).map_err(|e| s(&e))?;
+        let mech =
+            mechanism::Mechanism::from_str(URDF, Path::new("ultimate8.urdf")).map_err(|e| s(&e))?;
         let cfg = cueing::CueingConfig::from_table(&scen.cueing).map_err(|e| s(&e))?;
         let trace = scen.window_checked(0.5).map_err(|e| s(&e))?;
         let result = cueing::run(&trace, &cfg, &mut |_, _| {}).map_err(|e| s(&e))?;
@@ -156,7 +160,10 @@ impl Harness {
     }
 
     fn scenario(&self, rng: &mut SplitMix64) -> Result<Verdict, String> {
-        let text = { let base: &str = SCENARIOS[rng.below(SCENARIOS.len())]; mutate_text(base, rng) };
+        let text = {
+            let base: &str = SCENARIOS[rng.below(SCENARIOS.len())];
+            mutate_text(base, rng)
+        };
         let scen = scenario::Scenario::from_toml_str(&text, Path::new("fuzz.toml"))
             .map_err(|e| e.to_string())?;
         cueing::CueingConfig::from_table(&scen.cueing).map_err(|e| e.to_string())?;
@@ -203,7 +210,9 @@ impl Harness {
         }
         for (name, pose) in mech.link_poses(&neutral) {
             let t = pose.translation.vector;
-            if !(t.iter().all(|x| x.is_finite()) && pose.rotation.coords.iter().all(|x| x.is_finite())) {
+            if !(t.iter().all(|x| x.is_finite())
+                && pose.rotation.coords.iter().all(|x| x.is_finite()))
+            {
                 return Ok(Verdict::NonFinite(format!("link {name} at neutral")));
             }
         }
@@ -224,7 +233,13 @@ impl Harness {
         })??;
         for c in &cases {
             cueing::CueingConfig::from_table(&c.cueing).map_err(|e| e.to_string())?;
-            if let Some(x) = c.criteria.thresholds.named().iter().find(|(_, x)| !x.is_finite()) {
+            if let Some(x) = c
+                .criteria
+                .thresholds
+                .named()
+                .iter()
+                .find(|(_, x)| !x.is_finite())
+            {
                 return Ok(Verdict::NonFinite(format!("threshold {x:?}")));
             }
             if c.folder.contains('/') || c.folder.starts_with('.') || c.folder.is_empty() {
@@ -235,7 +250,10 @@ impl Harness {
     }
 
     fn cli(&self, rng: &mut SplitMix64, k: u64) -> Result<Verdict, String> {
-        let text = { let base: &str = CLI_STRINGS[rng.below(CLI_STRINGS.len())]; mutate_text(base, rng) };
+        let text = {
+            let base: &str = CLI_STRINGS[rng.below(CLI_STRINGS.len())];
+            mutate_text(base, rng)
+        };
         match k % 3 {
             0 => {
                 let (_, t) = twin::parse_fault(&text).map_err(|e| e.to_string())?;
@@ -266,10 +284,16 @@ impl Harness {
 
 #[cfg(feature = "render")]
 fn camera(text: &str) -> Result<Verdict, String> {
-    let c: render::CameraSpec = text.parse().map_err(|e: render::RenderError| e.to_string())?;
+    let c: render::CameraSpec = text
+        .parse()
+        .map_err(|e: render::RenderError| e.to_string())?;
     Ok(match c {
         render::CameraSpec::Fixed(cam) => {
-            let ok = cam.eye.iter().chain(cam.target.iter()).all(|x| x.is_finite())
+            let ok = cam
+                .eye
+                .iter()
+                .chain(cam.target.iter())
+                .all(|x| x.is_finite())
                 && cam.fov_deg.is_finite();
             if ok {
                 Verdict::Accepted

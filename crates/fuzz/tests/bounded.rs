@@ -13,7 +13,11 @@ fn every_target_refuses_or_soundly_accepts_300_mutated_inputs() {
         assert_eq!(r.inputs, 300);
         assert_eq!(r.findings_count(), 0, "{}: {:?}", t.name(), r.findings);
         assert!(r.refused > 0, "{}: nothing refused", t.name());
-        assert!(r.accepted > 0 || t == Target::Mcap, "{}: nothing accepted", t.name());
+        assert!(
+            r.accepted > 0 || t == Target::Mcap,
+            "{}: nothing accepted",
+            t.name()
+        );
     }
 }
 
@@ -24,6 +28,11 @@ fn input_k_of_a_seed_is_the_same_input_on_every_run() {
     for t in [Target::Scenario, Target::Cli] {
         let a = run_range(&h, t, 3, 40..90);
         let b = run_range(&h, t, 3, 40..90);
-        assert_eq!((a.accepted, a.refused), (b.accepted, b.refused), "{}", t.name());
+        assert_eq!(
+            (a.accepted, a.refused),
+            (b.accepted, b.refused),
+            "{}",
+            t.name()
+        );
     }
 }

@@ -53,8 +53,7 @@ pub const MAX_JOINT_SPEED: f64 = 100.0;
 pub const MAX_EFFORT: f64 = 1.0e7;
 
 pub use kinematics::{
-    DofRange, JointAngles, LegState, Pose6, Pose8, Twist, Violation, ViolationKind,
-    REACH_TOLERANCE,
+    DofRange, JointAngles, LegState, Pose6, Pose8, Twist, Violation, ViolationKind, REACH_TOLERANCE,
 };
 pub use model::{Leg, LoopJoint, Mechanism, RailLimits};
 /// The workspace's one URDF model (the version rapier3d-urdf uses).

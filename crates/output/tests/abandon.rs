@@ -12,7 +12,10 @@ fn abandoning_removes_created_owned_staged_and_sealed_parts_and_leaves_committed
     output::write_atomic(&done, b"{}").unwrap();
     let mut created = PartFile::create(&dir.path().join("a.csv")).unwrap();
     created.writer().write_all(b"t_s\n").unwrap();
-    let (_file, owned) = PartFile::create(&dir.path().join("b.mp4")).unwrap().into_file().unwrap();
+    let (_file, owned) = PartFile::create(&dir.path().join("b.mp4"))
+        .unwrap()
+        .into_file()
+        .unwrap();
     let mut set = OutputSet::new();
     let staging = set.stage(&dir.path().join("run.mcap")).unwrap();
     let mut inner = PartFile::create(&staging).unwrap();

@@ -32,7 +32,8 @@ fn an_output_set_appears_only_when_committed_and_vanishes_when_dropped() {
     let (a, b) = (dir.path().join("a.json"), dir.path().join("b.csv"));
     let mut set = OutputSet::new();
     set.add(&a, b"1").unwrap();
-    set.add_with(&b, |w: &mut dyn Write| w.write_all(b"2")).unwrap();
+    set.add_with(&b, |w: &mut dyn Write| w.write_all(b"2"))
+        .unwrap();
     assert!(!a.exists() && !b.exists());
     set.commit().unwrap();
     assert_eq!(std::fs::read(&a).unwrap(), b"1");
@@ -57,12 +58,18 @@ fn a_fifo_a_device_and_a_folder_are_refused_by_name_and_left_as_they_are() {
         (dir.path().to_path_buf(), "a folder"),
     ] {
         let e = write_atomic(&p, b"x").unwrap_err().to_string();
-        assert!(e.contains(what) && e.contains(&p.display().to_string()), "{e}");
+        assert!(
+            e.contains(what) && e.contains(&p.display().to_string()),
+            "{e}"
+        );
         assert!(check_target(&p).is_err());
     }
     use std::os::unix::fs::FileTypeExt;
     assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
-    assert!(std::fs::metadata("/dev/full").unwrap().file_type().is_char_device());
+    assert!(std::fs::metadata("/dev/full")
+        .unwrap()
+        .file_type()
+        .is_char_device());
 }
 
 #[test]
@@ -108,7 +115,10 @@ fn a_fifo_under_the_part_name_is_refused_not_opened() {
     // SAFETY: a valid NUL-terminated path.
     assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o644) }, 0);
     let e = write_atomic(&p, b"x").unwrap_err().to_string();
-    assert!(e.contains("a FIFO") && e.contains("report.html.part"), "{e}");
+    assert!(
+        e.contains("a FIFO") && e.contains("report.html.part"),
+        "{e}"
+    );
     assert!(!p.exists());
 }
 

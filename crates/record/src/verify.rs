@@ -188,9 +188,16 @@ struct Walk {
 }
 
 impl Walk {
-    fn schema(&mut self, s: mcap::records::SchemaHeader, data: &[u8], at: &str) -> Result<(), String> {
+    fn schema(
+        &mut self,
+        s: mcap::records::SchemaHeader,
+        data: &[u8],
+        at: &str,
+    ) -> Result<(), String> {
         if s.id == 0 {
-            return Err(format!("{at}: a schema has id 0, which MCAP reserves for \"no schema\""));
+            return Err(format!(
+                "{at}: a schema has id 0, which MCAP reserves for \"no schema\""
+            ));
         }
         let v = (s.name, s.encoding, data.to_vec());
         match self.schemas.get(&s.id) {
@@ -229,7 +236,12 @@ impl Walk {
         }
     }
 
-    fn message(&mut self, h: &mcap::records::MessageHeader, data: &[u8], at: &str) -> Result<(), String> {
+    fn message(
+        &mut self,
+        h: &mcap::records::MessageHeader,
+        data: &[u8],
+        at: &str,
+    ) -> Result<(), String> {
         let Some(c) = self.channels.get(&h.channel_id) else {
             return Err(format!(
                 "{at}: a message names channel id {}, which no channel record before it declares",
@@ -310,7 +322,11 @@ impl Walk {
                 }
                 self.attachments.insert(
                     pos,
-                    (RECORD_PREFIX + body.len() as u64, header.name, data.len() as u64),
+                    (
+                        RECORD_PREFIX + body.len() as u64,
+                        header.name,
+                        data.len() as u64,
+                    ),
                 );
             }
             Record::Metadata(m) => {
@@ -343,10 +359,14 @@ impl Walk {
             problem: p,
         };
         let Record::Chunk { header, data } = parse(op::CHUNK, body, &at).map_err(e)? else {
-            return fail(pos, format!("{at}: the mcap crate did not parse it as a chunk"));
+            return fail(
+                pos,
+                format!("{at}: the mcap crate did not parse it as a chunk"),
+            );
         };
         let (u, c) = (header.uncompressed_size, data.len() as u64);
-        let cap = MAX_CHUNK_UNCOMPRESSED.min(RATIO_FREE_BYTES.max(c.saturating_mul(MAX_CHUNK_RATIO)));
+        let cap =
+            MAX_CHUNK_UNCOMPRESSED.min(RATIO_FREE_BYTES.max(c.saturating_mul(MAX_CHUNK_RATIO)));
         if u > cap {
             return fail(
                 pos,
@@ -412,7 +432,8 @@ impl Walk {
         let mut p = 0u64;
         let end = records.len() as u64;
         while p < end {
-            let what = |o: u64| format!("{at}: the record at offset {o} of its {end} uncompressed bytes");
+            let what =
+                |o: u64| format!("{at}: the record at offset {o} of its {end} uncompressed bytes");
             let (opcode, rbody, next) =
                 record_at(&records, p, end, "the end of the chunk's records", &what)?;
             let rat = what(p);
@@ -421,7 +442,9 @@ impl Walk {
                 Record::Channel(ch) => self.channel(ch, &rat).map_err(e)?,
                 Record::Message { header: h, data } => {
                     self.message(&h, &data, &rat).map_err(e)?;
-                    if h.log_time < header.message_start_time || h.log_time > header.message_end_time {
+                    if h.log_time < header.message_start_time
+                        || h.log_time > header.message_end_time
+                    {
                         return fail(
                             pos,
                             format!(
@@ -435,7 +458,10 @@ impl Walk {
                 other => {
                     return fail(
                         pos,
-                        format!("{rat}: a {} does not belong in a chunk", name(other.opcode())),
+                        format!(
+                            "{rat}: a {} does not belong in a chunk",
+                            name(other.opcode())
+                        ),
                     )
                 }
             }
@@ -463,7 +489,10 @@ pub fn verify_bytes(buf: &[u8]) -> Result<Verified, VerifyError> {
     let n = buf.len() as u64;
     let min = 2 * MAGIC.len() as u64 + RECORD_PREFIX + FOOTER_BODY;
     if buf.len() < MAGIC.len() || &buf[..MAGIC.len()] != MAGIC {
-        return fail(0, "the file does not start with the MCAP magic: not an MCAP file".into());
+        return fail(
+            0,
+            "the file does not start with the MCAP magic: not an MCAP file".into(),
+        );
     }
     if n < min {
         return fail(
@@ -511,7 +540,10 @@ pub fn verify_bytes(buf: &[u8]) -> Result<Verified, VerifyError> {
         if first && opcode != op::HEADER {
             return fail(
                 pos,
-                format!("the file does not begin with a Header record (byte {pos} holds a {})", name(opcode)),
+                format!(
+                    "the file does not begin with a Header record (byte {pos} holds a {})",
+                    name(opcode)
+                ),
             );
         }
         first = false;
@@ -519,7 +551,10 @@ pub fn verify_bytes(buf: &[u8]) -> Result<Verified, VerifyError> {
             if body.len() < 4 {
                 return fail(
                     pos,
-                    format!("DataEnd record at byte {pos} has {} bytes, fewer than its 4-byte CRC", body.len()),
+                    format!(
+                        "DataEnd record at byte {pos} has {} bytes, fewer than its 4-byte CRC",
+                        body.len()
+                    ),
                 );
             }
             let stored = u32_at(body, 0);
@@ -592,7 +627,10 @@ pub fn verify_bytes(buf: &[u8]) -> Result<Verified, VerifyError> {
             );
         }
         let at = summary_what(pos);
-        let e = |p: String| VerifyError { offset: pos, problem: p };
+        let e = |p: String| VerifyError {
+            offset: pos,
+            problem: p,
+        };
         let rec = parse(opcode, body, &at).map_err(e)?;
         let in_offsets = pos >= offsets_from;
         match rec {
@@ -628,7 +666,10 @@ pub fn verify_bytes(buf: &[u8]) -> Result<Verified, VerifyError> {
             other => {
                 return fail(
                     pos,
-                    format!("{at}: a {} does not belong in the summary section", name(other.opcode())),
+                    format!(
+                        "{at}: a {} does not belong in the summary section",
+                        name(other.opcode())
+                    ),
                 )
             }
         }
@@ -651,7 +692,8 @@ pub fn verify_bytes(buf: &[u8]) -> Result<Verified, VerifyError> {
     // the summary must describe the data section
     for (at, c) in &summary_channels {
         if let Some(d) = w.channels.get(&c.id) {
-            if d.topic != c.topic || d.encoding != c.message_encoding || d.schema_id != c.schema_id {
+            if d.topic != c.topic || d.encoding != c.message_encoding || d.schema_id != c.schema_id
+            {
                 return fail(
                     *at,
                     format!(
@@ -691,7 +733,9 @@ pub fn verify_bytes(buf: &[u8]) -> Result<Verified, VerifyError> {
         let idx_end = ch.end.saturating_add(ci.message_index_length);
         for (channel, off) in &ci.message_index_offsets {
             let ok = (ch.end..idx_end).contains(off)
-                && w.message_indexes.get(off).is_some_and(|(len, c)| c == channel && off + len <= idx_end);
+                && w.message_indexes
+                    .get(off)
+                    .is_some_and(|(len, c)| c == channel && off + len <= idx_end);
             if !ok {
                 return fail(
                     *at,
@@ -707,7 +751,9 @@ pub fn verify_bytes(buf: &[u8]) -> Result<Verified, VerifyError> {
         let ok = w
             .attachments
             .get(&ai.offset)
-            .is_some_and(|(len, name, size)| *len == ai.length && *name == ai.name && *size == ai.data_size);
+            .is_some_and(|(len, name, size)| {
+                *len == ai.length && *name == ai.name && *size == ai.data_size
+            });
         if !ok {
             return fail(
                 *at,

@@ -35,8 +35,13 @@ fn write_sample(path: &Path, ticks: usize) {
         )
         .unwrap();
     }
-    r.log(0.05, LogLevel::Warning, "monitor", "leg_stroke leg3_actuator")
-        .unwrap();
+    r.log(
+        0.05,
+        LogLevel::Warning,
+        "monitor",
+        "leg_stroke leg3_actuator",
+    )
+    .unwrap();
     r.metadata(
         "config",
         BTreeMap::from([("strategy".into(), "braking".into())]),
@@ -141,17 +146,31 @@ fn every_flipped_byte_and_bit_is_refused_or_reads_as_the_undamaged_file() {
         std::fs::write(&s.damaged, &b).unwrap();
         tried_in_chunks += in_chunk(i) as usize;
         if let Ok(got) = inspect(&s.damaged) {
-            assert_eq!(Ok(got), s.good.0, "bit {} of byte {i} flipped: neither refused nor equal", i % 8);
+            assert_eq!(
+                Ok(got),
+                s.good.0,
+                "bit {} of byte {i} flipped: neither refused nor equal",
+                i % 8
+            );
             accepted += 1;
             accepted_in_chunks += in_chunk(i) as usize;
         }
     }
     let chunk_bytes: u64 = chunks.iter().map(|(a, b)| b - a).sum();
-    assert_eq!(tried_in_chunks as u64, 2 * chunk_bytes, "every chunk byte damaged twice");
+    assert_eq!(
+        tried_in_chunks as u64,
+        2 * chunk_bytes,
+        "every chunk byte damaged twice"
+    );
     assert_eq!(accepted_in_chunks, 0, "damaged chunks accepted");
     // the writer fills in every CRC (chunks, attachments, data section, summary), so no byte of
     // its files is left uncovered
-    assert_eq!(accepted, 0, "damaged files accepted of {}", 2 * s.bytes.len());
+    assert_eq!(
+        accepted,
+        0,
+        "damaged files accepted of {}",
+        2 * s.bytes.len()
+    );
 }
 
 #[test]
@@ -181,7 +200,10 @@ fn the_writers_files_carry_every_crc_and_the_verifier_checks_them() {
     let s = sample(40);
     let v = record::verify(&s.path).unwrap();
     assert_eq!(v, verify_bytes(&s.bytes).unwrap());
-    assert_eq!((v.chunks, v.messages, v.attachments, v.metadata), (1, 81, 1, 1));
+    assert_eq!(
+        (v.chunks, v.messages, v.attachments, v.metadata),
+        (1, 81, 1, 1)
+    );
     assert!(v.has_summary && v.data_section_crc_checked && v.summary_crc_checked);
     assert_eq!((v.chunk_crcs_checked, v.attachment_crcs_checked), (1, 1));
 }
@@ -209,9 +231,14 @@ fn a_chunk_crc_mismatch_names_the_chunk_its_offset_and_both_crcs() {
     for e in [
         inspect(&s.damaged).unwrap_err().to_string(),
         Playback::read(&s.damaged).unwrap_err().to_string(),
-        attachment(&s.damaged, "scenario.toml").unwrap_err().to_string(),
+        attachment(&s.damaged, "scenario.toml")
+            .unwrap_err()
+            .to_string(),
     ] {
-        assert!(e.contains(&want) && e.contains("damaged.mcap") && e.contains("fix"), "{e}");
+        assert!(
+            e.contains(&want) && e.contains("damaged.mcap") && e.contains("fix"),
+            "{e}"
+        );
     }
 }
 
@@ -226,8 +253,9 @@ fn a_chunk_declaring_a_huge_uncompressed_size_is_refused_before_decompressing() 
         let e = verify_bytes(&b).unwrap_err();
         assert_eq!(e.offset, chunk);
         assert!(
-            e.problem.starts_with(&format!("chunk at byte {chunk} declares {huge} bytes uncompressed"))
-                && e.problem.contains("over the cap"),
+            e.problem.starts_with(&format!(
+                "chunk at byte {chunk} declares {huge} bytes uncompressed"
+            )) && e.problem.contains("over the cap"),
             "{e}"
         );
         std::fs::write(&s.damaged, &b).unwrap();
@@ -238,7 +266,13 @@ fn a_chunk_declaring_a_huge_uncompressed_size_is_refused_before_decompressing() 
     let u = u64_le(&b, size_at);
     b[size_at..size_at + 8].copy_from_slice(&(u - 1).to_le_bytes());
     let e = verify_bytes(&b).unwrap_err().problem;
-    assert!(e.contains(&format!("declares {} bytes uncompressed, its data decompresses to more", u - 1)), "{e}");
+    assert!(
+        e.contains(&format!(
+            "declares {} bytes uncompressed, its data decompresses to more",
+            u - 1
+        )),
+        "{e}"
+    );
 }
 
 #[test]
@@ -253,11 +287,21 @@ fn data_section_and_summary_crcs_are_checked() {
     let mut b = s.bytes.clone();
     b[data_end + 9] ^= 0x80;
     let e = verify_bytes(&b).unwrap_err().problem;
-    assert!(e.starts_with(&format!("data section CRC mismatch (DataEnd at byte {data_end} stores")), "{e}");
+    assert!(
+        e.starts_with(&format!(
+            "data section CRC mismatch (DataEnd at byte {data_end} stores"
+        )),
+        "{e}"
+    );
     let mut b = s.bytes.clone();
     b[footer + 9 + 16] ^= 0x80;
     let e = verify_bytes(&b).unwrap_err().problem;
-    assert!(e.starts_with(&format!("summary CRC mismatch (the footer at byte {footer} stores")), "{e}");
+    assert!(
+        e.starts_with(&format!(
+            "summary CRC mismatch (the footer at byte {footer} stores"
+        )),
+        "{e}"
+    );
     std::fs::write(&s.damaged, &b).unwrap();
     assert!(all_refused(&read_all(&s.damaged)));
 }
@@ -318,7 +362,10 @@ fn mutated_files_without_crcs_never_panic_the_readers() {
         let r = read_all(&s.damaged);
         if v.is_err() {
             refused += 1;
-            assert!(all_refused(&r), "verify_bytes refused, a reader did not: {r:?}");
+            assert!(
+                all_refused(&r),
+                "verify_bytes refused, a reader did not: {r:?}"
+            );
         }
     }
     assert!(refused > 500, "{refused} of 1500 mutations refused");
@@ -404,7 +451,9 @@ fn a_message_that_is_not_json_on_a_json_channel_is_refused() {
     let b = file(&[channel(1, "/x", "json"), message(1, 5, b"{\"a\":")]);
     let e = playback_error(dir.path(), &b);
     assert!(
-        e.contains(&format!("record at byte {at}: a message on `/x` (log time 5 ns) is not valid JSON")),
+        e.contains(&format!(
+            "record at byte {at}: a message on `/x` (log time 5 ns) is not valid JSON"
+        )),
         "{e}"
     );
     // the same bytes on a channel of another encoding are not JSON's business
@@ -486,6 +535,9 @@ fn a_record_claiming_u64_max_or_2_pow_40_bytes_is_refused_without_allocating() {
         let footer = b.len() - 8 - 29;
         b[footer + 9..footer + 17].copy_from_slice(&claim.to_le_bytes());
         let e = playback_error(dir.path(), &b);
-        assert!(e.contains(&format!("says the summary starts at byte {claim}")), "{e}");
+        assert!(
+            e.contains(&format!("says the summary starts at byte {claim}")),
+            "{e}"
+        );
     }
 }

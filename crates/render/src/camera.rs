@@ -59,7 +59,9 @@ impl std::str::FromStr for CameraSpec {
                 .map_err(|_| bad(&format!("`{v}` is not a list of numbers")))?;
             // a camera 10 km away renders nothing useful; NaN or inf renders garbage
             if let Some(x) = nums.iter().find(|x| !(x.is_finite() && x.abs() <= 1e4)) {
-                return Err(bad(&format!("`{part}`: {x} is not a position within 10 km")));
+                return Err(bad(&format!(
+                    "`{part}`: {x} is not a position within 10 km"
+                )));
             }
             match (k, nums.as_slice()) {
                 ("eye", [x, y, z]) => cam.eye = Point3::new(*x, *y, *z),

@@ -64,7 +64,11 @@ impl VideoWriter {
         // under the video's name or its .part is refused, never replaced
         let (file, guard) = output::PartFile::create(path)
             .and_then(|f| f.into_file())
-            .map_err(|e| err(format!("{e}; fix: choose a regular file in a folder you can write to")))?;
+            .map_err(|e| {
+                err(format!(
+                    "{e}; fix: choose a regular file in a folder you can write to"
+                ))
+            })?;
         Ok(Self {
             encoder,
             mp4: None,

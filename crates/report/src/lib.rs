@@ -167,7 +167,11 @@ fn line_plot(
     Ok(svg)
 }
 
-fn histogram(title: &str, values_ms: &[f64], budget_ms: Option<f64>) -> Result<String, ReportError> {
+fn histogram(
+    title: &str,
+    values_ms: &[f64],
+    budget_ms: Option<f64>,
+) -> Result<String, ReportError> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (560, 220)).into_drawing_area();
@@ -470,7 +474,12 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
     h += "</div>";
     let csv = read_csv(&dir.join("timeseries.csv"))?;
     if let Some((header, cols)) = &csv {
-        let col = |name: &str| header.iter().position(|c| c == name).and_then(|i| cols.get(i));
+        let col = |name: &str| {
+            header
+                .iter()
+                .position(|c| c == name)
+                .and_then(|i| cols.get(i))
+        };
         let x = col("t_s").cloned().unwrap_or_default();
         if col("twin_leg1_length_m").is_some() {
             h += "<h2>Leg strokes against their end stops</h2><div class=\"plots\">";

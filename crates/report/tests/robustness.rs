@@ -40,23 +40,43 @@ fn run_folder(dir: &Path) {
     });
     std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
     let mut r = Recorder::create(&dir.join("run.mcap")).unwrap();
-    let schema = record::number_fields_schema("cuetwin.Cue", &[("", &["fx", "fy", "fz", "wx", "wy", "wz"])]);
+    let schema = record::number_fields_schema(
+        "cuetwin.Cue",
+        &[("", &["fx", "fy", "fz", "wx", "wy", "wz"])],
+    );
     for k in 0..5 {
         let t = k as f64 * 0.01;
         let fx = if k == 2 { f64::NAN } else { t };
         for topic in ["/cues/vehicle_perceived", "/cues/twin_perceived"] {
-            r.json(topic, "cuetwin.Cue", &schema, t,
-                &json!({"fx": fx, "fy": 0.0, "fz": 0.0, "wx": 0.0, "wy": 0.0, "wz": 0.0}))
-                .unwrap();
+            r.json(
+                topic,
+                "cuetwin.Cue",
+                &schema,
+                t,
+                &json!({"fx": fx, "fy": 0.0, "fz": 0.0, "wx": 0.0, "wy": 0.0, "wz": 0.0}),
+            )
+            .unwrap();
         }
     }
-    r.attach("cueing_config.json", "application/json", br#"{"limits": {}}"#)
-        .unwrap();
+    r.attach(
+        "cueing_config.json",
+        "application/json",
+        br#"{"limits": {}}"#,
+    )
+    .unwrap();
     r.finish().unwrap();
     let mut csv = format!("{CSV_HEADER}\n");
     for k in 0..5 {
-        let len = if k == 2 { "NaN".to_string() } else { format!("{:.6e}", 1.0 + 0.001 * k as f64) };
-        csv += &format!("{:.2},{len},{:.4},solved\n", k as f64 * 0.01, 0.5 + k as f64 * 0.1);
+        let len = if k == 2 {
+            "NaN".to_string()
+        } else {
+            format!("{:.6e}", 1.0 + 0.001 * k as f64)
+        };
+        csv += &format!(
+            "{:.2},{len},{:.4},solved\n",
+            k as f64 * 0.01,
+            0.5 + k as f64 * 0.1
+        );
     }
     std::fs::write(dir.join("timeseries.csv"), csv).unwrap();
 }
@@ -78,10 +98,22 @@ fn a_sound_folder_gives_a_whole_report_with_n_a_for_missing_or_non_finite_figure
     let html = std::fs::read_to_string(&r.path).unwrap();
     assert!(html.contains("hand_made") && html.contains("</html>"));
     // the null RMSE, the null measured value, the missing budget-miss counts
-    assert!(html.contains("<td>twin vs vehicle</td><td>n/a</td><td>0.5000</td>"), "fidelity row");
-    assert!(html.contains("<td>rmse_fx</td><td>n/a</td><td>1.0000</td>"), "failure row");
-    assert!(html.contains("(ticks over: n/a, deterministic)"), "solver budget");
-    assert!(html.contains("ticks over n/a (varies with machine load)"), "wall clock");
+    assert!(
+        html.contains("<td>twin vs vehicle</td><td>n/a</td><td>0.5000</td>"),
+        "fidelity row"
+    );
+    assert!(
+        html.contains("<td>rmse_fx</td><td>n/a</td><td>1.0000</td>"),
+        "failure row"
+    );
+    assert!(
+        html.contains("(ticks over: n/a, deterministic)"),
+        "solver budget"
+    );
+    assert!(
+        html.contains("ticks over n/a (varies with machine load)"),
+        "wall clock"
+    );
     // the NaN cue and the NaN leg length are gaps in the plots, not numbers in the page
     for bad in ["NaN", "nan\"", "inf\"", ">inf<", "null"] {
         assert!(!html.contains(bad), "{bad} in the page");
@@ -99,7 +131,10 @@ fn truncated_timeseries_is_refused_naming_the_line() {
     std::fs::write(&p, &text[..last + 8]).unwrap();
     let (path, problem, fix) = input_error(write_report(dir.path(), &mech()).unwrap_err());
     assert_eq!(path, p);
-    assert!(problem.starts_with("line 6: 2 fields, the header has 4"), "{problem}");
+    assert!(
+        problem.starts_with("line 6: 2 fields, the header has 4"),
+        "{problem}"
+    );
     assert!(fix.contains("cuetwin run"), "{fix}");
     assert!(!dir.path().join("report.html").exists());
     assert!(!dir.path().join("report.html.part").exists());
@@ -133,7 +168,10 @@ fn a_last_line_that_keeps_its_fields_but_lost_its_line_end_is_refused() {
     // the last row keeps its 4 fields but loses the end of its last one and the newline
     std::fs::write(&p, &text[..text.len() - 3]).unwrap();
     let (_, problem, _) = input_error(write_report(dir.path(), &mech()).unwrap_err());
-    assert!(problem.starts_with("line 6: the last line has no line end"), "{problem}");
+    assert!(
+        problem.starts_with("line 6: the last line has no line end"),
+        "{problem}"
+    );
 }
 
 #[test]
@@ -162,9 +200,15 @@ fn a_damaged_recording_fails_the_report_with_the_record_error_and_keeps_the_old_
         "{e}"
     );
     let text = e.to_string();
-    assert!(text.contains("run.mcap: not a valid recording") && text.contains("fix"), "{text}");
+    assert!(
+        text.contains("run.mcap: not a valid recording") && text.contains("fix"),
+        "{text}"
+    );
     // the page of the sound folder is left as it was, and no partial page is left behind
-    assert_eq!(std::fs::read_to_string(dir.path().join("report.html")).unwrap(), page);
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("report.html")).unwrap(),
+        page
+    );
     assert!(!dir.path().join("report.html.part").exists());
 }
 

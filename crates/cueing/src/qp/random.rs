@@ -4,7 +4,9 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{ActiveSetQp, ActiveSetSettings, ClarabelQp, QpProblem, QpSolution, QpSolver, QpStatus};
+use super::{
+    ActiveSetQp, ActiveSetSettings, ClarabelQp, QpProblem, QpSolution, QpSolver, QpStatus,
+};
 
 /// A small, fast, fully specified generator (Steele, Lea & Flood 2014): the same sequence on
 /// every platform, no dependency.
@@ -142,7 +144,9 @@ impl StatusAgreement {
         self.disagree += o.disagree;
         self.undecided += o.undecided;
         self.active_set_iteration_limit += o.active_set_iteration_limit;
-        self.max_active_set_iterations = self.max_active_set_iterations.max(o.max_active_set_iterations);
+        self.max_active_set_iterations = self
+            .max_active_set_iterations
+            .max(o.max_active_set_iterations);
         self.examples.extend(o.examples);
         self.examples.sort();
         self.examples.truncate(10);
