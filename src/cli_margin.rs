@@ -4,7 +4,7 @@
 
 use anyhow::Result;
 use cueing::mpc::ChannelMpc;
-use cueing::{CueingConfig, Dof};
+use cueing::CueingConfig;
 use serde::Serialize;
 
 use crate::cli_optimum::pose6;
@@ -40,14 +40,8 @@ fn plan_of(t_s: f64, mpcs: &[ChannelMpc]) -> Option<Plan> {
         }
         let pos = m.predicted_positions();
         for (j, d) in m.channel.dofs.iter().enumerate() {
-            let i = match d {
-                Dof::X => 0,
-                Dof::Y => 1,
-                Dof::Z => 2,
-                Dof::Roll => 3,
-                Dof::Pitch => 4,
-                Dof::Yaw => 5,
-                _ => continue,
+            let Some(i) = d.hexapod_index() else {
+                continue;
             };
             for (s, p) in plan.iter_mut().zip(&pos) {
                 s.1[i] = p[j];

@@ -209,10 +209,7 @@ pub fn run(args: OptimumArgs) -> Result<()> {
     let mut sets = Vec::new();
     for scen in scens {
         let cfg = CueingConfig::from_table(&scen.cueing)?;
-        let trace = match args.duration {
-            Some(d) => scen.window_checked(d.min(scen.vehicle.duration_s()))?,
-            None => scen.vehicle.clone(),
-        };
+        let trace = scen.trace_for(args.duration)?;
         let pb = crate::progress_bar(4, &format!("{} optimum", scen.name));
         let (opt, legs) = match args.constraints.as_str() {
             "boxes" => (solve(&trace, &cfg, args.eps, &|| pb.inc(1))?, None),

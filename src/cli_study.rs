@@ -50,8 +50,7 @@ impl StudyOptions {
             Some(d) if !(d.is_finite() && d > 0.0) => {
                 anyhow::bail!("--duration {d}: give a positive number of seconds")
             }
-            Some(d) => Ok(scen.window_checked(d.min(scen.vehicle.duration_s()))?),
-            None => Ok(scen.vehicle.clone()),
+            d => Ok(scen.trace_for(d)?),
         }
     }
 }
@@ -180,10 +179,7 @@ fn run_one_on(
     pb: &ProgressBar,
     mech: Option<&mechanism::Mechanism>,
 ) -> Result<RunSummary> {
-    let trace = match duration {
-        Some(d) => scen.window_checked(d.min(scen.vehicle.duration_s()))?,
-        None => scen.vehicle.clone(),
-    };
+    let trace = scen.trace_for(duration)?;
     let mut last = 0;
     let mut progress = |k: usize, _| {
         if k - last >= 100 {

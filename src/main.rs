@@ -216,9 +216,7 @@ impl Tuning {
             Some(d) if !(d.is_finite() && d > 0.0) => {
                 bail!("--duration {d}: give a positive number of seconds")
             }
-            // longer than the scenario: all of it
-            Some(d) => Ok(scen.window_checked(d.min(scen.vehicle.duration_s()))?),
-            None => Ok(scen.vehicle.clone()),
+            d => Ok(scen.trace_for(d)?),
         }
     }
 }

@@ -39,6 +39,11 @@ impl Dof {
         self as usize
     }
 
+    /// The hexapod pose coordinate `[x, y, z, roll, pitch, yaw]` this DOF is (`None`: a rail).
+    pub fn hexapod_index(self) -> Option<usize> {
+        self.index().checked_sub(2)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Dof::RailX => "rail_x",
@@ -885,12 +890,13 @@ impl CueingConfig {
                 "give at least one {step_s, count} segment",
             );
         }
+        // (step lengths are in the range table)
         for (i, s) in self.horizon.iter().enumerate() {
-            if !(s.step_s.is_finite() && s.step_s > 0.0) || s.count == 0 {
+            if s.count == 0 {
                 return bad(
-                    &format!("horizon[{i}]"),
-                    format!("step_s = {}, count = {}", s.step_s, s.count),
-                    "steps are > 0 s and counts >= 1",
+                    &format!("horizon[{i}].count"),
+                    "is 0".into(),
+                    "every segment has at least one step",
                 );
             }
         }

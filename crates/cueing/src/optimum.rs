@@ -35,7 +35,7 @@ use scenario::VehicleTrace;
 use serde::Serialize;
 
 use crate::channel::{organ_for, Channel, ChannelKind};
-use crate::config::{CueingConfig, Dof};
+use crate::config::CueingConfig;
 use crate::mpc::{planning_limits, CostWeights};
 use crate::CueingError;
 
@@ -329,33 +329,12 @@ impl Assembly {
                 self.p.push(lay.y(k, i), lay.y(k, i), 2.0 * w.cues[i]);
                 self.q[lay.y(k, i)] = -2.0 * w.cues[i] * p.reference[k][i];
             }
-            // s_{k+1} − A_s s_k − B_s u_k = 0
+            // s_{k+1} = A_s s_k + B_s u_k and ŷ_k = C_y s_k + D_y u_k
             for i in 0..ns {
-                let row = self.b_eq.len();
-                self.eq.push(row, lay.s(k, i), 1.0);
-                if k > 0 {
-                    for c in 0..ns {
-                        self.eq.push(row, lay.s(k - 1, c), -p.a_s[(i, c)]);
-                    }
-                }
-                for j in 0..nd {
-                    self.eq.push(row, lay.u(k, j), -p.b_s[(i, j)]);
-                }
-                self.b_eq.push(0.0);
+                self.linear_row(lay, k, lay.s(k, i), (&p.a_s, &p.b_s), i);
             }
-            // ŷ_k − C_y s_k − D_y u_k = 0
             for i in 0..ny {
-                let row = self.b_eq.len();
-                self.eq.push(row, lay.y(k, i), 1.0);
-                if k > 0 {
-                    for c in 0..ns {
-                        self.eq.push(row, lay.s(k - 1, c), -p.c_y[(i, c)]);
-                    }
-                }
-                for j in 0..nd {
-                    self.eq.push(row, lay.u(k, j), -p.d_y[(i, j)]);
-                }
-                self.b_eq.push(0.0);
+                self.linear_row(lay, k, lay.y(k, i), (&p.c_y, &p.d_y), i);
             }
             // Δu_k − u_k + u_{k−1} = 0
             for j in 0..nd {
@@ -378,6 +357,28 @@ impl Assembly {
             }
         }
         lay
+    }
+
+    /// The equality `z_out − M_s[i] · s_k − M_u[i] · u_k = 0` of tick `k` (`s_0 = 0`).
+    fn linear_row(
+        &mut self,
+        lay: Layout,
+        k: usize,
+        out: usize,
+        (m_s, m_u): (&DMatrix<f64>, &DMatrix<f64>),
+        i: usize,
+    ) {
+        let row = self.b_eq.len();
+        self.eq.push(row, out, 1.0);
+        if k > 0 {
+            for c in 0..m_s.ncols() {
+                self.eq.push(row, lay.s(k - 1, c), -m_s[(i, c)]);
+            }
+        }
+        for j in 0..m_u.ncols() {
+            self.eq.push(row, lay.u(k, j), -m_u[(i, j)]);
+        }
+        self.b_eq.push(0.0);
     }
 
     /// `lo ≤ Σ coef · z_var ≤ hi`.
@@ -524,19 +525,6 @@ pub struct LegIterations {
     pub max_linearisation_error: f64,
 }
 
-/// Which hexapod pose coordinate a DOF is, if any.
-fn pose_index(d: Dof) -> Option<usize> {
-    match d {
-        Dof::X => Some(0),
-        Dof::Y => Some(1),
-        Dof::Z => Some(2),
-        Dof::Roll => Some(3),
-        Dof::Pitch => Some(4),
-        Dof::Yaw => Some(5),
-        _ => None,
-    }
-}
-
 /// The hexapod pose of every tick (states `s_{k+1}`) from the channels' accelerations.
 fn poses(problems: &[ChannelProblem], u: &[Vec<Vec<f64>>]) -> Vec<[f64; 6]> {
     let n_ticks = problems.first().map_or(0, |p| p.reference.len());
@@ -544,7 +532,7 @@ fn poses(problems: &[ChannelProblem], u: &[Vec<Vec<f64>>]) -> Vec<[f64; 6]> {
     for (p, uc) in problems.iter().zip(u) {
         let (states, _) = p.simulate(uc);
         for (j, d) in p.channel.dofs.iter().enumerate() {
-            if let Some(i) = pose_index(*d) {
+            if let Some(i) = d.hexapod_index() {
                 for (k, s) in states.iter().enumerate() {
                     out[k][i] = s[2 * j];
                 }
@@ -627,7 +615,7 @@ pub fn solve_in_workspace(
         let mut coord: [Option<(Layout, usize)>; 6] = [None; 6];
         for (p, lay) in problems.iter().zip(&lays) {
             for (j, d) in p.channel.dofs.iter().enumerate() {
-                if let Some(i) = pose_index(*d) {
+                if let Some(i) = d.hexapod_index() {
                     coord[i] = Some((*lay, j));
                 }
             }

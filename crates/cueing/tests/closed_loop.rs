@@ -142,44 +142,40 @@ fn a_state_outside_the_box_is_infeasible_hard_and_solvable_soft() {
     }
 }
 
-#[test]
-fn decay_preview_equals_the_oracle_on_a_reference_that_really_decays() {
+/// The longitudinal channel's plan from one fixed state under `preview`, for the reference
+/// `r(t) = scale(t)·(0.7, −0.01)`.
+fn plan(preview: Preview, scale: &dyn Fn(f64) -> f64) -> Vec<f64> {
     let organ_state = Perception::new(&vestibular::Preset::ReymondKemeny.model(), 0.01).unwrap();
-    let tau = 2.5;
-    let mut sols = Vec::new();
-    for preview in [Preview::Decay { tau_s: tau }, Preview::Oracle] {
-        let cfg = CueingConfig {
-            preview,
-            ..CueingConfig::default()
-        };
-        let mut mpc = ChannelMpc::new(ChannelKind::Longitudinal, &cfg).unwrap();
-        mpc.assemble_state(&[0.2, 0.01, 0.0], &[0.1, 0.0, 0.01], organ_state.state());
-        // the oracle sees r(t) = r(0)·e^(−t/τ); the decay preview is told only r(0)
-        mpc.solve(0.0, &|t, r: &mut [f64]| {
-            r[0] = 0.7 * (-t / tau).exp();
-            r[1] = -0.01 * (-t / tau).exp();
-        });
-        sols.push(mpc.last_solution.z.clone());
-    }
-    let diff = sols[0]
-        .iter()
-        .zip(&sols[1])
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
-    assert!(diff < 1e-6, "{diff}");
-    // and it is not the constant preview's plan
-    let cfg = CueingConfig::default();
+    let cfg = CueingConfig {
+        preview,
+        ..CueingConfig::default()
+    };
     let mut mpc = ChannelMpc::new(ChannelKind::Longitudinal, &cfg).unwrap();
     mpc.assemble_state(&[0.2, 0.01, 0.0], &[0.1, 0.0, 0.01], organ_state.state());
-    mpc.solve(0.0, &|_, r: &mut [f64]| {
-        r[0] = 0.7;
-        r[1] = -0.01;
+    mpc.solve(0.0, &|t, r: &mut [f64]| {
+        r[0] = 0.7 * scale(t);
+        r[1] = -0.01 * scale(t);
     });
-    let apart = sols[0]
-        .iter()
-        .zip(&mpc.last_solution.z)
+    mpc.last_solution.z.clone()
+}
+
+fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
         .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn decay_preview_equals_the_oracle_on_a_reference_that_really_decays() {
+    let tau = 2.5;
+    // the oracle sees r(t) = r(0)·e^(−t/τ); the decay preview is told only r(0)
+    let decay = plan(Preview::Decay { tau_s: tau }, &|t| (-t / tau).exp());
+    let oracle = plan(Preview::Oracle, &|t| (-t / tau).exp());
+    let diff = max_diff(&decay, &oracle);
+    assert!(diff < 1e-6, "{diff}");
+    // and it is not the constant preview's plan
+    let apart = max_diff(&decay, &plan(Preview::Constant, &|_| 1.0));
     assert!(apart > 1e-3, "{apart}");
 }
 
@@ -211,26 +207,10 @@ fn a_preview_is_written_and_read_as_constant_oracle_or_decay_tau() {
 
 #[test]
 fn oracle_preview_of_a_constant_reference_equals_the_constant_preview() {
-    let organ_state = Perception::new(&vestibular::Preset::ReymondKemeny.model(), 0.01).unwrap();
-    let mut sols = Vec::new();
-    for preview in [Preview::Constant, Preview::Oracle] {
-        let cfg = CueingConfig {
-            preview,
-            ..CueingConfig::default()
-        };
-        let mut mpc = ChannelMpc::new(ChannelKind::Longitudinal, &cfg).unwrap();
-        mpc.assemble_state(&[0.2, 0.01, 0.0], &[0.1, 0.0, 0.01], organ_state.state());
-        mpc.solve(0.0, &|_, r: &mut [f64]| {
-            r[0] = 0.7;
-            r[1] = -0.01;
-        });
-        sols.push(mpc.last_solution.z.clone());
-    }
-    let diff = sols[0]
-        .iter()
-        .zip(&sols[1])
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let diff = max_diff(
+        &plan(Preview::Constant, &|_| 1.0),
+        &plan(Preview::Oracle, &|_| 1.0),
+    );
     assert!(diff < 1e-6, "{diff}");
 }
 

@@ -240,11 +240,7 @@ fn run_case_inner(
 ) -> Result<CaseRun, EvalError> {
     let scen = scenario::Scenario::load(&case.file)?;
     let cfg = CueingConfig::from_table(&case.cueing)?;
-    let trace = match duration_s {
-        // longer than the scenario: all of it
-        Some(d) => scen.window_checked(d.min(scen.vehicle.duration_s()))?,
-        None => scen.vehicle.clone(),
-    };
+    let trace = scen.trace_for(duration_s)?;
     let faults: Vec<_> = case
         .criteria
         .faults

@@ -279,6 +279,15 @@ impl Scenario {
         raw.build(path)
     }
 
+    /// The trace a run with an optional `--duration` uses: all of it for `None` or a duration
+    /// at least as long as the scenario, else [`Scenario::window_checked`].
+    pub fn trace_for(&self, duration_s: Option<f64>) -> Result<VehicleTrace, ScenarioError> {
+        match duration_s {
+            Some(d) if !(d >= self.vehicle.duration_s()) => self.window_checked(d),
+            _ => Ok(self.vehicle.clone()),
+        }
+    }
+
     /// The first `duration_s` seconds of the vehicle trace, or an error naming this scenario's
     /// file (see [`VehicleTrace::window_checked`]).
     pub fn window_checked(&self, duration_s: f64) -> Result<VehicleTrace, ScenarioError> {
