@@ -116,7 +116,11 @@ pub fn run(args: FidelityArgs) -> Result<()> {
                     twin::run_closed_loop(&trace, &cfg, &mech, &[], false, &mut |_, _| {})?;
                 (r, t.breaches.values().sum(), t.collisions)
             } else {
-                (cueing::run(&trace, &cfg, &mut |_, _| {})?, 0, 0)
+                (
+                    crate::cli_study::run_ideal(&trace, &cfg, &mech, &mut |_, _| {})?,
+                    0,
+                    0,
+                )
             };
             pb.inc(1);
             Ok((i, mca, result, breaches, collisions))

@@ -13,6 +13,10 @@ use crate::cli_optimum::pose6;
 pub struct MarginArgs {
     #[command(flatten)]
     opts: crate::cli_study::StudyOptions,
+    /// The MPC whose plans are measured: `boxes` (per-channel) or `legs` (the coupled MPC,
+    /// whose leg rows are this linearisation: the margin it keeps must cover the error).
+    #[arg(long, default_value = "boxes")]
+    constraints: String,
 }
 
 #[derive(Serialize)]
@@ -71,7 +75,10 @@ pub fn run(args: MarginArgs) -> Result<()> {
     let mut rows = Vec::new();
     for scen in opts.paper_scenarios()? {
         let trace = opts.trace(&scen)?;
-        let cfg = CueingConfig::from_table(&scen.cueing)?;
+        let mut cfg = CueingConfig::from_table(&scen.cueing)?;
+        cfg.constraints = cueing::Constraints::from_name(&args.constraints).ok_or_else(|| {
+            anyhow::anyhow!("--constraints `{}`: use boxes or legs", args.constraints)
+        })?;
         let mut prev: Option<Plan> = None;
         let mut per_tick: Vec<f64> = Vec::new();
         let (mut worst, mut worst_first) = (0.0_f64, 0.0_f64);
@@ -80,6 +87,7 @@ pub fn run(args: MarginArgs) -> Result<()> {
             &trace,
             &cfg,
             &mut plant,
+            &mech,
             0,
             &mut |_, _| {},
             &mut |k, mpcs| {
@@ -124,7 +132,7 @@ pub fn run(args: MarginArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
     }
-    println!("Leg-length linearisation error of the default MPC's plans about the previous plan shifted by one tick (ideal plant)\n");
+    println!("Leg-length linearisation error of the default MPC's plans ({}) about the previous plan shifted by one tick (ideal plant)\n", args.constraints);
     println!("| scenario | ticks | max error [mm] | p99 per tick [mm] | max within the first 1 s of the horizon [mm] |");
     println!("|---|---|---|---|---|");
     for r in &rows {

@@ -49,14 +49,7 @@ struct MechanismWorkspace<'a>(&'a mechanism::Mechanism);
 
 /// `[x, y, z, roll, pitch, yaw]` (m, rad) as a hexapod pose.
 pub fn pose6(p: &[f64; 6]) -> mechanism::Pose6 {
-    mechanism::Pose6 {
-        x: p[0],
-        y: p[1],
-        z: p[2],
-        roll: p[3],
-        pitch: p[4],
-        yaw: p[5],
-    }
+    mechanism::Pose6::from_array(p)
 }
 
 /// The U-joint and cone angles of every leg at a pose, flattened (18 values).

@@ -55,6 +55,17 @@ impl StudyOptions {
     }
 }
 
+/// The closed loop on the ideal plant, `constraints = "legs"` planning with `mech`'s legs.
+pub fn run_ideal(
+    trace: &scenario::VehicleTrace,
+    cfg: &CueingConfig,
+    mech: &mechanism::Mechanism,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<cueing::RunResult> {
+    let mut plant = cueing::plant::IdealPlant::new(cfg.plant_lag_s, trace.ts_s)?;
+    Ok(cueing::run_on(trace, cfg, &mut plant, mech, 0, progress)?.0)
+}
+
 impl StudyOptions {
     fn mechanism(&self) -> Result<Option<mechanism::Mechanism>> {
         match self.plant.as_str() {
@@ -64,10 +75,12 @@ impl StudyOptions {
         }
     }
 
+    /// The paper's formulation ([`CueingConfig::paper`]) with `--qp`: the base of the paper's
+    /// studies and of the tuning sweep (which sets what it sweeps).
     pub fn base(&self) -> Result<CueingConfig> {
         Ok(CueingConfig {
             qp: backend_named(&self.qp)?,
-            ..CueingConfig::default()
+            ..CueingConfig::paper()
         })
     }
 }
@@ -283,7 +296,7 @@ pub fn run_study(cmd: StudyCommand) -> Result<()> {
                         scen,
                         CueingConfig {
                             moves,
-                            ..CueingConfig::default()
+                            ..CueingConfig::paper()
                         },
                     ));
                 }
@@ -402,7 +415,11 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
             for (c, size) in s.channels.iter().zip(&s.qp_sizes) {
                 channels.push(ChannelBench {
                     scenario: scen.name.clone(),
-                    channel: c.channel.name().into(),
+                    // constraints = "legs": one coupled QP, timed on the first channel
+                    channel: match size.channel {
+                        Some(_) => c.channel.name().into(),
+                        None => "coupled (all 8 DOFs)".into(),
+                    },
                     backend: backend.name().into(),
                     n: size.variables,
                     rows: size.rows,
@@ -436,10 +453,12 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(());
     }
-    let cfg = CueingConfig::default();
+    let mut cfg = CueingConfig::default();
+    args.tuning.apply(&mut cfg);
     println!(
-        "QP solve time per channel and tick, strategy {}, budget {} ms; {}\n",
+        "QP solve time per channel and tick, strategy {}, constraints {}, budget {} ms; {}\n",
         cfg.strategy.name(),
+        cfg.constraints.name(),
         cfg.tick_budget_s * 1e3,
         duration.map_or("full scenarios".to_string(), |d| format!(
             "first {d} s of each scenario"

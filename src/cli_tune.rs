@@ -2,7 +2,7 @@
 //! prediction on the paper scenarios, scored against the classical washout.
 
 use anyhow::Result;
-use cueing::{CueingConfig, Mca, Preview, RunResult};
+use cueing::{Constraints, CueingConfig, Mca, Preview, RunResult, Strategy};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -12,13 +12,22 @@ pub struct TuneArgs {
     opts: crate::cli_study::StudyOptions,
 }
 
-/// The grid: braking-law horizon T (s) and c_v (c_a = c_v / 2), and the preview.
-const T_S: [f64; 4] = [0.4, 0.6, 0.8, 1.2];
+/// The grid: constraints and strategy (per-axis normal would leave the workspace, so only
+/// with the legs), braking-law horizon T (s) and c_v (c_a = c_v / 2; in `legs` mode the leg
+/// braking rows use them too), and the preview.
+const MODES: [(Constraints, Strategy); 3] = [
+    (Constraints::Boxes, Strategy::Braking),
+    (Constraints::Legs, Strategy::Braking),
+    (Constraints::Legs, Strategy::Normal),
+];
+const T_S: [f64; 3] = [0.6, 0.8, 1.2];
 const C_V: [f64; 2] = [2.0, 4.0];
 const PREVIEWS: [&str; 4] = ["constant", "decay:1", "decay:2.5", "decay:5"];
 
 #[derive(Serialize)]
 struct Row {
+    constraints: &'static str,
+    strategy: &'static str,
     t_s: f64,
     c_v: f64,
     c_a: f64,
@@ -45,15 +54,19 @@ pub fn run(args: TuneArgs) -> Result<()> {
         mca: Mca::Classical,
         ..base.clone()
     }];
-    for &t_s in &T_S {
-        for &c_v in &C_V {
-            for p in PREVIEWS {
-                let mut c = base.clone();
-                c.braking.t_s = t_s;
-                c.braking.c_v = c_v;
-                c.braking.c_a = c_v / 2.0;
-                c.preview = p.parse::<Preview>().map_err(anyhow::Error::msg)?;
-                configs.push(c);
+    for (constraints, strategy) in MODES {
+        for &t_s in &T_S {
+            for &c_v in &C_V {
+                for p in PREVIEWS {
+                    let mut c = base.clone();
+                    c.constraints = constraints;
+                    c.strategy = strategy;
+                    c.braking.t_s = t_s;
+                    c.braking.c_v = c_v;
+                    c.braking.c_a = c_v / 2.0;
+                    c.preview = p.parse::<Preview>().map_err(anyhow::Error::msg)?;
+                    configs.push(c);
+                }
             }
         }
     }
@@ -66,7 +79,7 @@ pub fn run(args: TuneArgs) -> Result<()> {
         .map(|&(c, s)| {
             let scen = &scens[s];
             let trace = opts.trace(scen)?;
-            let r = cueing::run(&trace, &configs[c], &mut |_, _| {})?;
+            let r = crate::cli_study::run_ideal(&trace, &configs[c], &mech, &mut |_, _| {})?;
             pb.inc(1);
             Ok(r)
         })
@@ -89,6 +102,8 @@ pub fn run(args: TuneArgs) -> Result<()> {
                 .fold(0.0, f64::max);
             let cfg = &configs[c];
             Row {
+                constraints: cfg.constraints.name(),
+                strategy: cfg.strategy.name(),
                 t_s: cfg.braking.t_s,
                 c_v: cfg.braking.c_v,
                 c_a: cfg.braking.c_a,
@@ -103,7 +118,10 @@ pub fn run(args: TuneArgs) -> Result<()> {
                 infeasible_qps: (0..n)
                     .map(|s| runs[c * n + s].summary().qp.infeasible)
                     .sum(),
-                is_default: cfg.braking == default.braking && cfg.preview == default.preview,
+                is_default: cfg.braking == default.braking
+                    && cfg.preview == default.preview
+                    && cfg.constraints == default.constraints
+                    && cfg.strategy == default.strategy,
             }
         })
         .collect();
@@ -116,7 +134,7 @@ pub fn run(args: TuneArgs) -> Result<()> {
         return Ok(());
     }
     println!(
-        "Braking law × preview on the ideal plant, {} configurations × {n} scenarios; classical washout f̂x/f̂y: {}\n",
+        "Constraints × strategy × braking law × preview on the ideal plant, {} configurations × {n} scenarios; classical washout f̂x/f̂y: {}\n",
         rows.len(),
         scens
             .iter()
@@ -130,10 +148,10 @@ pub fn run(args: TuneArgs) -> Result<()> {
         .map(|s| format!("{} f̂x / f̂y", s.name))
         .collect();
     println!(
-        "| T [s] | c_v | c_a | preview | {} | worst × classical | unreachable ticks | infeasible QPs |",
+        "| constraints | strategy | T [s] | c_v | c_a | preview | {} | worst × classical | unreachable ticks | infeasible QPs |",
         names.join(" | ")
     );
-    println!("|---|---|---|---|{}---|---|---|", "---|".repeat(n));
+    println!("|---|---|---|---|---|---|{}---|---|---|", "---|".repeat(n));
     for r in &rows {
         let cells: Vec<String> = r
             .rmse
@@ -141,9 +159,11 @@ pub fn run(args: TuneArgs) -> Result<()> {
             .map(|(_, v)| format!("{:.3} / {:.3}", v[0], v[1]))
             .collect();
         println!(
-            "| {}{} | {} | {} | {} | {} | {:.2} | {} | {} |",
-            r.t_s,
+            "| {}{} | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} |",
+            r.constraints,
             if r.is_default { " (default)" } else { "" },
+            r.strategy,
+            r.t_s,
             r.c_v,
             r.c_a,
             r.preview,

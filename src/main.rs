@@ -114,6 +114,10 @@ pub struct Tuning {
     /// with time constant TAU s) or oracle (the scenario's future; not causal).
     #[arg(long)]
     preview: Option<Preview>,
+    /// What the MPC keeps the platform inside: boxes (Table I per axis, one MPC per channel:
+    /// the paper's) or legs (also the machine's leg strokes and speeds: one coupled MPC).
+    #[arg(long, value_enum)]
+    constraints: Option<ConstraintsArg>,
     /// Hexapod only (the paper's 2-input form), rails at rest.
     #[arg(long)]
     no_rails: bool,
@@ -149,6 +153,12 @@ impl From<StrategyArg> for Strategy {
             StrategyArg::Braking => Strategy::Braking,
         }
     }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ConstraintsArg {
+    Boxes,
+    Legs,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -202,6 +212,12 @@ impl Tuning {
         }
         if let Some(p) = self.preview {
             cfg.preview = p;
+        }
+        if let Some(c) = self.constraints {
+            cfg.constraints = match c {
+                ConstraintsArg::Boxes => cueing::Constraints::Boxes,
+                ConstraintsArg::Legs => cueing::Constraints::Legs,
+            };
         }
         if self.no_rails {
             cfg.rails = false;
@@ -346,7 +362,10 @@ fn cmd_run(
             )?;
             (r, Some(rep))
         }
-        PlantArg::Ideal => (cueing::run(&trace, &cfg, &mut progress)?, None),
+        PlantArg::Ideal => (
+            cli_study::run_ideal(&trace, &cfg, &mech, &mut progress)?,
+            None,
+        ),
     };
     pb.finish_and_clear();
     let summary = result.summary();

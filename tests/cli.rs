@@ -830,20 +830,33 @@ fn study_fidelity_compares_five_mcas_per_scenario_and_axis_with_the_optimum_best
 }
 
 #[test]
-fn study_tune_sweeps_32_configurations_sorted_by_their_worst_ratio_to_classical() {
-    let o = succeeds(cuetwin().args(["study", "tune", "--duration", "4", "--json"]));
+fn study_tune_sweeps_72_configurations_of_three_modes_sorted_by_their_worst_ratio_to_classical() {
+    let o = succeeds(cuetwin().args(["study", "tune", "--duration", "2", "--json"]));
     let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let rows = rows.as_array().unwrap();
-    assert_eq!(rows.len(), 32);
+    assert_eq!(rows.len(), 72);
     let worst: Vec<f64> = rows
         .iter()
         .map(|r| r["worst_ratio_to_classical"].as_f64().unwrap())
         .collect();
     assert!(worst.windows(2).all(|w| w[0] <= w[1]), "{worst:?}");
     assert_eq!(rows.iter().filter(|r| r["is_default"] == true).count(), 1);
+    let mode = |r: &serde_json::Value| {
+        format!(
+            "{} {}",
+            r["constraints"].as_str().unwrap(),
+            r["strategy"].as_str().unwrap()
+        )
+    };
+    for m in ["boxes braking", "legs braking", "legs normal"] {
+        assert_eq!(rows.iter().filter(|r| mode(r) == m).count(), 24, "{m}");
+    }
     for r in rows {
         assert_eq!(r["rmse"].as_array().unwrap().len(), 3, "{r}");
         assert!((r["c_a"].as_f64().unwrap() - r["c_v"].as_f64().unwrap() / 2.0).abs() < 1e-12);
+        if r["constraints"] == "legs" {
+            assert_eq!(r["unreachable_ticks"], 0, "{r}");
+        }
     }
 }
 

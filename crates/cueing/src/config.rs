@@ -224,6 +224,9 @@ pub enum Preview {
     Oracle,
 }
 
+/// The default preview's decay time constant, s (see [`CueingConfig::default`]).
+pub const DEFAULT_DECAY_TAU_S: f64 = 2.5;
+
 /// Longest accepted decay time constant, s (beyond the 7.1 s horizon it is `constant`).
 pub const MAX_DECAY_TAU_S: f64 = 600.0;
 
@@ -283,6 +286,54 @@ impl Preview {
             Preview::Constant => Some(1.0),
             Preview::Decay { tau_s } => Some((-t_s / tau_s).exp()),
             Preview::Oracle => None,
+        }
+    }
+}
+
+/// What the MPC keeps the platform inside. Written `boxes` or `legs` in `[cueing] constraints`
+/// and `--constraints`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Constraints {
+    /// Table I's per-axis boxes, one MPC per channel: the paper's formulation (Table III).
+    #[default]
+    Boxes,
+    /// The boxes and the machine's own workspace: one coupled hexapod MPC with the six leg
+    /// strokes, leg speeds and a leg-space braking law along the horizon (see [`crate::coupled`]).
+    Legs,
+}
+
+impl Constraints {
+    pub const ALL: [Constraints; 2] = [Constraints::Boxes, Constraints::Legs];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Constraints::Boxes => "boxes",
+            Constraints::Legs => "legs",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+}
+
+/// The leg rows of the coupled MPC ([`Constraints::Legs`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LegConstraints {
+    /// Every linearised leg-length row keeps this far inside the stroke, m: the room the
+    /// linearisation error needs (measured by `cuetwin study margin --constraints legs`).
+    pub margin_m: f64,
+    /// Leg speeds are planned within this fraction of each leg's speed limit.
+    pub speed_fraction: f64,
+}
+
+impl Default for LegConstraints {
+    fn default() -> Self {
+        Self {
+            margin_m: 0.01,
+            speed_fraction: 0.9,
         }
     }
 }
@@ -501,6 +552,8 @@ pub struct CueingConfig {
     pub classical: ClassicalParams,
     pub qp: QpBackend,
     pub warm_start: WarmStart,
+    pub constraints: Constraints,
+    pub legs: LegConstraints,
     /// Unmodelled first-order lag of the ideal plant on commanded accelerations, s (0 = exact).
     pub plant_lag_s: f64,
     /// Real-time budget of one tick's solve, s (wall clock: reported, judged only on request).
@@ -556,7 +609,11 @@ impl Default for CueingConfig {
             // constant-reference assumption (16) harder than the real, changing reference
             // rewards — and 3 moves beat 2 on two scenarios of three; it is also the smallest QP
             moves: vec![0, 10, 30],
-            preview: Preview::Constant,
+            // `cuetwin study tune`: the best-scoring causal preview of the sweep with every pose
+            // reachable (README, "The default MCA"); the paper's (16) is `paper()`'s constant
+            preview: Preview::Decay {
+                tau_s: DEFAULT_DECAY_TAU_S,
+            },
             weights: Weights::default(),
             limits: Limits::default(),
             tilt_rate_limit_dps: 3.0,
@@ -566,6 +623,8 @@ impl Default for CueingConfig {
             classical: ClassicalParams::default(),
             qp: QpBackend::ActiveSet,
             warm_start: WarmStart::SameRows,
+            constraints: Constraints::Boxes,
+            legs: LegConstraints::default(),
             plant_lag_s: 0.0,
             tick_budget_s: 0.01,
             tick_iteration_budget: TICK_ITERATION_BUDGET,
@@ -732,6 +791,14 @@ fn ranges(c: &CueingConfig) -> Vec<(String, f64, f64, f64, bool)> {
             false,
         ),
         ("plant_lag_s".into(), c.plant_lag_s, 0.0, 10.0, true),
+        ("legs.margin_m".into(), c.legs.margin_m, 0.0, 0.5, true),
+        (
+            "legs.speed_fraction".into(),
+            c.legs.speed_fraction,
+            0.0,
+            1.0,
+            false,
+        ),
         ("tick_budget_s".into(), c.tick_budget_s, 0.0, 1.0, false),
         (
             "feedback.position_gain".into(),
@@ -793,6 +860,15 @@ fn ranges(c: &CueingConfig) -> Vec<(String, f64, f64, f64, bool)> {
 }
 
 impl CueingConfig {
+    /// The paper's formulation: the defaults with the constant reference (16) — what Tables II
+    /// and III and the paper's studies are reproduced with.
+    pub fn paper() -> Self {
+        Self {
+            preview: Preview::Constant,
+            ..Self::default()
+        }
+    }
+
     /// Every numeric field finite and in its physical range, sizes below their caps.
     fn validate_ranges(&self) -> Result<(), CueingError> {
         for (field, v, lo, hi, lo_inclusive) in ranges(self) {

@@ -27,6 +27,8 @@
 //!   continuous platform ⊕ vestibular models.
 //! * [`mpc`]: one channel's MPC — exact discretisation of the non-uniform horizon, embedded
 //!   integrator, move blocking, condensed QP (17), the six strategies, fallbacks.
+//! * [`coupled`]: the four channels in one QP with the machine's leg strokes, leg speeds and a
+//!   leg-space braking law along the horizon (`constraints = "legs"`).
 //! * [`qp`]: the [`QpSolver`] trait and its backends.
 //! * [`sim`]: the closed loop on the ideal plant, the replay of given commands, the run
 //!   summary; [`study`]: the paper's studies.
@@ -35,6 +37,7 @@
 pub mod channel;
 pub mod classical;
 pub mod config;
+pub mod coupled;
 pub mod crosscheck;
 pub mod metrics;
 pub mod mpc;
@@ -46,7 +49,7 @@ pub mod sim;
 pub mod study;
 
 pub use channel::{ChannelKind, CueAxis};
-pub use config::{CueingConfig, Dof, Mca, Preview, QpBackend, Strategy};
+pub use config::{Constraints, CueingConfig, Dof, Mca, Preview, QpBackend, Strategy};
 pub use plant::{Plant, PlantTick, PlatformState};
 pub use qp::{QpProblem, QpSolution, QpSolver, QpStatus};
 pub use sim::{

@@ -553,6 +553,20 @@ impl ChannelMpc {
     /// `reference(t)` gives the perceived reference of this channel's cues `t` seconds from now
     /// (only `t = 0` is asked for with the constant preview).
     pub fn solve(&mut self, now_s: f64, reference: &dyn Fn(f64, &mut [f64])) -> ChannelOutput {
+        self.prepare(reference);
+        let start = Instant::now();
+        let status = self
+            .solver
+            .solve(&self.f, &self.lo, &self.hi, &mut self.last_solution);
+        let solve_time_s = start.elapsed().as_secs_f64();
+        let iterations = self.last_solution.iterations;
+        let held = self.solver.warm_start_held();
+        self.finish(now_s, status, solve_time_s, iterations, held)
+    }
+
+    /// This tick's QP vectors from the assembled state and the reference: `f`, and the row
+    /// bounds shifted by the state (see [`ChannelMpc::last_qp_vectors`]).
+    pub(crate) fn prepare(&mut self, reference: &dyn Fn(f64, &mut [f64])) {
         let ny = self.ny;
         // a channel tracks at most two cues
         let mut cue_buf = [0.0; 6];
@@ -585,12 +599,28 @@ impl ChannelMpc {
             self.lo[i] = self.row_lo[i] - self.row_shift[i];
             self.hi[i] = self.row_hi[i] - self.row_shift[i];
         }
-        let start = Instant::now();
-        let status = self
-            .solver
-            .solve(&self.f, &self.lo, &self.hi, &mut self.last_solution);
-        let solve_time_s = start.elapsed().as_secs_f64();
-        let iterations = self.last_solution.iterations;
+    }
+
+    /// Applies the outcome of this tick's solve, whose solution is in `last_solution`: the
+    /// first move and the stored plan when solved, else the fallback.
+    pub(crate) fn finish(
+        &mut self,
+        now_s: f64,
+        status: QpStatus,
+        solve_time_s: f64,
+        iterations: u32,
+        warm_start_held: bool,
+    ) -> ChannelOutput {
+        // a solver that reports success with a non-finite move is not trusted with the platform
+        let status = if status == QpStatus::Solved
+            && !self.last_solution.z[..self.n_du]
+                .iter()
+                .all(|z| z.is_finite())
+        {
+            QpStatus::NumericalError
+        } else {
+            status
+        };
         let (accel, fallback) = if status == QpStatus::Solved {
             let du = &self.last_solution.z[..self.nu];
             let u: Vec<f64> = self.u_prev.iter().zip(du).map(|(a, b)| a + b).collect();
@@ -606,13 +636,23 @@ impl ChannelMpc {
             fallback,
             solve_time_s,
             iterations,
-            warm_start_held: self.solver.warm_start_held(),
+            warm_start_held,
             conflicts: if status == QpStatus::Infeasible {
                 self.conflicts()
             } else {
                 Vec::new()
             },
         }
+    }
+
+    /// Offset of the held input u(k−1) in the augmented state (after platform and organs).
+    pub(crate) fn input_offset(&self) -> usize {
+        self.nx_m
+    }
+
+    /// Number of input-increment variables ΔU (the QP's variables before any slack).
+    pub(crate) fn n_moves_vars(&self) -> usize {
+        self.n_du
     }
 
     /// The constraint families with weight in the last infeasibility certificate.

@@ -7,13 +7,15 @@
 
 use std::io::Write;
 
+use mechanism::Mechanism;
 use scenario::{VehicleTrace, STANDARD_GRAVITY_MPS2};
 use serde::{Deserialize, Serialize};
 use vestibular::Perception;
 
 use crate::channel::{Channel, ChannelKind, CueAxis};
 use crate::classical::ClassicalWashout;
-use crate::config::{CueingConfig, Dof, Mca};
+use crate::config::{Constraints, CueingConfig, Dof, Mca};
+use crate::coupled::HexapodMpc;
 use crate::metrics::{correlation, max_abs_error, rmse, Percentiles};
 use crate::mpc::{ChannelMpc, ChannelOutput, Fallback};
 use crate::plant::{IdealPlant, Plant, PlantTick, PlatformState};
@@ -34,10 +36,10 @@ pub struct TickRecord {
     pub channels: Vec<ChannelOutput>,
 }
 
-/// Size of one channel's QP.
+/// Size of one channel's QP, or of the coupled QP (`channel` none).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct QpSize {
-    pub channel: ChannelKind,
+    pub channel: Option<ChannelKind>,
     pub variables: usize,
     pub rows: usize,
     pub states: usize,
@@ -109,7 +111,45 @@ pub fn perceive_vehicle(
 
 enum Controller {
     Mpc(Vec<ChannelMpc>),
+    Coupled(Box<HexapodMpc>),
     Classical(Box<ClassicalWashout>),
+}
+
+impl Controller {
+    fn build(cfg: &CueingConfig, machine: &Mechanism, ts: f64) -> Result<Self, CueingError> {
+        Ok(match (cfg.mca, cfg.constraints) {
+            (Mca::Mpc, Constraints::Boxes) => Controller::Mpc(
+                ChannelKind::ALL
+                    .iter()
+                    .map(|&k| ChannelMpc::new(k, cfg))
+                    .collect::<Result<_, _>>()?,
+            ),
+            (Mca::Mpc, Constraints::Legs) => {
+                Controller::Coupled(Box::new(HexapodMpc::new(cfg, machine)?))
+            }
+            (Mca::Classical, _) => Controller::Classical(Box::new(ClassicalWashout::new(
+                cfg.classical,
+                cfg.tilt_rate_limit_radps(),
+                ts,
+            )?)),
+        })
+    }
+
+    fn channels(&self) -> &[ChannelMpc] {
+        match self {
+            Controller::Mpc(chs) => chs,
+            Controller::Coupled(h) => h.channels(),
+            Controller::Classical(_) => &[],
+        }
+    }
+
+    fn channels_mut(&mut self) -> &mut [ChannelMpc] {
+        match self {
+            Controller::Mpc(chs) => chs,
+            Controller::Coupled(h) => h.channels_mut(),
+            Controller::Classical(_) => &mut [],
+        }
+    }
 }
 
 /// Runs the closed loop over the whole trace; `progress(k, n)` is called every tick.
@@ -129,18 +169,35 @@ pub fn run_logged(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(RunResult, QpLog), CueingError> {
     let mut plant = IdealPlant::new(cfg.plant_lag_s, trace.ts_s)?;
-    run_on(trace, cfg, &mut plant, log_every, progress)
+    run_on(
+        trace,
+        cfg,
+        &mut plant,
+        Mechanism::bundled(),
+        log_every,
+        progress,
+    )
 }
 
-/// The closed loop on any [`Plant`] (the ideal platform or the twin).
+/// The closed loop on any [`Plant`] (the ideal platform or the twin); `machine` is the
+/// mechanism whose legs `constraints = "legs"` plans with (the twin's own, for a twin).
 pub fn run_on(
     trace: &VehicleTrace,
     cfg: &CueingConfig,
     plant: &mut dyn Plant,
+    machine: &Mechanism,
     log_every: usize,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(RunResult, QpLog), CueingError> {
-    run_observed(trace, cfg, plant, log_every, progress, &mut |_, _| {})
+    run_observed(
+        trace,
+        cfg,
+        plant,
+        machine,
+        log_every,
+        progress,
+        &mut |_, _| {},
+    )
 }
 
 /// [`run_on`], showing `observe(k, mpcs)` the channel MPCs after every tick's solves (their
@@ -149,11 +206,21 @@ pub fn run_observed(
     trace: &VehicleTrace,
     cfg: &CueingConfig,
     plant: &mut dyn Plant,
+    machine: &Mechanism,
     log_every: usize,
     progress: &mut dyn FnMut(usize, usize),
     observe: &mut dyn FnMut(usize, &[ChannelMpc]),
 ) -> Result<(RunResult, QpLog), CueingError> {
     cfg.validate()?;
+    if log_every > 0 && cfg.constraints == Constraints::Legs {
+        return Err(CueingError::Config {
+            field: "constraints".into(),
+            problem: "QP logging records the per-channel QPs of `boxes` mode, whose A is fixed; \
+                      `legs` relinearises its leg rows every tick"
+                .into(),
+            fix: "log with constraints = \"boxes\"".into(),
+        });
+    }
     let ts = trace.ts_s;
     if (cfg.horizon[0].step_s - ts).abs() > 1e-12 {
         return Err(CueingError::Config {
@@ -167,31 +234,26 @@ pub fn run_observed(
     }
     let reference = perceive_vehicle(trace, cfg)?;
     let mut sim_perception = Perception::new(&cfg.vestibular.model(), ts)?;
-    let mut controller = match cfg.mca {
-        Mca::Mpc => Controller::Mpc(
-            ChannelKind::ALL
-                .iter()
-                .map(|&k| ChannelMpc::new(k, cfg))
-                .collect::<Result<_, _>>()?,
-        ),
-        Mca::Classical => Controller::Classical(Box::new(ClassicalWashout::new(
-            cfg.classical,
-            cfg.tilt_rate_limit_radps(),
-            ts,
-        )?)),
-    };
+    let mut controller = Controller::build(cfg, machine, ts)?;
     let qp_sizes = match &controller {
-        Controller::Mpc(chs) => chs
+        Controller::Coupled(h) => vec![QpSize {
+            channel: None,
+            variables: h.n_vars(),
+            rows: h.n_rows(),
+            states: h.channels().iter().map(|c| c.n_states()).sum(),
+            moves: h.channels()[0].n_moves(),
+        }],
+        c => c
+            .channels()
             .iter()
             .map(|c| QpSize {
-                channel: c.channel.kind,
+                channel: Some(c.channel.kind),
                 variables: c.n_vars(),
                 rows: c.n_rows(),
                 states: c.n_states(),
                 moves: c.n_moves(),
             })
             .collect(),
-        Controller::Classical(_) => Vec::new(),
     };
     let mut log = QpLog::default();
     if let Controller::Mpc(chs) = &controller {
@@ -205,50 +267,52 @@ pub fn run_observed(
     let n = trace.len();
     let mut ticks = Vec::with_capacity(n);
     let mut observer = Observer::new(cfg.feedback, ts);
+    let axes: Vec<Vec<CueAxis>> = controller
+        .channels()
+        .iter()
+        .map(|m| m.channel.cues.iter().map(|c| c.axis).collect())
+        .collect();
     for k in 0..n {
         let t = k as f64 * ts;
         let measured = observer.correct(&plant.measure());
         let veh = vehicle_cue(trace, k);
         let mut command = [0.0; 8];
         let mut channels = Vec::new();
-        match &mut controller {
-            Controller::Mpc(chs) => {
-                for mpc in chs.iter_mut() {
-                    let dofs = mpc.channel.dofs.clone();
-                    let pos: Vec<f64> = dofs.iter().map(|d| measured.pos[d.index()]).collect();
-                    let vel: Vec<f64> = dofs.iter().map(|d| measured.vel[d.index()]).collect();
-                    mpc.assemble_state(&pos, &vel, sim_perception.state());
-                    let axes: Vec<CueAxis> = mpc.channel.cues.iter().map(|c| c.axis).collect();
-                    let r = |dt: f64, out: &mut [f64]| {
-                        let i = (k + (dt / ts).round() as usize).min(n - 1);
-                        for (o, a) in out.iter_mut().zip(&axes) {
-                            *o = reference[i][a.index()];
-                        }
-                    };
-                    let out = mpc.solve(t, &r);
-                    if log_every > 0 && k % log_every == 0 {
-                        let (f, lo, hi) = mpc.last_qp_vectors();
-                        log.records.push(QpRecord {
-                            tick: k,
-                            channel: channels.len(),
-                            f: f.to_vec(),
-                            lower: lo.to_vec(),
-                            upper: hi.to_vec(),
-                            status: out.status,
-                            z: mpc.last_solution.z.clone(),
-                            objective: mpc.last_solution.objective,
-                            active: mpc.last_solution.active.clone(),
-                            iterations: out.iterations,
-                        });
-                    }
-                    for (d, a) in dofs.iter().zip(&out.accel) {
-                        command[d.index()] = *a;
-                    }
-                    channels.push(out);
-                }
-                observe(k, chs);
+        if let Controller::Classical(c) = &mut controller {
+            command = c.tick(&veh);
+        } else {
+            for mpc in controller.channels_mut() {
+                let dofs = &mpc.channel.dofs;
+                let pos: Vec<f64> = dofs.iter().map(|d| measured.pos[d.index()]).collect();
+                let vel: Vec<f64> = dofs.iter().map(|d| measured.vel[d.index()]).collect();
+                mpc.assemble_state(&pos, &vel, sim_perception.state());
             }
-            Controller::Classical(c) => command = c.tick(&veh),
+            // channel c's cue references dt seconds from now
+            let r = |c: usize, dt: f64, out: &mut [f64]| {
+                let i = (k + (dt / ts).round() as usize).min(n - 1);
+                for (o, a) in out.iter_mut().zip(&axes[c]) {
+                    *o = reference[i][a.index()];
+                }
+            };
+            match &mut controller {
+                Controller::Mpc(chs) => {
+                    for (c, mpc) in chs.iter_mut().enumerate() {
+                        let out = mpc.solve(t, &|dt, o: &mut [f64]| r(c, dt, o));
+                        if log_every > 0 && k % log_every == 0 {
+                            log.records.push(qp_record(k, c, mpc, &out));
+                        }
+                        channels.push(out);
+                    }
+                }
+                Controller::Coupled(h) => channels = h.solve(t, &r),
+                Controller::Classical(_) => {}
+            }
+            for (mpc, out) in controller.channels().iter().zip(&channels) {
+                for (d, a) in mpc.channel.dofs.iter().zip(&out.accel) {
+                    command[d.index()] = *a;
+                }
+            }
+            observe(k, controller.channels());
         }
         observer.predict(&command);
         let tick = plant.step(&command)?;
@@ -272,6 +336,23 @@ pub fn run_observed(
         },
         log,
     ))
+}
+
+/// One channel's solve as the QP log records it.
+fn qp_record(tick: usize, channel: usize, mpc: &ChannelMpc, out: &ChannelOutput) -> QpRecord {
+    let (f, lo, hi) = mpc.last_qp_vectors();
+    QpRecord {
+        tick,
+        channel,
+        f: f.to_vec(),
+        lower: lo.to_vec(),
+        upper: hi.to_vec(),
+        status: out.status,
+        z: mpc.last_solution.z.clone(),
+        objective: mpc.last_solution.objective,
+        active: mpc.last_solution.active.clone(),
+        iterations: out.iterations,
+    }
 }
 
 /// One tick's record: the plant's tick and its cue as perceived (advancing the perception).

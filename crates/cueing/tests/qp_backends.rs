@@ -302,3 +302,56 @@ fn dependent_rows_with_a_spurious_blocker_end_infeasible_not_at_the_iteration_li
         assert_certificate(&p, &a.dual);
     }
 }
+
+#[test]
+fn replaced_rows_solve_like_a_solver_built_on_them() {
+    use cueing::qp::{ActiveSetQp, ActiveSetSettings};
+    use cueing::QpSolver;
+    let seed: Vec<f64> = (0..997)
+        .map(|i| ((i as f64) * 0.618_034).fract() * 2.0 - 1.0)
+        .collect();
+    let (mut p, f) = random_qp(4, 10, &seed, true);
+    // rows 6..10 start as zero placeholders (no bounds), as the coupled MPC's leg rows do
+    for i in 6..10 {
+        p.a.row_mut(i).fill(0.0);
+        p.lower[i] = f64::NEG_INFINITY;
+        p.upper[i] = f64::INFINITY;
+    }
+    let mut solver = ActiveSetQp::new(&p, ActiveSetSettings::default()).unwrap();
+    let mut first = QpSolution::default();
+    assert_eq!(
+        solver.solve(&f, p.lower.as_slice(), p.upper.as_slice(), &mut first),
+        QpStatus::Solved
+    );
+    // new rows through the point the first solve found, so two of them bind
+    let rows: Vec<f64> = (0..16).map(|k| seed[(7 * k + 3) % seed.len()]).collect();
+    let mut q = p.clone();
+    for r in 0..4 {
+        let a = &rows[r * 4..(r + 1) * 4];
+        q.a.row_mut(6 + r).copy_from_slice(a);
+        let at: f64 = a.iter().zip(&first.z).map(|(x, z)| x * z).sum();
+        q.lower[6 + r] = at - if r < 2 { -0.05 } else { 1.0 };
+        q.upper[6 + r] = at + 1.0;
+    }
+    solver.replace_rows(6, &rows).unwrap();
+    let mut replaced = QpSolution::default();
+    let s1 = solver.solve(&f, q.lower.as_slice(), q.upper.as_slice(), &mut replaced);
+    let mut fresh = QpSolution::default();
+    let s2 = ActiveSetQp::new(&q, ActiveSetSettings::default())
+        .unwrap()
+        .solve(&f, q.lower.as_slice(), q.upper.as_slice(), &mut fresh);
+    assert_eq!((s1, s2), (QpStatus::Solved, QpStatus::Solved));
+    for (a, b) in replaced.z.iter().zip(&fresh.z) {
+        assert!((a - b).abs() < 1e-9, "{:?} vs {:?}", replaced.z, fresh.z);
+    }
+    assert!(kkt(&q, &f, &replaced) < 1e-8);
+    // and rows back to zero placeholders give the first solution again
+    solver.replace_rows(6, &[0.0; 16]).unwrap();
+    let mut back = QpSolution::default();
+    solver.solve(&f, p.lower.as_slice(), p.upper.as_slice(), &mut back);
+    for (a, b) in back.z.iter().zip(&first.z) {
+        assert!((a - b).abs() < 1e-9);
+    }
+    // a whole-row count is required
+    assert!(solver.replace_rows(6, &[1.0; 3]).is_err());
+}

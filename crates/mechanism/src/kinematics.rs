@@ -41,13 +41,18 @@ impl Pose6 {
     }
 
     pub fn from_vector(v: &Vector6<f64>) -> Self {
+        Self::from_array(&[v[0], v[1], v[2], v[3], v[4], v[5]])
+    }
+
+    /// From `[x, y, z, roll, pitch, yaw]` (m, rad).
+    pub fn from_array(p: &[f64; 6]) -> Self {
         Self {
-            x: v[0],
-            y: v[1],
-            z: v[2],
-            roll: v[3],
-            pitch: v[4],
-            yaw: v[5],
+            x: p[0],
+            y: p[1],
+            z: p[2],
+            roll: p[3],
+            pitch: p[4],
+            yaw: p[5],
         }
     }
 
@@ -70,14 +75,7 @@ impl Pose8 {
         Self {
             rail_x: p[0],
             rail_y: p[1],
-            hexapod: Pose6 {
-                x: p[2],
-                y: p[3],
-                z: p[4],
-                roll: p[5],
-                pitch: p[6],
-                yaw: p[7],
-            },
+            hexapod: Pose6::from_array(&[p[2], p[3], p[4], p[5], p[6], p[7]]),
         }
     }
 
@@ -166,8 +164,11 @@ impl Mechanism {
 
     /// Leg-rate Jacobian: `ℓ̇ = J · [v; ω]` (twist in the base frame).
     pub fn jacobian(&self, pose: &Pose6) -> Matrix6<f64> {
+        self.jacobian_of(pose, &self.inverse(pose))
+    }
+
+    fn jacobian_of(&self, pose: &Pose6, legs: &LegState) -> Matrix6<f64> {
         let r = pose.rotation();
-        let legs = self.inverse(pose);
         let mut j = Matrix6::zeros();
         for (i, leg) in self.legs.iter().enumerate() {
             let n = legs.directions[i];
@@ -204,10 +205,17 @@ impl Mechanism {
 
     /// Jacobian of leg lengths with respect to the pose coordinates (x, y, z, roll, pitch, yaw).
     pub fn pose_jacobian(&self, pose: &Pose6) -> Matrix6<f64> {
+        self.legs_and_pose_jacobian(pose).1
+    }
+
+    /// [`Mechanism::inverse`] and [`Mechanism::pose_jacobian`] at one pose, from one inverse.
+    pub fn legs_and_pose_jacobian(&self, pose: &Pose6) -> (LegState, Matrix6<f64>) {
+        let legs = self.inverse(pose);
         let mut map = Matrix6::identity();
         map.fixed_view_mut::<3, 3>(3, 3)
             .copy_from(&Self::euler_rate_map(pose));
-        self.jacobian(pose) * map
+        let j = self.jacobian_of(pose, &legs) * map;
+        (legs, j)
     }
 
     /// Forward kinematics by Newton's method from `guess` (neutral when `None`): the pose whose

@@ -55,7 +55,7 @@ pub const MAX_EFFORT: f64 = 1.0e7;
 pub use kinematics::{
     DofRange, JointAngles, LegState, Pose6, Pose8, Twist, Violation, ViolationKind, REACH_TOLERANCE,
 };
-pub use model::{Leg, LoopJoint, Mechanism, RailLimits};
+pub use model::{Leg, LoopJoint, Mechanism, RailLimits, BUNDLED_URDF, BUNDLED_URDF_PATH};
 /// The workspace's one URDF model (the version rapier3d-urdf uses).
 pub use urdf_rs;
 /// urdf-rs's joint type, re-exported so callers share the workspace's one URDF model.

@@ -89,7 +89,21 @@ fn parse_xyz(s: &str) -> Option<Vector3<f64>> {
     (v.len() == 3 && v.iter().all(|x| x.is_finite())).then(|| Vector3::new(v[0], v[1], v[2]))
 }
 
+/// The bundled ULTIMATE 8-DOF mechanism's URDF, compiled in.
+pub const BUNDLED_URDF: &str = include_str!("../../../assets/urdf/ultimate8.urdf");
+/// The name the bundled URDF carries in errors and recordings.
+pub const BUNDLED_URDF_PATH: &str = "assets/urdf/ultimate8.urdf";
+
 impl Mechanism {
+    /// The bundled mechanism (parsed once; a test proves it valid).
+    pub fn bundled() -> &'static Mechanism {
+        static M: std::sync::OnceLock<Mechanism> = std::sync::OnceLock::new();
+        M.get_or_init(|| {
+            Self::from_str(BUNDLED_URDF, Path::new(BUNDLED_URDF_PATH))
+                .expect("the bundled URDF is valid (tested by bundled_urdf_parses)")
+        })
+    }
+
     /// Loads and validates a URDF file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, MechanismError> {
         let path = path.as_ref();

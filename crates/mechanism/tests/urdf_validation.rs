@@ -709,3 +709,14 @@ fn accepted_joint_types_are_the_urdf_specifications() {
         ]
     );
 }
+
+#[test]
+fn bundled_mechanism_is_the_repository_urdf_and_valid() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let on_disk = std::fs::read_to_string(root.join(mechanism::BUNDLED_URDF_PATH)).unwrap();
+    assert_eq!(on_disk, mechanism::BUNDLED_URDF);
+    let m = mechanism::Mechanism::bundled();
+    let loaded = mechanism::Mechanism::load(root.join(mechanism::BUNDLED_URDF_PATH)).unwrap();
+    assert_eq!(m.legs, loaded.legs);
+    assert_eq!(m.legs.len(), 6);
+}

@@ -110,12 +110,13 @@ pub fn run_closed_loop(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(RunResult, TwinRun), TwinRunError> {
     let ideal = if both {
-        Some(cueing::run(trace, cfg, &mut |_, _| {})?)
+        let mut plant = cueing::plant::IdealPlant::new(cfg.plant_lag_s, trace.ts_s)?;
+        Some(cueing::run_on(trace, cfg, &mut plant, mech, 0, &mut |_, _| {})?.0)
     } else {
         None
     };
     drive(trace, cfg, mech, faults, ideal, &mut |trace, plant| {
-        Ok(cueing::run_on(trace, cfg, plant, 0, progress)?.0)
+        Ok(cueing::run_on(trace, cfg, plant, mech, 0, progress)?.0)
     })
 }
 

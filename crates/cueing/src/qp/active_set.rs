@@ -82,6 +82,11 @@ pub struct ActiveSetQp {
     m: usize,
     /// R (upper Cholesky factor of H), for z = R⁻¹(u − R⁻ᵀ f).
     r: DMatrix<f64>,
+    /// R⁻¹ row-major, kept for rows replaced between solves (a linearisation that moves every
+    /// tick), and one past the last non-zero of each of its rows (R⁻¹ is block diagonal when H
+    /// is, as for coupled channels).
+    r_inv_rows: Vec<f64>,
+    r_inv_end: Vec<usize>,
     /// M = A R⁻¹ with unit rows, row-major.
     mrows: Vec<f64>,
     /// A with rows scaled like M, row-major: the slack pass works on z.
@@ -153,6 +158,15 @@ impl ActiveSetQp {
             n,
             m,
             r,
+            r_inv_end: (0..n)
+                .map(|k| {
+                    (0..n)
+                        .rev()
+                        .find(|&j| r_inv[(k, j)] != 0.0)
+                        .map_or(k, |j| j + 1)
+                })
+                .collect(),
+            r_inv_rows: (0..n * n).map(|i| r_inv[(i / n, i % n)]).collect(),
             mrows,
             arows,
             scale,
@@ -177,6 +191,29 @@ impl ActiveSetQp {
             shift: Vec::new(),
             warm_start_held: false,
         })
+    }
+
+    /// Sets row `i` of A (and of M = A R⁻¹, scaled to a unit row) from `a_row`.
+    fn set_row(&mut self, i: usize, a_row: &[f64]) {
+        let n = self.n;
+        let m_row = &mut self.mrows[i * n..(i + 1) * n];
+        m_row.iter_mut().for_each(|x| *x = 0.0);
+        // A_i R⁻¹ = Σ_k a_k (row k of R⁻¹), upper triangular: columns k..end_k
+        for (k, &a) in a_row.iter().enumerate() {
+            if a != 0.0 {
+                let r = &self.r_inv_rows[k * n..(k + 1) * n];
+                for j in k..self.r_inv_end[k] {
+                    m_row[j] += a * r[j];
+                }
+            }
+        }
+        let norm = m_row.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let s = if norm > 1e-14 { 1.0 / norm } else { 0.0 };
+        m_row.iter_mut().for_each(|x| *x *= s);
+        self.scale[i] = s;
+        for (out, a) in self.arows[i * n..(i + 1) * n].iter_mut().zip(a_row) {
+            *out = a * s;
+        }
     }
 
     fn mrow(&self, i: usize) -> &[f64] {
@@ -388,7 +425,12 @@ impl ActiveSetQp {
         }
         back_substitute(&self.r, &mut self.z);
         for i in 0..self.m {
-            self.az[i] = dot(&self.arows[i * n..(i + 1) * n], &self.z);
+            // zero rows (the coupled MPC's leg rows left out this tick) cost a test, not a dot
+            self.az[i] = if self.scale[i] == 0.0 {
+                0.0
+            } else {
+                dot(&self.arows[i * n..(i + 1) * n], &self.z)
+            };
         }
     }
 
@@ -563,7 +605,14 @@ impl QpSolver for ActiveSetQp {
         }
         for idx in 0..self.warm.len() {
             let h = self.warm[idx];
-            if self.in_w[h.row] == 0 && !self.equality[h.row] {
+            // a row replaced since (zero now, or its side unbounded) says nothing any more
+            let bounded = if h.side < 0 {
+                self.lo[h.row].is_finite()
+            } else {
+                self.hi[h.row].is_finite()
+            };
+            if self.in_w[h.row] == 0 && !self.equality[h.row] && self.scale[h.row] != 0.0 && bounded
+            {
                 self.append(h);
             }
         }
@@ -648,6 +697,31 @@ impl QpSolver for ActiveSetQp {
 
     fn set_row_shift(&mut self, shift: Vec<Option<usize>>) {
         self.shift = shift;
+    }
+
+    fn replace_rows(&mut self, first: usize, rows: &[f64]) -> Result<(), QpError> {
+        let n = self.n;
+        let count = rows.len() / n.max(1);
+        if rows.len() != count * n || first + count > self.m {
+            return Err(QpError::Setup {
+                backend: "active-set",
+                message: format!(
+                    "{} values do not make whole rows {first}.. of a {} × {n} A",
+                    rows.len(),
+                    self.m
+                ),
+            });
+        }
+        if let Some(k) = (first..first + count).find(|&i| self.equality[i]) {
+            return Err(QpError::Setup {
+                backend: "active-set",
+                message: format!("row {k} is an equality: it cannot be replaced"),
+            });
+        }
+        for (k, row) in rows.chunks_exact(n).enumerate() {
+            self.set_row(first + k, row);
+        }
+        Ok(())
     }
 
     fn warm_start_held(&self) -> bool {

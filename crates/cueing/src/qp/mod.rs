@@ -71,7 +71,7 @@ pub struct QpSolution {
     pub active: Vec<(usize, i8)>,
 }
 
-/// A QP solver with fixed H and A.
+/// A QP solver with fixed H and (except through [`QpSolver::replace_rows`]) fixed A.
 pub trait QpSolver {
     fn solve(&mut self, f: &[f64], lower: &[f64], upper: &[f64], out: &mut QpSolution) -> QpStatus;
     fn backend(&self) -> QpBackend;
@@ -83,6 +83,15 @@ pub trait QpSolver {
     /// Whether the last solve finished on the working set it was warm-started with.
     fn warm_start_held(&self) -> bool {
         false
+    }
+
+    /// Replaces rows `first..` of A by `rows` (row-major, whole rows; equality rows stay), for
+    /// a constraint linearised anew every solve. H and the row count stay fixed.
+    fn replace_rows(&mut self, _first: usize, _rows: &[f64]) -> Result<(), QpError> {
+        Err(QpError::Setup {
+            backend: self.backend().name(),
+            message: "this backend keeps A fixed: rebuild it for new rows".into(),
+        })
     }
 }
 

@@ -1,0 +1,249 @@
+//! The coupled hexapod MPC (`constraints = "legs"`): it is the four channel MPCs when no leg is
+//! near its stroke, it keeps every commanded pose inside the machine's leg strokes where the
+//! per-axis MPC leaves them, its linearisation error stays inside the margin it keeps, and the
+//! active-set and clarabel backends agree on its QPs.
+
+use std::path::PathBuf;
+
+use cueing::coupled::HexapodMpc;
+use cueing::plant::IdealPlant;
+use cueing::{run_on, Constraints, CueingConfig, QpBackend, RunResult, Strategy};
+use mechanism::{Mechanism, Pose8};
+use scenario::{Scenario, VehicleTrace};
+
+fn trace(name: &str, seconds: f64) -> VehicleTrace {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios")
+        .join(format!("{name}.toml"));
+    Scenario::load(p).unwrap().trace_for(Some(seconds)).unwrap()
+}
+
+fn run_ideal(trace: &VehicleTrace, cfg: &CueingConfig, m: &Mechanism) -> RunResult {
+    let mut plant = IdealPlant::new(0.0, trace.ts_s).unwrap();
+    run_on(trace, cfg, &mut plant, m, 0, &mut |_, _| {})
+        .unwrap()
+        .0
+}
+
+fn legs(strategy: Strategy) -> CueingConfig {
+    CueingConfig {
+        strategy,
+        constraints: Constraints::Legs,
+        ..CueingConfig::default()
+    }
+}
+
+/// Per tick, the largest distance of a leg past its stroke (m; ≤ 0 inside).
+fn worst_leg_excess_m(m: &Mechanism, r: &RunResult) -> Vec<f64> {
+    r.ticks
+        .iter()
+        .map(|t| {
+            let pose = Pose8::from_dofs(&t.platform.pos).hexapod;
+            let lengths = m.inverse(&pose).lengths_m;
+            m.legs
+                .iter()
+                .zip(lengths)
+                .map(|(leg, l)| {
+                    let (lo, hi) = leg.length_range_m();
+                    (lo - l).max(l - hi)
+                })
+                .fold(f64::NEG_INFINITY, f64::max)
+        })
+        .collect()
+}
+
+#[test]
+fn coupled_mpc_equals_the_four_channel_mpcs_on_a_machine_whose_legs_never_limit() {
+    // the bundled machine with strokes of ±10 m: no leg row can bind, so the coupled QP is the
+    // four channel QPs side by side and must give their commands
+    let mut roomy = Mechanism::bundled().clone();
+    for leg in &mut roomy.legs {
+        leg.stroke_m = (leg.stroke_m.0 - 10.0, leg.stroke_m.1 + 10.0);
+        leg.velocity_limit_mps *= 100.0;
+    }
+    let trace = trace("slalom", 4.0);
+    let boxes = run_ideal(&trace, &CueingConfig::default(), Mechanism::bundled());
+    let coupled = run_ideal(&trace, &legs(Strategy::Braking), &roomy);
+    let mut moved: f64 = 0.0;
+    for (a, b) in boxes.ticks.iter().zip(&coupled.ticks) {
+        for d in 0..8 {
+            moved = moved.max(a.command[d].abs());
+            assert!(
+                (a.command[d] - b.command[d]).abs() <= 1e-9,
+                "t={} dof {d}: boxes {} coupled {}",
+                a.t_s,
+                a.command[d],
+                b.command[d]
+            );
+        }
+    }
+    assert!(moved > 0.1, "the drive moved the platform");
+}
+
+#[test]
+fn leg_constraints_keep_every_pose_inside_the_strokes_where_per_axis_boxes_leave_them() {
+    // slalom: the per-axis normal strategy drives legs past their stroke from 2.3 s on
+    let trace = trace("slalom", 6.0);
+    let m = Mechanism::bundled();
+    let boxes = run_ideal(
+        &trace,
+        &CueingConfig {
+            strategy: Strategy::Normal,
+            ..CueingConfig::default()
+        },
+        m,
+    );
+    let outside = worst_leg_excess_m(m, &boxes)
+        .iter()
+        .filter(|e| **e > 1e-9)
+        .count();
+    assert!(
+        outside > 10,
+        "the per-axis MPC left the strokes on {outside} ticks"
+    );
+    for strategy in [Strategy::Normal, Strategy::Braking] {
+        let r = run_ideal(&trace, &legs(strategy), m);
+        let worst = worst_leg_excess_m(m, &r)
+            .into_iter()
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(
+            worst <= 0.0,
+            "{strategy:?}: a leg {worst} m past its stroke"
+        );
+        let s = r.summary();
+        assert_eq!(
+            (s.qp.infeasible, s.qp.fallback_braking),
+            (0, 0),
+            "{strategy:?}"
+        );
+        // and it still cues: the perceived lateral force follows the vehicle's
+        assert!(s.fidelity[1].correlation.unwrap() > 0.6, "{strategy:?}");
+    }
+}
+
+#[test]
+fn linearisation_error_of_the_plans_stays_inside_the_margin_the_leg_rows_keep() {
+    let trace = trace("slalom", 6.0);
+    let cfg = legs(Strategy::Normal);
+    // the closed loop of `run`, driven here so the MPC can be asked about its plan each tick
+    let mut worst = (0.0f64, 0.0f64);
+    let mut mpc = HexapodMpc::new(&cfg, Mechanism::bundled()).unwrap();
+    // a direct loop: the ideal plant is the model, so states follow the plans
+    let reference = cueing::sim::perceive_vehicle(&trace, &cfg).unwrap();
+    let mut plant = IdealPlant::new(0.0, trace.ts_s).unwrap();
+    let mut perception = vestibular::Perception::new(&cfg.vestibular.model(), trace.ts_s).unwrap();
+    for k in 0..trace.len() {
+        let s = plant.measure();
+        for ch in mpc.channels_mut() {
+            let pos: Vec<f64> = ch.channel.dofs.iter().map(|d| s.pos[d.index()]).collect();
+            let vel: Vec<f64> = ch.channel.dofs.iter().map(|d| s.vel[d.index()]).collect();
+            ch.assemble_state(&pos, &vel, perception.state());
+        }
+        let axes: Vec<Vec<usize>> = mpc
+            .channels()
+            .iter()
+            .map(|c| c.channel.cues.iter().map(|q| q.axis.index()).collect())
+            .collect();
+        let outs = mpc.solve(k as f64 * trace.ts_s, &|c, _, out: &mut [f64]| {
+            for (o, a) in out.iter_mut().zip(&axes[c]) {
+                *o = reference[k][*a];
+            }
+        });
+        if let Some((all, first_s)) = mpc.linearisation_error_m(1.0) {
+            worst = (worst.0.max(all), worst.1.max(first_s));
+        }
+        let mut cmd = [0.0; 8];
+        for (ch, out) in mpc.channels().iter().zip(&outs) {
+            for (d, a) in ch.channel.dofs.iter().zip(&out.accel) {
+                cmd[d.index()] = *a;
+            }
+        }
+        let tick = plant.step(&cmd);
+        let cue = cueing::sim::simulator_cue(&tick);
+        perception.step([cue[0], cue[1], cue[2]], [cue[3], cue[4], cue[5]]);
+    }
+    assert!(worst.0 > 0.0, "the plans moved the legs");
+    // the first second decides what is applied: there the error is far inside the margin
+    assert!(
+        worst.1 < 0.1 * cfg.legs.margin_m,
+        "first-second error {} m against a margin of {} m",
+        worst.1,
+        cfg.legs.margin_m
+    );
+    assert!(worst.0 < cfg.legs.margin_m, "horizon error {} m", worst.0);
+}
+
+#[test]
+fn active_set_and_clarabel_agree_on_the_coupled_qps() {
+    // a 3.1 s horizon keeps clarabel (rebuilt every tick) quick; slalom's legs bind by 2.3 s
+    let trace = trace("slalom", 3.0);
+    let m = Mechanism::bundled();
+    let short = CueingConfig {
+        horizon: vec![
+            cueing::config::HorizonSegment {
+                step_s: 0.01,
+                count: 10,
+            },
+            cueing::config::HorizonSegment {
+                step_s: 0.1,
+                count: 30,
+            },
+        ],
+        moves: vec![0, 10, 20],
+        // the paper's constant reference: it drives the legs to their rows within the 3 s
+        preview: cueing::Preview::Constant,
+        ..legs(Strategy::Normal)
+    };
+    let a = run_ideal(&trace, &short, m);
+    let c = run_ideal(
+        &trace,
+        &CueingConfig {
+            qp: QpBackend::Clarabel,
+            ..short.clone()
+        },
+        m,
+    );
+    // the leg rows shape these QPs: the same MPC in `boxes` mode commands otherwise
+    let boxes = run_ideal(
+        &trace,
+        &CueingConfig {
+            constraints: Constraints::Boxes,
+            ..short.clone()
+        },
+        m,
+    );
+    let shaped = a
+        .ticks
+        .iter()
+        .zip(&boxes.ticks)
+        .filter(|(x, y)| (0..8).any(|d| (x.command[d] - y.command[d]).abs() > 1e-3))
+        .count();
+    assert!(
+        shaped > 10,
+        "leg rows changed {shaped} ticks: the test tests nothing"
+    );
+    let mut worst: f64 = 0.0;
+    for (x, y) in a.ticks.iter().zip(&c.ticks) {
+        for d in 0..8 {
+            worst = worst.max((x.command[d] - y.command[d]).abs());
+        }
+    }
+    // each closed loop feeds its own solutions back: clarabel's 1e-8 tolerances grow over
+    // 300 ticks, but stay far below the commands' size (≈ 1 m/s²)
+    assert!(worst < 1e-3, "first moves differ by {worst}");
+}
+
+#[test]
+fn constraints_mode_is_read_from_the_cueing_table_and_a_wrong_one_is_named() {
+    let t: toml::Table = toml::from_str("constraints = \"legs\"").unwrap();
+    assert_eq!(
+        CueingConfig::from_table(&t).unwrap().constraints,
+        Constraints::Legs
+    );
+    let t: toml::Table = toml::from_str("constraints = \"workspace\"").unwrap();
+    let e = CueingConfig::from_table(&t).unwrap_err().to_string();
+    assert!(e.contains("workspace") && e.contains("boxes"), "{e}");
+    let t: toml::Table = toml::from_str("[legs]\nmargin_m = -0.1").unwrap();
+    let e = CueingConfig::from_table(&t).unwrap_err().to_string();
+    assert!(e.contains("legs.margin_m"), "{e}");
+}
