@@ -1,5 +1,6 @@
 //! `cuetwin study fidelity`: the paper scenarios' cues under the offline optimum, the default
-//! MCA, `normal`, the default with oracle preview and the classical washout, on one plant.
+//! MCA, `normal`, the default with oracle preview and the classical washout, on one plant; and
+//! the rest-start bound (`cueing::bound`) no MCA at rest before the first cue can beat.
 
 use anyhow::Result;
 use cueing::{CueingConfig, Mca, Preview, RunResult, Strategy};
@@ -40,6 +41,43 @@ struct Row {
     /// four channels together), and over the optimum's cost.
     cost: f64,
     cost_ratio_to_optimum: f64,
+}
+
+/// Per scenario, f̂x and f̂y rows of the rest-start bound (ideal plant, Table I boxes): the
+/// lowest RMSE of any MCA that rests in neutral until the drive's first cue.
+fn rest_bounds(
+    opts: &crate::cli_study::StudyOptions,
+    scens: &[scenario::Scenario],
+) -> Result<Vec<Row>> {
+    let axes = [cueing::CueAxis::Fx, cueing::CueAxis::Fy];
+    let jobs: Vec<(usize, cueing::CueAxis)> = (0..scens.len())
+        .flat_map(|i| axes.iter().map(move |a| (i, *a)))
+        .collect();
+    jobs.par_iter()
+        .map(|&(i, axis)| {
+            let scen = &scens[i];
+            let cfg = CueingConfig::from_table(&scen.cueing)?;
+            let trace = opts.trace(scen)?;
+            let problems = cueing::optimum::problems(&trace, &cfg)?;
+            let b = cueing::bound::rest_start_bound(&problems, axis, trace.ts_s, 1e-8)?;
+            Ok(Row {
+                scenario: scen.name.clone(),
+                axis: axis.name(),
+                mca: "rest_bound",
+                plant: "ideal".into(),
+                rmse: b.rmse,
+                correlation: None,
+                unreachable_ticks: 0,
+                breaches: 0,
+                collisions: 0,
+                infeasible_qps: 0,
+                ratio_to_optimum: f64::NAN,
+                ratio_to_classical: f64::NAN,
+                cost: f64::NAN,
+                cost_ratio_to_optimum: f64::NAN,
+            })
+        })
+        .collect()
 }
 
 /// Cost (14) of a run's 8-DOF commands under the whole-drive problems of its drive.
@@ -100,8 +138,15 @@ pub fn run(args: FidelityArgs) -> Result<()> {
             let (result, breaches, collisions) = if mca == "optimum" {
                 let opt = crate::cli_optimum::solve(&trace, &cfg, 1e-8, &|| {})?;
                 if twin {
-                    let (r, t) =
-                        twin::replay_commands(&trace, &cfg, &mech, &[], &opt.commands, None)?;
+                    let (r, t) = twin::replay_commands(
+                        &trace,
+                        &cfg,
+                        &mech,
+                        &[],
+                        &opt.commands,
+                        None,
+                        false,
+                    )?;
                     (r, t.breaches.values().sum(), t.collisions)
                 } else {
                     let mut plant = cueing::plant::IdealPlant::new(0.0, trace.ts_s)?;
@@ -161,6 +206,7 @@ pub fn run(args: FidelityArgs) -> Result<()> {
             });
         }
     }
+    rows.extend(rest_bounds(opts, &scens)?);
     let all = rows.clone();
     let rmse_of = |scen: &str, axis: &str, mca: &str| {
         all.iter()
@@ -191,7 +237,7 @@ pub fn run(args: FidelityArgs) -> Result<()> {
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         println!(
-            "| {} | {} | {} | {:.4} | {} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {:.4} | {} | {:.2} | {:.2} | {} | {} | {} | {} | {} |",
             r.scenario,
             r.axis,
             r.mca,
@@ -199,7 +245,11 @@ pub fn run(args: FidelityArgs) -> Result<()> {
             r.correlation.map_or("n/a".into(), |c| format!("{c:.3}")),
             r.ratio_to_optimum,
             r.ratio_to_classical,
-            r.cost_ratio_to_optimum,
+            if r.cost_ratio_to_optimum.is_nan() {
+                "n/a".into()
+            } else {
+                format!("{:.2}", r.cost_ratio_to_optimum)
+            },
             r.unreachable_ticks,
             r.breaches,
             r.collisions,

@@ -224,7 +224,7 @@ pub fn run(args: OptimumArgs) -> Result<()> {
             p => {
                 let beside = (p == "both").then_some(ideal);
                 let (r, t) =
-                    twin::replay_commands(&trace, &cfg, &mech, &[], &opt.commands, beside)?;
+                    twin::replay_commands(&trace, &cfg, &mech, &[], &opt.commands, beside, false)?;
                 (r, Some(t))
             }
         };

@@ -22,7 +22,7 @@ const MODES: [(Constraints, Strategy); 3] = [
 ];
 const T_S: [f64; 3] = [0.6, 0.8, 1.2];
 const C_V: [f64; 2] = [2.0, 4.0];
-const PREVIEWS: [&str; 4] = ["constant", "decay:1", "decay:2.5", "decay:5"];
+const PREVIEWS: [&str; 4] = ["constant", "decay:1", "decay:2.5", "stop:2.5"];
 
 #[derive(Serialize)]
 struct Row {

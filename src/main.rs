@@ -6,6 +6,7 @@ mod cli_margin;
 mod cli_mechanism;
 mod cli_optimum;
 mod cli_render;
+mod cli_replay;
 mod cli_study;
 mod cli_tune;
 mod cli_twin;
@@ -59,6 +60,9 @@ enum Command {
         #[arg(long)]
         render: bool,
     },
+    /// Execute an external MCA's 8-DOF commands (CSV or a recording) on the twin, with the
+    /// same servos, monitor, faults, criteria, recording, render and report as `run`.
+    Replay(cli_replay::ReplayArgs),
     /// Reproduce the paper's studies.
     Study {
         #[command(subcommand)]
@@ -111,7 +115,9 @@ pub struct Tuning {
     #[arg(long)]
     plant_lag: Option<f64>,
     /// Reference over the horizon: constant (causal), decay:TAU (causal: the current cue fades
-    /// with time constant TAU s) or oracle (the scenario's future; not causal).
+    /// with time constant TAU s), stop:TAU (decay:TAU, and a braking vehicle's longitudinal cue
+    /// ends when it would stand still; the default is stop:2.5) or oracle (the scenario's future;
+    /// not causal).
     #[arg(long)]
     preview: Option<Preview>,
     /// What the MPC keeps the platform inside: boxes (Table I per axis, one MPC per channel:
@@ -295,6 +301,7 @@ fn main() {
                 Ok(())
             }
         }),
+        Command::Replay(args) => cli_replay::run(&args),
         Command::Study { study } => cli_study::run_study(study),
         Command::Bench(args) => cli_study::run_bench(args),
         Command::Mechanism(args) => cli_mechanism::run(args),

@@ -775,11 +775,12 @@ fn study_optimum_gives_rows_per_axis_and_a_run_folder_that_reads_back() {
 }
 
 #[test]
-fn study_fidelity_compares_five_mcas_per_scenario_and_axis_with_the_optimum_best() {
+fn study_fidelity_compares_five_mcas_per_scenario_and_axis_with_the_optimum_and_the_rest_bound_best(
+) {
     let o = succeeds(cuetwin().args(["study", "fidelity", "--duration", "8", "--json"]));
     let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let rows = rows.as_array().unwrap();
-    assert_eq!(rows.len(), 3 * 2 * 5);
+    assert_eq!(rows.len(), 3 * 2 * 6);
     for r in rows {
         for k in [
             "scenario",
@@ -809,6 +810,13 @@ fn study_fidelity_compares_five_mcas_per_scenario_and_axis_with_the_optimum_best
         for a in ["fx", "fy"] {
             for m in ["default", "normal", "default_oracle", "classical"] {
                 assert!(rmse(s, a, "optimum") <= rmse(s, a, m) + 1e-9, "{s} {a} {m}");
+            }
+            // every MCA that rests until its channel's first cue is at or above the bound
+            for m in ["default", "normal", "classical"] {
+                assert!(
+                    rmse(s, a, "rest_bound") <= rmse(s, a, m) + 1e-6,
+                    "{s} {a} {m}"
+                );
             }
         }
     }

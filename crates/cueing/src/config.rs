@@ -209,7 +209,8 @@ impl Strategy {
 }
 
 /// How the reference is extended over the prediction horizon. Written `constant`,
-/// `decay:TAU` (TAU in seconds) or `oracle`, in `[cueing] preview` and `--preview`.
+/// `decay:TAU`, `stop:TAU` (TAU in seconds) or `oracle`, in `[cueing] preview` and `--preview`;
+/// the predictions themselves are in [`crate::preview`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(try_from = "String", into = "String")]
 pub enum Preview {
@@ -219,13 +220,17 @@ pub enum Preview {
     /// R_s = r(k)·e^(−t_s/τ) at a step ending t_s from now: the current cue is expected to
     /// fade with time constant `tau_s` (causal; a sustained cue is not chased to the stops).
     Decay { tau_s: f64 },
+    /// `decay`, and while the vehicle brakes its longitudinal cue ends when the vehicle would
+    /// stand still at its current deceleration (speed / deceleration): zero after that. Causal,
+    /// from the vehicle's speed and acceleration now; `decay` where the speed is unknown.
+    Stop { tau_s: f64 },
     /// The scenario's own future perceived motion. Not causal: only for offline validation,
     /// where the whole drive is known in advance.
     Oracle,
 }
 
 /// The default preview's decay time constant, s (see [`CueingConfig::default`]).
-pub const DEFAULT_DECAY_TAU_S: f64 = 2.5;
+pub const DEFAULT_PREVIEW_TAU_S: f64 = 2.5;
 
 /// Longest accepted decay time constant, s (beyond the 7.1 s horizon it is `constant`).
 pub const MAX_DECAY_TAU_S: f64 = 600.0;
@@ -235,23 +240,23 @@ impl std::str::FromStr for Preview {
     fn from_str(s: &str) -> Result<Self, String> {
         let bad = || {
             format!(
-                "preview `{s}`: write constant, oracle or decay:TAU with TAU in (0, {MAX_DECAY_TAU_S}] s, e.g. decay:2.5"
+                "preview `{s}`: write constant, oracle, decay:TAU or stop:TAU with TAU in (0, {MAX_DECAY_TAU_S}] s, e.g. decay:2.5"
             )
+        };
+        let tau = |t: &str| -> Result<f64, String> {
+            match t.trim().parse::<f64>() {
+                Ok(tau) if tau.is_finite() && tau > 0.0 && tau <= MAX_DECAY_TAU_S => Ok(tau),
+                _ => Err(bad()),
+            }
         };
         match s.trim() {
             "constant" => Ok(Preview::Constant),
             "oracle" => Ok(Preview::Oracle),
-            other => {
-                let tau: f64 = other
-                    .strip_prefix("decay:")
-                    .and_then(|t| t.trim().parse().ok())
-                    .ok_or_else(bad)?;
-                if tau.is_finite() && tau > 0.0 && tau <= MAX_DECAY_TAU_S {
-                    Ok(Preview::Decay { tau_s: tau })
-                } else {
-                    Err(bad())
-                }
-            }
+            other => match other.split_once(':') {
+                Some(("decay", t)) => Ok(Preview::Decay { tau_s: tau(t)? }),
+                Some(("stop", t)) => Ok(Preview::Stop { tau_s: tau(t)? }),
+                _ => Err(bad()),
+            },
         }
     }
 }
@@ -274,18 +279,20 @@ impl std::fmt::Display for Preview {
         match self {
             Preview::Constant => write!(f, "constant"),
             Preview::Decay { tau_s } => write!(f, "decay:{tau_s}"),
+            Preview::Stop { tau_s } => write!(f, "stop:{tau_s}"),
             Preview::Oracle => write!(f, "oracle"),
         }
     }
 }
 
 impl Preview {
-    /// The weight of the current reference at a step ending `t_s` from now (`None`: oracle).
+    /// The weight of the current reference at a step ending `t_s` from now (`None`: the
+    /// prediction changes from tick to tick and is asked for step by step).
     pub fn weight_at(self, t_s: f64) -> Option<f64> {
         match self {
             Preview::Constant => Some(1.0),
             Preview::Decay { tau_s } => Some((-t_s / tau_s).exp()),
-            Preview::Oracle => None,
+            Preview::Stop { .. } | Preview::Oracle => None,
         }
     }
 }
@@ -611,8 +618,8 @@ impl Default for CueingConfig {
             moves: vec![0, 10, 30],
             // `cuetwin study tune`: the best-scoring causal preview of the sweep with every pose
             // reachable (README, "The default MCA"); the paper's (16) is `paper()`'s constant
-            preview: Preview::Decay {
-                tau_s: DEFAULT_DECAY_TAU_S,
+            preview: Preview::Stop {
+                tau_s: DEFAULT_PREVIEW_TAU_S,
             },
             weights: Weights::default(),
             limits: Limits::default(),
@@ -836,7 +843,7 @@ fn ranges(c: &CueingConfig) -> Vec<(String, f64, f64, f64, bool)> {
     for (i, s) in c.horizon.iter().enumerate() {
         r.push((format!("horizon[{i}].step_s"), s.step_s, 0.0, 10.0, false));
     }
-    if let Preview::Decay { tau_s } = c.preview {
+    if let Preview::Decay { tau_s } | Preview::Stop { tau_s } = c.preview {
         r.push((
             "preview (decay tau)".into(),
             tau_s,
@@ -995,5 +1002,15 @@ impl CueingConfig {
             );
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod dof_order {
+    use super::Dof;
+
+    #[test]
+    fn command_files_name_the_dofs_in_dof_all_order() {
+        assert_eq!(Dof::ALL.map(Dof::name), scenario::commands::DOF_NAMES);
     }
 }

@@ -29,11 +29,14 @@
 //!   integrator, move blocking, condensed QP (17), the six strategies, fallbacks.
 //! * [`coupled`]: the four channels in one QP with the machine's leg strokes, leg speeds and a
 //!   leg-space braking law along the horizon (`constraints = "legs"`).
+//! * [`preview`]: the reference the MPC expects over its horizon (`--preview`).
 //! * [`qp`]: the [`QpSolver`] trait and its backends.
 //! * [`sim`]: the closed loop on the ideal plant, the replay of given commands, the run
 //!   summary; [`study`]: the paper's studies.
-//! * [`optimum`]: the whole-drive offline optimum (one sparse clarabel QP per channel).
+//! * [`optimum`]: the whole-drive offline optimum (one sparse clarabel QP per channel);
+//!   [`bound`]: from it, a lower bound on any resting MCA's perceived error.
 
+pub mod bound;
 pub mod channel;
 pub mod classical;
 pub mod config;
@@ -43,6 +46,7 @@ pub mod metrics;
 pub mod mpc;
 pub mod optimum;
 pub mod plant;
+pub mod preview;
 pub mod qp;
 pub mod riccati;
 pub mod sim;

@@ -53,6 +53,9 @@ pub struct ChannelProblem {
     pub bounds: Vec<[f64; 3]>,
     /// Per tick, the reference of each cue of the channel (perceived vehicle motion).
     pub reference: Vec<Vec<f64>>,
+    /// Ticks at the start of the drive during which the platform must stay at rest in neutral
+    /// (every input zero); 0 for the optimum itself (see [`crate::bound`]).
+    pub rest_ticks: usize,
 }
 
 impl ChannelProblem {
@@ -149,6 +152,7 @@ impl ChannelProblem {
             weights,
             bounds,
             reference,
+            rest_ticks: 0,
         })
     }
 
@@ -345,6 +349,11 @@ impl Assembly {
                     self.eq.push(row, lay.u(k - 1, j), 1.0);
                 }
                 self.b_eq.push(0.0);
+            }
+            if k < p.rest_ticks {
+                for j in 0..nd {
+                    self.two_sided(&[(lay.u(k, j), 1.0)], 0.0, 0.0);
+                }
             }
             for (j, bd) in p.bounds.iter().enumerate() {
                 for (var, bound) in [

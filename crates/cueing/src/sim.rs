@@ -19,6 +19,7 @@ use crate::coupled::HexapodMpc;
 use crate::metrics::{correlation, max_abs_error, rmse, Percentiles};
 use crate::mpc::{ChannelMpc, ChannelOutput, Fallback};
 use crate::plant::{IdealPlant, Plant, PlantTick, PlatformState};
+use crate::preview::Predictor;
 use crate::qp::QpStatus;
 use crate::CueingError;
 
@@ -233,6 +234,7 @@ pub fn run_observed(
         });
     }
     let reference = perceive_vehicle(trace, cfg)?;
+    let predictor = Predictor::new(cfg.preview, &reference, trace);
     let mut sim_perception = Perception::new(&cfg.vestibular.model(), ts)?;
     let mut controller = Controller::build(cfg, machine, ts)?;
     let qp_sizes = match &controller {
@@ -289,9 +291,8 @@ pub fn run_observed(
             }
             // channel c's cue references dt seconds from now
             let r = |c: usize, dt: f64, out: &mut [f64]| {
-                let i = (k + (dt / ts).round() as usize).min(n - 1);
-                for (o, a) in out.iter_mut().zip(&axes[c]) {
-                    *o = reference[i][a.index()];
+                for (o, &a) in out.iter_mut().zip(&axes[c]) {
+                    *o = predictor.at(k, dt, a);
                 }
             };
             match &mut controller {

@@ -180,11 +180,12 @@ fn decay_preview_equals_the_oracle_on_a_reference_that_really_decays() {
 }
 
 #[test]
-fn a_preview_is_written_and_read_as_constant_oracle_or_decay_tau() {
+fn a_preview_is_written_and_read_as_constant_oracle_decay_tau_or_stop_tau() {
     for (text, p) in [
         ("constant", Preview::Constant),
         ("oracle", Preview::Oracle),
         ("decay:2.5", Preview::Decay { tau_s: 2.5 }),
+        ("stop:1.5", Preview::Stop { tau_s: 1.5 }),
     ] {
         assert_eq!(text.parse::<Preview>().unwrap(), p);
         assert_eq!(p.to_string(), text);
@@ -199,6 +200,9 @@ fn a_preview_is_written_and_read_as_constant_oracle_or_decay_tau() {
         "decay:",
         "fade:2",
         "decay:1e9",
+        "stop:0",
+        "stop:",
+        "stop",
     ] {
         let e = bad.parse::<Preview>().unwrap_err();
         assert!(e.contains("decay:TAU"), "{bad}: {e}");

@@ -21,6 +21,7 @@
 //! `peak_fraction` and `rms_fraction`.
 
 pub mod check;
+pub mod commands;
 pub mod fidelity;
 pub mod recording;
 pub mod suite;
@@ -261,7 +262,16 @@ fn run_case_inner(
             fix: "schedule the fault inside the run, or run longer (--duration)".into(),
         });
     }
-    let (result, run) = twin::run_closed_loop(&trace, &cfg, mech, &faults, true, &mut |_, _| {})?;
+    let (result, run) = match &scen.commands {
+        // an external MCA's output on both plants, judged like cuetwin's own
+        Some(file) => {
+            let mut cmds = commands::load(file, trace.ts_s)?;
+            cmds.accel.truncate(trace.len());
+            let trace = commands::vehicle_for(&cmds, &scen)?;
+            commands::execute(&trace, &cfg, mech, &faults, &cmds, true, false)?
+        }
+        None => twin::run_closed_loop(&trace, &cfg, mech, &faults, true, &mut |_, _| {})?,
+    };
     let ev = evaluate(&result, Some(&run), &cfg, mech, case.criteria.thresholds)?;
     let mut files = output::OutputSet::new();
     if let Some(dir) = out {
@@ -295,6 +305,8 @@ fn run_case_inner(
                 "scenario": case.id,
                 "scenario_file": case.file,
                 "plant": "twin",
+                "mca": if scen.commands.is_some() { "external" } else { "cuetwin" },
+                "commands": scen.commands,
                 "summary": result.summary(),
                 "fidelity": outcome.fidelity,
                 "workspace": outcome.workspace,

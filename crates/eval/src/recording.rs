@@ -14,7 +14,7 @@ use twin::{BreachKind, TwinRun};
 use crate::fidelity::{Signals, AXES};
 use crate::EvalError;
 
-const DOFS: [&str; 8] = ["rail_x", "rail_y", "x", "y", "z", "roll", "pitch", "yaw"];
+use scenario::commands::DOF_NAMES as DOFS;
 
 /// Links whose every joint up to the root is fixed: recorded once, at the start.
 fn static_links(mech: &Mechanism) -> Vec<String> {

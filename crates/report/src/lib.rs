@@ -363,35 +363,39 @@ img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run
             esc(&json_text(&check["criteria"]))
         );
     }
-    // fidelity
-    h += "<h2>Cue fidelity (perceived)</h2><table><tr><th>axis</th><th>pair</th><th>RMSE</th><th>peak error</th><th>correlation</th><th>delay [s]</th><th>false cues [s]</th></tr>";
-    for a in summary["fidelity"]["axes"]
-        .as_array()
-        .cloned()
-        .unwrap_or_default()
-    {
-        for pair in ["ideal_vs_vehicle", "twin_vs_vehicle", "twin_vs_ideal"] {
-            let m = &a[pair];
-            if m.is_null() {
-                continue;
+    // fidelity: a replay of external commands without a vehicle motion has none to judge
+    if summary["fidelity_assessed"].as_bool() == Some(false) {
+        h += "<h2>Cue fidelity (perceived)</h2><p><b>Not assessed</b>: the commands were replayed without a vehicle motion (<code>--vehicle</code>), so there is no reference to compare the cues with; this report shows safety only.</p>";
+    } else {
+        h += "<h2>Cue fidelity (perceived)</h2><table><tr><th>axis</th><th>pair</th><th>RMSE</th><th>peak error</th><th>correlation</th><th>delay [s]</th><th>false cues [s]</th></tr>";
+        for a in summary["fidelity"]["axes"]
+            .as_array()
+            .cloned()
+            .unwrap_or_default()
+        {
+            for pair in ["ideal_vs_vehicle", "twin_vs_vehicle", "twin_vs_ideal"] {
+                let m = &a[pair];
+                if m.is_null() {
+                    continue;
+                }
+                let bound = if m["delay_at_search_bound"].as_bool() == Some(true) {
+                    " (bound)"
+                } else {
+                    ""
+                };
+                let _ = write!(h, "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}{}</td><td>{}</td></tr>",
+                    esc(a["axis"].as_str().unwrap_or("")), pair.replace('_', " "), num(&m["rmse"]), num(&m["peak_abs_error"]), num(&m["correlation"]), num(&m["delay_s"]), bound, num(&m["false_cue_duration_s"]));
             }
-            let bound = if m["delay_at_search_bound"].as_bool() == Some(true) {
-                " (bound)"
-            } else {
-                ""
-            };
-            let _ = write!(h, "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}{}</td><td>{}</td></tr>",
-                esc(a["axis"].as_str().unwrap_or("")), pair.replace('_', " "), num(&m["rmse"]), num(&m["peak_abs_error"]), num(&m["correlation"]), num(&m["delay_s"]), bound, num(&m["false_cue_duration_s"]));
         }
+        h += "</table>";
+        let _ = write!(
+            h,
+            "<p>delay resolution {} s, searched ±{} s; thresholds {}</p>",
+            num(&summary["fidelity"]["delay_resolution_s"]),
+            num(&summary["fidelity"]["delay_search_s"]),
+            esc(&json_text(&summary["fidelity"]["thresholds"]))
+        );
     }
-    h += "</table>";
-    let _ = write!(
-        h,
-        "<p>delay resolution {} s, searched ±{} s; thresholds {}</p>",
-        num(&summary["fidelity"]["delay_resolution_s"]),
-        num(&summary["fidelity"]["delay_search_s"]),
-        esc(&json_text(&summary["fidelity"]["thresholds"]))
-    );
     // workspace
     h += "<h2>Workspace use (fraction of the limit)</h2><table><tr><th>DOF / leg</th><th>ideal peak</th><th>ideal RMS</th><th>twin peak</th><th>twin RMS</th></tr>";
     let ws = &summary["workspace"];

@@ -15,6 +15,19 @@ pub(crate) struct Range {
 }
 
 impl Range {
+    /// The fix for `value` of `column` outside this range: keep it inside (`units`: how the
+    /// numbers are meant, e.g. "SI units"), or repair a non-finite sample of `what`.
+    pub(crate) fn fix_for(&self, column: &str, value: f64, units: &str, what: &str) -> String {
+        if value.is_finite() {
+            format!(
+                "keep {column} in {} ({units}); repair or remove the sample",
+                self.describe()
+            )
+        } else {
+            format!("remove or repair the sample: {what} must be finite")
+        }
+    }
+
     /// `lo <= x <= hi`.
     pub const fn closed(lo: f64, hi: f64, unit: &'static str) -> Self {
         Self {

@@ -1,23 +1,20 @@
 //! CSV telemetry: `t,f_x,f_y,f_z,w_x,w_y,w_z` in SI units, vehicle head frame.
 //!
 //! The file is read line by line: rows are counted as they come and a file longer than
-//! [`MAX_SAMPLES`] rows (or with a line longer than [`MAX_LINE_BYTES`]) is refused before it is
+//! [`MAX_SAMPLES`] rows (or with a line longer than [`MAX_LINE_BYTES`](crate::MAX_LINE_BYTES)) is refused before it is
 //! all in memory. Every value is finite and inside its documented range; the time column starts
 //! at 0 and steps uniformly at the scenario's sample period (so it is strictly increasing).
 
-use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
 use crate::check::Range;
+use crate::csv_lines::{csv_error, CsvLines};
 use crate::{
     ScenarioError, VehicleTrace, MAX_ANGULAR_RATE_RADPS, MAX_DURATION_S, MAX_SAMPLES,
     MAX_SPECIFIC_FORCE_MPS2, MIN_SAMPLES,
 };
 
 const COLUMNS: [&str; 7] = ["t", "f_x", "f_y", "f_z", "w_x", "w_y", "w_z"];
-
-/// Longest accepted line of a CSV trace, bytes (seven numbers need well under 200).
-pub const MAX_LINE_BYTES: usize = 4096;
 
 /// Tolerance on the time column against `k · ts`, s.
 const TIME_TOLERANCE_S: f64 = 1e-6;
@@ -35,50 +32,12 @@ pub(crate) fn read(
     ts_s: f64,
     duration_s: Option<f64>,
 ) -> Result<VehicleTrace, ScenarioError> {
-    let io = |source| ScenarioError::Io {
-        path: path.to_path_buf(),
-        source,
+    let csv_err = |line: usize, column: &str, problem: String, fix: &str| {
+        csv_error(path, line, column, problem, fix)
     };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let mut reader = BufReader::new(file);
-    let csv_err = |line: usize, column: &str, problem: String, fix: &str| ScenarioError::Csv {
-        path: path.to_path_buf(),
-        line,
-        column: column.to_string(),
-        problem,
-        fix: fix.to_string(),
-    };
-
-    // the next line that is neither blank nor a comment, with its 1-based number
-    let mut line_no = 0usize;
+    let mut lines = CsvLines::open(path, "t", "one sample per line: t,f_x,f_y,f_z,w_x,w_y,w_z")?;
     let mut buf = String::new();
-    let mut next_line = |buf: &mut String| -> Result<Option<usize>, ScenarioError> {
-        loop {
-            buf.clear();
-            let read = (&mut reader)
-                .take(MAX_LINE_BYTES as u64 + 1)
-                .read_line(buf)
-                .map_err(io)?;
-            if read == 0 {
-                return Ok(None);
-            }
-            line_no += 1;
-            if buf.len() > MAX_LINE_BYTES {
-                return Err(csv_err(
-                    line_no,
-                    "t",
-                    format!("the line is longer than {MAX_LINE_BYTES} bytes"),
-                    "write one sample per line: t,f_x,f_y,f_z,w_x,w_y,w_z",
-                ));
-            }
-            let l = buf.trim_end_matches(['\n', '\r']);
-            if !l.trim().is_empty() && !l.starts_with('#') {
-                let l = l.to_string();
-                *buf = l;
-                return Ok(Some(line_no));
-            }
-        }
-    };
+    let mut next_line = |buf: &mut String| lines.next_into(buf);
 
     let Some(hline) = next_line(&mut buf)? else {
         return Err(csv_err(
@@ -131,14 +90,7 @@ pub(crate) fn read(
             })?;
             let range = range_of(c);
             if !range.contains(value) {
-                let fix = if value.is_finite() {
-                    format!(
-                        "keep {name} in {} (SI units, head frame); repair or remove the sample",
-                        range.describe()
-                    )
-                } else {
-                    "remove or repair the sample: telemetry must be finite".to_string()
-                };
+                let fix = range.fix_for(name, value, "SI units, head frame", "telemetry");
                 return Err(csv_err(ln, name, range.problem(value), &fix));
             }
             row[c] = value;

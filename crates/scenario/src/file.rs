@@ -43,6 +43,8 @@ pub struct ScenarioFile {
     /// `[[variant]]` tables: a name and `[cueing]` overrides each (a tuning sweep).
     #[serde(default)]
     pub variant: Vec<toml::Table>,
+    /// An external MCA's command file, relative to the scenario file (see [`Scenario::commands`]).
+    pub commands: Option<String>,
 }
 
 fn default_rate() -> f64 {
@@ -178,6 +180,18 @@ impl ScenarioFile {
             ));
         }
         let duration_s = (vehicle.len() - 1) as f64 * ts_s;
+        let commands = match self.commands {
+            Some(c) if c.trim().is_empty() => {
+                return Err(ScenarioError::invalid(
+                    path,
+                    "commands",
+                    "is empty",
+                    "name the command file, e.g. commands = \"replay/mca_output.csv\"",
+                ))
+            }
+            Some(c) => Some(path.parent().unwrap_or(Path::new(".")).join(c)),
+            None => None,
+        };
         Ok(Scenario {
             name: self.name,
             description: self.description,
@@ -188,6 +202,7 @@ impl ScenarioFile {
             cueing: self.cueing,
             check: self.check,
             variants: self.variant,
+            commands,
         })
     }
 }

@@ -14,13 +14,16 @@
 //! Units: SI throughout (s, m, m/s, m/s², rad/s).
 
 mod check;
+pub mod commands;
+mod csv_lines;
 mod csv_trace;
 mod file;
 mod manoeuvre;
 
 use std::path::{Path, PathBuf};
 
-pub use csv_trace::MAX_LINE_BYTES;
+pub use commands::{CommandForm, CommandSamples, CommandTrace};
+pub use csv_lines::MAX_LINE_BYTES;
 pub use file::ScenarioFile;
 
 /// Standard gravity, m/s².
@@ -257,6 +260,10 @@ pub struct Scenario {
     pub check: toml::Table,
     /// The file's `[[variant]]` tables (a name and `[cueing]` overrides each).
     pub variants: Vec<toml::Table>,
+    /// `commands = "file"`: an external MCA's command file (CSV or `.mcap`, relative to the
+    /// scenario file) that drives the platforms instead of cuetwin's MCA, judged against this
+    /// scenario's vehicle motion and `[check]` criteria.
+    pub commands: Option<std::path::PathBuf>,
 }
 
 impl Scenario {

@@ -65,6 +65,19 @@ impl TwinPlant {
         self.twin.inject(fault, self.start_s + run_time_s);
     }
 
+    /// The tick, s.
+    pub fn tick_s(&self) -> f64 {
+        self.tick_s
+    }
+
+    /// The command that brings every DOF's setpoint to rest as fast as `max_acc` (per DOF,
+    /// m/s² or rad/s²) allows: within one tick where that suffices.
+    pub fn braking_command(&self, max_acc: &[f64; 8]) -> [f64; 8] {
+        std::array::from_fn(|d| {
+            (-self.setpoint_vel[d] / self.tick_s).clamp(-max_acc[d], max_acc[d])
+        })
+    }
+
     /// Monitor events with times relative to the start of the run.
     pub fn events(&self) -> Vec<crate::Event> {
         let t0 = self.start_s;

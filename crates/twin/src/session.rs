@@ -95,6 +95,9 @@ pub struct TwinRun {
     /// fed the same vehicle motion), so it stays the fault-free reference under twin faults.
     #[serde(skip)]
     pub ideal_ticks: Option<Vec<PlantTick>>,
+    /// A replay with stop-on-breach: when the safe stop took over, s into the run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stopped_at_s: Option<f64>,
 }
 
 /// Runs the closed loop on the twin built from `mech` (the MPC reads the twin's measured
@@ -122,7 +125,10 @@ pub fn run_closed_loop(
 
 /// Executes given 8-DOF acceleration commands (one per tick of `trace`: an offline optimum,
 /// an external MCA's output) on the twin, with the same servos, monitor and faults as a closed
-/// loop; `ideal` is the ideal plant's run of the same commands, if wanted beside it.
+/// loop; `ideal` is the ideal plant's run of the same commands, if wanted beside it. Commands
+/// the machine cannot follow run on into its end stops and force limits, as on the real
+/// machine — unless `stop_on_breach`: from the tick after the first breach on, every DOF is
+/// braked to rest within its acceleration limit instead ([`TwinRun::stopped_at_s`]).
 pub fn replay_commands(
     trace: &VehicleTrace,
     cfg: &CueingConfig,
@@ -130,10 +136,57 @@ pub fn replay_commands(
     faults: &[(Fault, f64)],
     commands: &[[f64; 8]],
     ideal: Option<RunResult>,
+    stop_on_breach: bool,
 ) -> Result<(RunResult, TwinRun), TwinRunError> {
-    drive(trace, cfg, mech, faults, ideal, &mut |trace, plant| {
-        Ok(cueing::replay(trace, cfg, commands, plant)?)
-    })
+    let max_acc = cueing::Dof::ALL.map(|d| cfg.limits.get(d).acceleration);
+    let mut stopped_at_s = None;
+    let (result, mut run) = drive(trace, cfg, mech, faults, ideal, &mut |trace, plant| {
+        if !stop_on_breach {
+            return Ok(cueing::replay(trace, cfg, commands, plant)?);
+        }
+        let mut stopping = StopOnBreach {
+            twin: plant,
+            max_acc_mps2: max_acc,
+            tick: 0,
+            stopped_at_s: None,
+        };
+        let r = cueing::replay(trace, cfg, commands, &mut stopping)?;
+        stopped_at_s = stopping.stopped_at_s;
+        Ok(r)
+    })?;
+    run.stopped_at_s = stopped_at_s;
+    Ok((result, run))
+}
+
+/// The twin as a motion controller with a safe stop: once its monitor has seen a breach, the
+/// incoming commands are replaced by braking every DOF's setpoint to rest.
+struct StopOnBreach<'a> {
+    twin: &'a mut TwinPlant,
+    max_acc_mps2: [f64; 8],
+    tick: usize,
+    stopped_at_s: Option<f64>,
+}
+
+impl cueing::Plant for StopOnBreach<'_> {
+    fn measure(&self) -> cueing::PlatformState {
+        self.twin.measure()
+    }
+
+    fn step(&mut self, cmd: &[f64; 8]) -> Result<PlantTick, CueingError> {
+        if self.stopped_at_s.is_none() && !self.twin.events().is_empty() {
+            self.stopped_at_s = Some(self.tick as f64 * self.twin.tick_s());
+        }
+        let used = match self.stopped_at_s {
+            Some(_) => self.twin.braking_command(&self.max_acc_mps2),
+            None => *cmd,
+        };
+        self.tick += 1;
+        self.twin.step(&used)
+    }
+
+    fn name(&self) -> &'static str {
+        self.twin.name()
+    }
 }
 
 /// The twin of `mech` with `faults`, driven by `run`, packaged with its figures.
@@ -209,6 +262,7 @@ fn drive(
             .collect(),
         link_log: std::mem::take(&mut plant.link_log),
         ideal_ticks,
+        stopped_at_s: None,
     };
     Ok((result, run))
 }

@@ -91,6 +91,9 @@ pub struct ActiveSetQp {
     mrows: Vec<f64>,
     /// A with rows scaled like M, row-major: the slack pass works on z.
     arows: Vec<f64>,
+    /// Per row of A, the columns from its first to one past its last non-zero: the slack pass
+    /// skips the rest (a coupled QP's channel rows touch only their channel's variables).
+    a_span: Vec<(usize, usize)>,
     /// 1/‖A_i R⁻¹‖ per row; 0 for a zero row.
     scale: Vec<f64>,
     equality: Vec<bool>,
@@ -153,6 +156,7 @@ impl ActiveSetQp {
             }
         }
         let equality = (0..m).map(|i| p.lower[i] == p.upper[i]).collect();
+        let a_span = arows.chunks_exact(n.max(1)).map(nonzero_span).collect();
         Ok(Self {
             settings,
             n,
@@ -169,6 +173,7 @@ impl ActiveSetQp {
             r_inv_rows: (0..n * n).map(|i| r_inv[(i / n, i % n)]).collect(),
             mrows,
             arows,
+            a_span,
             scale,
             equality,
             w: Vec::with_capacity(n + 1),
@@ -214,6 +219,7 @@ impl ActiveSetQp {
         for (out, a) in self.arows[i * n..(i + 1) * n].iter_mut().zip(a_row) {
             *out = a * s;
         }
+        self.a_span[i] = nonzero_span(&self.arows[i * n..(i + 1) * n]);
     }
 
     fn mrow(&self, i: usize) -> &[f64] {
@@ -425,12 +431,10 @@ impl ActiveSetQp {
         }
         back_substitute(&self.r, &mut self.z);
         for i in 0..self.m {
-            // zero rows (the coupled MPC's leg rows left out this tick) cost a test, not a dot
-            self.az[i] = if self.scale[i] == 0.0 {
-                0.0
-            } else {
-                dot(&self.arows[i * n..(i + 1) * n], &self.z)
-            };
+            // over the row's non-zero span only: a zero row (the coupled MPC's leg rows left
+            // out this tick) costs a test, a channel row of a coupled QP its channel's columns
+            let (c0, c1) = self.a_span[i];
+            self.az[i] = dot(&self.arows[i * n + c0..i * n + c1], &self.z[c0..c1]);
         }
     }
 
@@ -541,6 +545,17 @@ impl ActiveSetQp {
         for h in &self.w {
             out.active.push((h.row, h.side));
         }
+    }
+}
+
+/// The columns from a row's first to one past its last non-zero (`(0, 0)` for a zero row).
+fn nonzero_span(row: &[f64]) -> (usize, usize) {
+    match row.iter().position(|&x| x != 0.0) {
+        Some(c0) => (
+            c0,
+            row.iter().rposition(|&x| x != 0.0).map_or(c0, |c| c + 1),
+        ),
+        None => (0, 0),
     }
 }
 

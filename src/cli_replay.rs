@@ -1,0 +1,226 @@
+//! `cuetwin replay`: an external MCA's 8-DOF commands executed on the twin (and the ideal
+//! plant beside it), judged like any run: events, criteria, fidelity against the vehicle
+//! motion when one is given, recording, render, report.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use scenario::Scenario;
+
+#[derive(clap::Args)]
+pub struct ReplayArgs {
+    /// The command file: CSV (`t_s` and per DOF positions, positions and velocities, or
+    /// accelerations; see the README) or a recording (`.mcap`) with a `/dofs/command` channel.
+    commands: PathBuf,
+    /// The vehicle motion the commands cue (a scenario file): fidelity is measured against
+    /// it and its `[check]` criteria apply. Without it fidelity is not assessed.
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
+    /// `twin`, or `both`: the ideal platform executes the commands too.
+    #[arg(long, value_enum, default_value = "twin")]
+    plant: ReplayPlant,
+    /// Output folder (timeseries.csv, events.json, run.mcap, summary.json).
+    #[arg(long, default_value = "out/replay")]
+    out: PathBuf,
+    /// Inject a fault into the twin: KIND@TIME (as `run --fault`; repeatable).
+    #[arg(long = "fault", value_name = "KIND@TIME")]
+    faults: Vec<String>,
+    /// From the first breach on, brake every DOF to rest instead of following the commands
+    /// (by default the run goes on into the end stops and force limits, as the machine would).
+    #[arg(long)]
+    stop_on_breach: bool,
+    /// Render the finished run too (DIR/review.mp4).
+    #[arg(long)]
+    render: bool,
+    /// The mechanism of the twin.
+    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
+    urdf: PathBuf,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ReplayPlant {
+    Twin,
+    Both,
+}
+
+/// The vehicle side of a replay: a scenario, or a vehicle standing still named after the
+/// command file (fidelity then not assessed).
+fn vehicle_scenario(args: &ReplayArgs) -> Result<(Scenario, bool)> {
+    match &args.vehicle {
+        Some(p) => Ok((Scenario::load(p)?, true)),
+        None => {
+            let name = args
+                .commands
+                .file_stem()
+                .map_or("commands".into(), |s| s.to_string_lossy().into_owned());
+            let ts = 0.01;
+            Ok((
+                Scenario {
+                    name,
+                    description: "external commands, no vehicle motion".into(),
+                    path: args.commands.clone(),
+                    duration_s: 0.0,
+                    sample_rate_hz: 1.0 / ts,
+                    vehicle: eval::commands::still_vehicle(1, ts),
+                    cueing: Default::default(),
+                    check: Default::default(),
+                    variants: Vec::new(),
+                    commands: None,
+                },
+                false,
+            ))
+        }
+    }
+}
+
+pub fn run(args: &ReplayArgs) -> Result<()> {
+    output::clear_outputs(&args.out, &eval::RUN_OUTPUTS)?;
+    let (mut scen, assessed) = vehicle_scenario(args)?;
+    eval::commands::with_safety_criteria(&mut scen.check);
+    let cfg = cueing::CueingConfig::from_table(&scen.cueing)
+        .with_context(|| format!("{}: [cueing]", scen.path.display()))?;
+    let ts = 1.0 / scen.sample_rate_hz;
+    let commands = eval::commands::load(&args.commands, ts)?;
+    let trace = if assessed {
+        eval::commands::vehicle_for(&commands, &scen)?
+    } else {
+        eval::commands::still_vehicle(commands.len(), ts)
+    };
+    let faults: Vec<_> = args
+        .faults
+        .iter()
+        .map(|f| crate::cli_twin::parse_fault(f))
+        .collect::<Result<_>>()?;
+    crate::cli_twin::faults_inside(&faults, &trace, "--fault")?;
+    let mech = crate::cli_mechanism::load(&args.urdf)?;
+    let criteria = eval::suite::criteria_for(&scen)?;
+    let (result, twin_run) = eval::commands::execute(
+        &trace,
+        &cfg,
+        &mech,
+        &faults,
+        &commands,
+        args.plant == ReplayPlant::Both,
+        args.stop_on_breach,
+    )?;
+    let ev = eval::evaluate(&result, Some(&twin_run), &cfg, &mech, criteria.thresholds)?;
+    let outcome = eval::outcome(
+        &result,
+        Some(&twin_run),
+        ev.fidelity.clone(),
+        ev.workspace.clone(),
+    );
+    let failures = criteria.failures(&outcome);
+    let reach = crate::cli_mechanism::check_reach(&mech, &result);
+    let mut doc = serde_json::json!({
+        "scenario": scen.name,
+        "scenario_file": scen.path,
+        "plant": "twin",
+        "mca": "external",
+        "commands": {
+            "file": args.commands,
+            "form": commands.form.name(),
+            "ticks": commands.len(),
+            "ignored_columns": commands.ignored_columns,
+            "stop_on_breach": args.stop_on_breach,
+        },
+        "fidelity_assessed": assessed,
+        "summary": result.summary(),
+        "reach": reach,
+        "fidelity": if assessed { serde_json::to_value(&ev.fidelity)? } else { serde_json::Value::Null },
+        "workspace": ev.workspace,
+        "check": {"passed": failures.is_empty(), "criteria": criteria.criteria, "failures": failures},
+    });
+    if let (serde_json::Value::Object(fields), Some(obj)) =
+        (serde_json::to_value(&twin_run)?, doc.as_object_mut())
+    {
+        obj.extend(fields);
+    }
+    let written = crate::write_run_folder(
+        &args.out,
+        &scen,
+        &cfg,
+        &result,
+        Some(&twin_run),
+        &ev,
+        &mech,
+        &doc,
+    )?
+    .commit()?;
+    print_outcome(args, &commands, &twin_run, &reach, assessed, &ev, &failures);
+    let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+    println!("wrote {}", names.join(", "));
+    if args.render {
+        render(&args.out, &args.urdf, args.plant == ReplayPlant::Both)?;
+    }
+    Ok(())
+}
+
+fn render(out: &Path, urdf: &Path, ghost: bool) -> Result<()> {
+    let opts = crate::cli_render::RenderOpts {
+        urdf: urdf.to_path_buf(),
+        ghost,
+        ..Default::default()
+    };
+    crate::cli_render::render_dir(out, &opts).inspect_err(|_| {
+        let _ = output::clear_outputs(out, &eval::RUN_OUTPUTS);
+    })
+}
+
+fn print_outcome(
+    args: &ReplayArgs,
+    commands: &scenario::CommandTrace,
+    t: &twin::TwinRun,
+    reach: &crate::cli_mechanism::ReachReport,
+    assessed: bool,
+    ev: &eval::Evaluation,
+    failures: &[eval::check::Failure],
+) {
+    println!(
+        "{}: {} ticks of {} commands ({:.2} s){}",
+        args.commands.display(),
+        commands.len(),
+        commands.form.name(),
+        commands.duration_s(),
+        if commands.ignored_columns.is_empty() {
+            String::new()
+        } else {
+            format!(", columns ignored: {}", commands.ignored_columns.join(" "))
+        }
+    );
+    println!(
+        "twin: {} collisions, breaches {:?}, max tracking error {:.4} m, {:.1}× real time{}",
+        t.collisions,
+        t.breaches,
+        t.max_tracking_error_m,
+        t.realtime_factor,
+        t.stopped_at_s
+            .map_or(String::new(), |s| format!(", safe stop from {s:.2} s"))
+    );
+    println!(
+        "reach: {} of {} ticks commanded an unreachable pose {:?}",
+        reach.unreachable_ticks, reach.ticks, reach.ticks_by_kind
+    );
+    if assessed {
+        for a in ev.fidelity.axes.iter().take(2) {
+            if let Some(m) = &a.twin_vs_vehicle {
+                println!(
+                    "{} twin vs vehicle (perceived): RMSE {:.4} m/s², correlation {}",
+                    a.axis,
+                    m.rmse,
+                    m.correlation.map_or("n/a".into(), |c| format!("{c:.3}"))
+                );
+            }
+        }
+    } else {
+        println!("fidelity not assessed: no --vehicle given (safety only)");
+    }
+    match failures.first() {
+        None => println!("check: PASS"),
+        Some(f) => println!(
+            "check: FAIL ({} criteria; first: {})",
+            failures.len(),
+            f.message
+        ),
+    }
+}
