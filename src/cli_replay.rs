@@ -75,14 +75,13 @@ fn vehicle_scenario(args: &ReplayArgs) -> Result<(Scenario, bool)> {
 
 pub fn run(args: &ReplayArgs) -> Result<()> {
     output::clear_outputs(&args.out, &eval::RUN_OUTPUTS)?;
-    let (mut scen, assessed) = vehicle_scenario(args)?;
-    eval::commands::with_safety_criteria(&mut scen.check);
+    let (scen, assessed) = vehicle_scenario(args)?;
     let cfg = cueing::CueingConfig::from_table(&scen.cueing)
         .with_context(|| format!("{}: [cueing]", scen.path.display()))?;
     let ts = 1.0 / scen.sample_rate_hz;
     let commands = eval::commands::load(&args.commands, ts)?;
     let trace = if assessed {
-        eval::commands::vehicle_for(&commands, &scen)?
+        eval::commands::vehicle_for(&commands, &args.commands, &scen)?
     } else {
         eval::commands::still_vehicle(commands.len(), ts)
     };
@@ -93,7 +92,7 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
         .collect::<Result<_>>()?;
     crate::cli_twin::faults_inside(&faults, &trace, "--fault")?;
     let mech = crate::cli_mechanism::load(&args.urdf)?;
-    let criteria = eval::suite::criteria_for(&scen)?;
+    let criteria = eval::commands::replay_criteria(assessed.then_some(&scen), &args.commands)?;
     let (result, twin_run) = eval::commands::execute(
         &trace,
         &cfg,

@@ -188,6 +188,14 @@ fn commands_beyond_the_stroke_become_breach_events_and_the_run_goes_on_or_stops_
     let s = json(&stop.join("summary.json"));
     let at = s["stopped_at_s"].as_f64().unwrap();
     assert!(at > 0.0 && at < 2.0, "{at}");
+    // the stop takes over on the tick after the first breach began
+    let first = json(&stop.join("events.json"))[0]["start_s"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        at >= first - 1e-9 && at <= first + 0.01 + 1e-9,
+        "stop {at}, breach {first}"
+    );
     let x_stop = column(&stop.join("timeseries.csv"), "x_pos_m");
     let x_on = column(&on.join("timeseries.csv"), "x_pos_m");
     assert!(x_stop.last().unwrap() < x_on.last().unwrap());
@@ -208,7 +216,11 @@ fn a_malformed_command_file_is_refused_naming_line_column_and_fix_and_writes_not
     assert!(err.contains(":4:"), "{err}");
     assert!(err.contains("column `rail_x_pos_m`"), "{err}");
     assert!(err.contains("abc") && err.contains("fix"), "{err}");
-    assert!(!out.join("summary.json").exists());
+    // nothing at all, not even a partial file
+    let left: Vec<_> = std::fs::read_dir(&out)
+        .map(|d| d.map(|e| e.unwrap().path()).collect())
+        .unwrap_or_default();
+    assert!(left.is_empty(), "{left:?}");
 }
 
 #[test]
@@ -239,4 +251,18 @@ fn a_suite_case_naming_commands_gates_the_external_mca_by_its_criteria() {
     assert!(text.contains("PASS external_washout_surge"), "{text}");
     let s = json(&dir.join("out/bad_mca/summary.json"));
     assert_eq!(s["mca"], "external");
+    assert_eq!(s["summary"]["ticks"], 301);
+    // --duration cuts the external commands with the vehicle motion
+    let o = cuetwin()
+        .args(["check"])
+        .arg(&dir)
+        .args(["--duration", "1", "--out"])
+        .arg(dir.join("short"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    assert_eq!(
+        json(&dir.join("short/bad_mca/summary.json"))["summary"]["ticks"],
+        101
+    );
 }

@@ -19,8 +19,10 @@ use crate::config::Dof;
 use crate::optimum::{solve_channel, ChannelProblem};
 use crate::CueingError;
 
-/// Weight of everything but the bounded cue's error: enough to make the QP strictly convex,
-/// too small to move the bound (its share of the cost is below the solver's tolerance).
+/// Weight of everything but the bounded cue's error: enough to make the QP strictly convex.
+/// It and the solver's tolerance can only raise the computed value, so the bound holds to
+/// within them (weight × the squared platform states, plus `eps`: far below 1e-6 m/s² RMSE
+/// on the paper scenarios, the margin the tests allow).
 const REGULARISATION: f64 = 1e-9;
 
 /// A reference counts as moved once it is this far from zero (m/s² or rad/s).

@@ -12,6 +12,7 @@ use scenario::{CommandSamples, CommandTrace, Scenario, VehicleTrace, STANDARD_GR
 use serde_json::Value;
 use twin::{Fault, TwinRun};
 
+use crate::check::Criteria;
 use crate::EvalError;
 
 /// The recording channel of commanded accelerations (one message per tick, a number per DOF).
@@ -43,14 +44,13 @@ pub fn load(path: &Path, ts_s: f64) -> Result<CommandTrace, EvalError> {
         Ok(out)
     };
     if let Some(msgs) = p.topics.get(COMMAND_TOPIC) {
-        let times: Vec<f64> = msgs.iter().map(|(t, _)| *t).collect();
         let acc = msgs
             .iter()
             .map(|(t, m)| numbers(m, COMMAND_TOPIC, *t))
             .collect::<Result<_, _>>()?;
         return Ok(CommandTrace::from_samples(
-            path,
-            &times,
+            &channel_origin(path, COMMAND_TOPIC),
+            &rebased(msgs),
             CommandSamples::Accelerations(acc),
             ts_s,
         )?);
@@ -70,7 +70,6 @@ pub fn load(path: &Path, ts_s: f64) -> Result<CommandTrace, EvalError> {
             ))
         })?;
     let (topic, msgs) = states;
-    let times: Vec<f64> = msgs.iter().map(|(t, _)| *t).collect();
     let pos = msgs
         .iter()
         .map(|(t, m)| numbers(&m["position"], topic, *t))
@@ -80,20 +79,48 @@ pub fn load(path: &Path, ts_s: f64) -> Result<CommandTrace, EvalError> {
         .map(|(t, m)| numbers(&m["velocity"], topic, *t))
         .collect::<Result<_, _>>()?;
     Ok(CommandTrace::from_samples(
-        path,
-        &times,
+        &channel_origin(path, topic),
+        &rebased(msgs),
         CommandSamples::PositionsVelocities(pos, vel),
         ts_s,
     )?)
 }
 
-/// Safety is what a replay is for: no collision and no breach, unless the scenario's own
-/// `[check]` says otherwise (its keys win).
-pub fn with_safety_criteria(check: &mut toml::Table) {
-    check.entry("collisions").or_insert(toml::Value::Integer(0));
+/// A recording's channel as the origin its errors name: `file.mcap:/dofs/command`.
+fn channel_origin(path: &Path, topic: &str) -> std::path::PathBuf {
+    std::path::PathBuf::from(format!("{}:{topic}", path.display()))
+}
+
+/// Message times from the channel's first (tools that stamp wall-clock time start at 0 too;
+/// cuetwin's own recordings already do).
+fn rebased(msgs: &[(f64, Value)]) -> Vec<f64> {
+    let t0 = msgs.first().map_or(0.0, |(t, _)| *t);
+    msgs.iter().map(|(t, _)| t - t0).collect()
+}
+
+/// Safety is what a replay is for: no collision and no breach — beneath the suite's defaults
+/// and the scenario's own `[check]`, whose keys win.
+pub fn safety_criteria() -> toml::Table {
+    let mut check = toml::Table::new();
+    check.insert("collisions".into(), toml::Value::Integer(0));
+    check.insert("breaches".into(), toml::Value::Array(Vec::new()));
     check
-        .entry("breaches")
-        .or_insert(toml::Value::Array(Vec::new()));
+}
+
+/// The criteria of a replay: with a vehicle scenario, [`safety_criteria`] beneath its suite's
+/// and its own; without one, the safety criteria alone (fidelity has no reference to be judged
+/// by, and no suite near the command file applies).
+pub fn replay_criteria(
+    vehicle: Option<&Scenario>,
+    commands_file: &Path,
+) -> Result<Criteria, EvalError> {
+    match vehicle {
+        Some(scen) => crate::suite::criteria_for_over(scen, safety_criteria()),
+        None => crate::suite::criteria_of(
+            &safety_criteria(),
+            &format!("{} (replay defaults)", commands_file.display()),
+        ),
+    }
 }
 
 /// A vehicle standing still for `n` ticks: what a replay without a vehicle is measured against
@@ -107,20 +134,28 @@ pub fn still_vehicle(n: usize, ts_s: f64) -> VehicleTrace {
     }
 }
 
-/// The vehicle motion the commands are judged against: the scenario's first ticks, as many as
-/// there are commands (an error if the scenario is shorter).
-pub fn vehicle_for(commands: &CommandTrace, scen: &Scenario) -> Result<VehicleTrace, EvalError> {
+/// The vehicle motion the commands from `commands_file` are judged against: the scenario's
+/// first ticks, as many as there are commands (an error if the scenario is shorter).
+pub fn vehicle_for(
+    commands: &CommandTrace,
+    commands_file: &Path,
+    scen: &Scenario,
+) -> Result<VehicleTrace, EvalError> {
     let v = &scen.vehicle;
     if v.len() < commands.len() {
         return Err(EvalError::Check {
             origin: scen.path.display().to_string(),
             field: "commands".into(),
             problem: format!(
-                "the commands run {:.2} s, the vehicle motion only {:.2} s",
+                "{} runs {} ticks ({} s), the vehicle motion only {} ticks ({} s)",
+                commands_file.display(),
+                commands.len(),
                 commands.duration_s(),
+                v.len(),
                 v.duration_s()
             ),
-            fix: "give a vehicle motion at least as long as the command file".into(),
+            fix: "give a vehicle motion at least as long as the command file, or cut the file"
+                .into(),
         });
     }
     Ok(VehicleTrace {
@@ -133,7 +168,7 @@ pub fn vehicle_for(commands: &CommandTrace, scen: &Scenario) -> Result<VehicleTr
 
 /// Executes the commands on the twin (servos, monitor, `faults`), and with `beside` on the
 /// ideal plant too; `stop_on_breach`: from the twin's first breach on, the commands are
-/// replaced by a controlled stop.
+/// replaced by a controlled stop (see [`twin::replay_commands`]).
 pub fn execute(
     trace: &VehicleTrace,
     cfg: &CueingConfig,

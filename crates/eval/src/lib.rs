@@ -241,7 +241,20 @@ fn run_case_inner(
 ) -> Result<CaseRun, EvalError> {
     let scen = scenario::Scenario::load(&case.file)?;
     let cfg = CueingConfig::from_table(&case.cueing)?;
-    let trace = scen.trace_for(duration_s)?;
+    let mut trace = scen.trace_for(duration_s)?;
+    // an external MCA's commands set the run's length: as long as the file (cut to
+    // --duration), judged against as much of the scenario's vehicle motion
+    let external = match &scen.commands {
+        Some(file) => {
+            let mut cmds = commands::load(file, trace.ts_s)?;
+            if duration_s.is_some() {
+                cmds.accel.truncate(trace.len());
+            }
+            trace = commands::vehicle_for(&cmds, file, &scen)?;
+            Some(cmds)
+        }
+        None => None,
+    };
     let faults: Vec<_> = case
         .criteria
         .faults
@@ -262,14 +275,9 @@ fn run_case_inner(
             fix: "schedule the fault inside the run, or run longer (--duration)".into(),
         });
     }
-    let (result, run) = match &scen.commands {
+    let (result, run) = match &external {
         // an external MCA's output on both plants, judged like cuetwin's own
-        Some(file) => {
-            let mut cmds = commands::load(file, trace.ts_s)?;
-            cmds.accel.truncate(trace.len());
-            let trace = commands::vehicle_for(&cmds, &scen)?;
-            commands::execute(&trace, &cfg, mech, &faults, &cmds, true, false)?
-        }
+        Some(cmds) => commands::execute(&trace, &cfg, mech, &faults, cmds, true, false)?,
         None => twin::run_closed_loop(&trace, &cfg, mech, &faults, true, &mut |_, _| {})?,
     };
     let ev = evaluate(&result, Some(&run), &cfg, mech, case.criteria.thresholds)?;

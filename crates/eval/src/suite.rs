@@ -111,7 +111,20 @@ fn criteria_with(
     scen: &scenario::Scenario,
     suite: Option<&(PathBuf, SuiteFile)>,
 ) -> Result<Criteria, EvalError> {
-    let mut check = suite.map(|(_, s)| s.check.clone()).unwrap_or_default();
+    criteria_over(toml::Table::new(), file, scen, suite)
+}
+
+/// `base`, then the suite's defaults over it, then the scenario's `[check]` over both.
+fn criteria_over(
+    base: toml::Table,
+    file: &Path,
+    scen: &scenario::Scenario,
+    suite: Option<&(PathBuf, SuiteFile)>,
+) -> Result<Criteria, EvalError> {
+    let mut check = base;
+    if let Some((_, s)) = suite {
+        merge(&mut check, &s.check);
+    }
     merge(&mut check, &scen.check);
     let source = match suite {
         Some((p, _)) => format!("{} (over {})", file.display(), p.display()),
@@ -123,6 +136,19 @@ fn criteria_with(
 /// The criteria of one scenario: its `[check]` over the nearest `suite.toml`'s defaults.
 pub fn criteria_for(scen: &scenario::Scenario) -> Result<Criteria, EvalError> {
     criteria_with(&scen.path, scen, suite_for(&scen.path)?.as_ref())
+}
+
+/// The criteria of one scenario over `base` (beneath the suite's defaults and its own keys).
+pub fn criteria_for_over(
+    scen: &scenario::Scenario,
+    base: toml::Table,
+) -> Result<Criteria, EvalError> {
+    criteria_over(base, &scen.path, scen, suite_for(&scen.path)?.as_ref())
+}
+
+/// Criteria from a `[check]`-like table alone (no scenario, no suite); `source` names it.
+pub fn criteria_of(check: &toml::Table, source: &str) -> Result<Criteria, EvalError> {
+    Criteria::parse(check, source)
 }
 
 /// Every case of the scenarios found under `paths` (files or folders, recursively; `suite.toml`

@@ -319,7 +319,12 @@ th{{background:#f0f2f5}}td:first-child,th:first-child{{text-align:left}}.pass{{c
 img.key{{width:480px;border:1px solid #999}}</style></head><body><h1>cuetwin run report: {0}</h1>",
         esc(scenario)
     );
-    let strategy = summary["summary"]["strategy"].as_str().unwrap_or("-");
+    // an external MCA's replay has no cuetwin strategy: say whose commands these are
+    let strategy = if summary["mca"] == "external" {
+        "external MCA (replayed commands)"
+    } else {
+        summary["summary"]["strategy"].as_str().unwrap_or("-")
+    };
     let _ = write!(
         h,
         "<p>plant <b>{}</b>, strategy <b>{}</b>, {} ticks, file <code>{}</code></p>",

@@ -25,7 +25,10 @@
 //!
 //! A DOF column with the wrong unit suffix (`roll_pos_m`, `x_pos_mm`) is refused, naming the
 //! right one; a column named twice, or a column without a name, is refused. Any other column is
-//! ignored (its cells are not read), so a cuetwin `timeseries.csv` replays as it is.
+//! ignored (its cells are not read). A cuetwin `timeseries.csv` is read by its acceleration
+//! columns: the commands on the ideal plant, but the measured accelerations on the twin, and its
+//! `t_s` has two decimals (a tick under 10 ms would repeat times) — replay a run's `run.mcap`
+//! for its exact commands.
 //!
 //! The form of the commands follows from the header: **accelerations** when all 8 `_acc_`
 //! columns are there; else **positions and velocities** when all 8 `_pos_` and all 8 `_vel_`
@@ -33,9 +36,9 @@
 //! listing the missing columns. Only `t_s` and the columns of the chosen form are read, and every
 //! one of their cells must be a finite number inside its range.
 //!
-//! The platform starts at rest in neutral, so for the two position forms the first sample must
-//! be at `t_s <= ts` (one tick) with every `|position| <= 1e-6` (and, with velocities, every
-//! `|velocity| <= 1e-6`). A file needs at least 2 and at most [`MAX_SAMPLES`] rows; longer files
+//! The platform starts at rest in neutral, so the first sample must be at `t_s <= ts` (one
+//! tick), and for the two position forms with every `|position| <= 1e-6` (and, with
+//! velocities, every `|velocity| <= 1e-6`). A file needs at least 2 and at most [`MAX_SAMPLES`] rows; longer files
 //! are refused while they are read, before they are in memory.
 //!
 //! # Resampling
@@ -314,13 +317,12 @@ fn check_time(t: f64, previous: Option<f64>) -> Result<(), Fault> {
     }
 }
 
-/// The plants start at rest in neutral: a position form must start there, within one tick.
+/// The plants start at rest in neutral: every form starts within one tick (before its first
+/// sample the first value is held, which for accelerations would move the platform before the
+/// file begins), and a position form starts there.
 /// `columns` are the first sample's arrays in the order of [`CommandForm::quantities`].
 fn check_start(form: CommandForm, t0: f64, columns: &[&[f64; 8]], ts_s: f64) -> Result<(), Fault> {
-    if form == CommandForm::Accelerations {
-        return Ok(());
-    }
-    if t0 > ts_s {
+    if t0 > ts_s + ON_TICK_S {
         return Err(Fault {
             column: TIME_COLUMN.to_string(),
             problem: format!(
@@ -331,6 +333,9 @@ fn check_start(form: CommandForm, t0: f64, columns: &[&[f64; 8]], ts_s: f64) -> 
             ),
             fix: format!("{NEUTRAL_FIX}, from t_s = 0"),
         });
+    }
+    if form == CommandForm::Accelerations {
+        return Ok(());
     }
     for (&q, values) in form.quantities().iter().zip(columns) {
         for (dof, &x) in values.iter().enumerate() {
@@ -683,7 +688,8 @@ fn build(
 ) -> Result<CommandTrace, ScenarioError> {
     let t_last = times.last().copied().unwrap_or(0.0);
     // compared in f64 first: `as usize` saturates and a tiny tick gives an absurd count
-    let steps = (t_last / ts_s + TICK_SLACK).floor();
+    // a last sample within ON_TICK_S of a tick is on it (7-digit or f32 time stamps)
+    let steps = ((t_last + ON_TICK_S) / ts_s + TICK_SLACK).floor();
     if !(steps < MAX_SAMPLES as f64) {
         return Err(ScenarioError::invalid(
             origin,
@@ -1136,7 +1142,7 @@ mod tests {
 
     #[test]
     fn interpolation_holds_the_first_value_before_the_first_sample() {
-        let times = [0.025, 0.05];
+        let times = [0.01, 0.05];
         let acc = vec![[1.0; 8], [3.0; 8]];
         let trace = CommandTrace::from_samples(
             Path::new("x"),
@@ -1146,8 +1152,8 @@ mod tests {
         )
         .unwrap();
         let a0: Vec<f64> = trace.accel.iter().map(|a| a[0]).collect();
-        // ticks 0, 0.01, 0.02 before the first sample; 0.03 and 0.04 in between; 0.05 on it
-        let want = [1.0, 1.0, 1.0, 1.4, 2.2, 3.0];
+        // tick 0 before the first sample, 0.01 on it, 0.02–0.04 in between, 0.05 on the last
+        let want = [1.0, 1.0, 1.5, 2.0, 2.5, 3.0];
         assert_eq!(a0.len(), want.len());
         for (g, w) in a0.iter().zip(want) {
             assert!((g - w).abs() < 1e-12, "{a0:?}");
@@ -1175,6 +1181,29 @@ mod tests {
             CommandForm::PositionsVelocities.name(),
             "positions_velocities"
         );
+    }
+
+    #[test]
+    fn a_byte_order_mark_before_the_header_is_skipped() {
+        let times = [0.0, 0.01, 0.02];
+        let acc = vec![[0.5; 8]; 3];
+        let text = csv_text(&times, &[Quantity::Acceleration], &[acc]);
+        let with_bom = format!("\u{feff}{text}");
+        assert_eq!(
+            load("bom", &with_bom, TS).unwrap(),
+            load("no_bom", &text, TS).unwrap()
+        );
+    }
+
+    #[test]
+    fn an_acceleration_file_that_starts_after_the_first_tick_is_refused() {
+        // held from t = 0, its first value would move the platform before the file begins
+        let times = [0.5, 0.51, 0.52];
+        let text = csv_text(&times, &[Quantity::Acceleration], &[vec![[0.5; 8]; 3]]);
+        match load("late", &text, TS) {
+            Err(ScenarioError::Csv { column, .. }) => assert_eq!(column, TIME_COLUMN),
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]
@@ -1324,9 +1353,9 @@ mod tests {
         );
         let msg = assert_csv_error(load("moving", &text, TS), 2, "pitch_vel_radps");
         assert!(msg.contains("at rest"), "{msg}");
-        // accelerations may start anywhere and anyhow
+        // accelerations may start at any value, within one tick
         let acc = vec![[5.0; 8]; 2];
-        let text = csv_text(&[0.5, 0.6], &[Quantity::Acceleration], &[acc]);
+        let text = csv_text(&[TS, 0.6], &[Quantity::Acceleration], &[acc]);
         assert!(load("acc_start", &text, TS).is_ok());
     }
 

@@ -61,6 +61,10 @@ impl CsvLines {
             }
             self.line_no += 1;
             let mut content = self.bytes.as_slice();
+            if self.line_no == 1 {
+                // spreadsheets export UTF-8 with a byte-order mark: not part of the first name
+                content = content.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(content);
+            }
             content = content.strip_suffix(b"\n").unwrap_or(content);
             content = content.strip_suffix(b"\r").unwrap_or(content);
             if content.len() > MAX_LINE_BYTES {

@@ -18,6 +18,9 @@ pub struct TwinPlant {
     setpoint_vel: [f64; 8],
     last: TwinMeasurement,
     last_cmd: [f64; 8],
+    /// Once set, the safe stop: every DOF's setpoint braked to rest within these accelerations
+    /// (m/s², rad/s²), whatever is commanded or frozen.
+    safe_stop_max_acc: Option<[f64; 8]>,
     /// Largest loop-closure gap seen, m.
     pub max_loop_gap_m: f64,
     /// Largest tracking error of a translation DOF (setpoint − measured), m.
@@ -55,6 +58,7 @@ impl TwinPlant {
             start_s,
             last,
             last_cmd: [0.0; 8],
+            safe_stop_max_acc: None,
         })
     }
 }
@@ -70,9 +74,15 @@ impl TwinPlant {
         self.tick_s
     }
 
+    /// Engages the safe stop (a motion controller's, ahead of the command path and its
+    /// faults): from the next tick every DOF's setpoint brakes to rest within `max_acc`.
+    pub fn engage_safe_stop(&mut self, max_acc: [f64; 8]) {
+        self.safe_stop_max_acc = Some(max_acc);
+    }
+
     /// The command that brings every DOF's setpoint to rest as fast as `max_acc` (per DOF,
     /// m/s² or rad/s²) allows: within one tick where that suffices.
-    pub fn braking_command(&self, max_acc: &[f64; 8]) -> [f64; 8] {
+    fn braking_command(&self, max_acc: &[f64; 8]) -> [f64; 8] {
         std::array::from_fn(|d| {
             (-self.setpoint_vel[d] / self.tick_s).clamp(-max_acc[d], max_acc[d])
         })
@@ -104,22 +114,44 @@ impl Plant for TwinPlant {
     }
 
     fn step(&mut self, cmd: &[f64; 8]) -> Result<PlantTick, CueingError> {
-        let ts = self.tick_s;
-        // a frozen cueing output: the setpoint generator keeps integrating its last command
-        let frozen = self.twin.fault_active(Fault::CommandFreeze);
-        let used = if frozen { self.last_cmd } else { *cmd };
-        // the watchdog compares what the MCA sent with what the setpoint generator took
-        self.twin.stale_command = (used != *cmd).then(|| {
-            used.iter()
-                .zip(cmd)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max)
-        });
+        let used = match self.safe_stop_max_acc {
+            // the stop is ahead of the command path: nothing sent there is stale any more
+            Some(max_acc) => {
+                self.twin.stale_command = None;
+                self.braking_command(&max_acc)
+            }
+            None => {
+                // a frozen cueing output: the setpoint generator keeps integrating its last
+                // command
+                let frozen = self.twin.fault_active(Fault::CommandFreeze);
+                let used = if frozen { self.last_cmd } else { *cmd };
+                // the watchdog compares what the MCA sent with what the setpoint generator took
+                self.twin.stale_command = (used != *cmd).then(|| {
+                    used.iter()
+                        .zip(cmd)
+                        .map(|(a, b)| (a - b).abs())
+                        .fold(0.0, f64::max)
+                });
+                used
+            }
+        };
         self.last_cmd = used;
+        self.advance(&used)
+    }
+
+    fn name(&self) -> &'static str {
+        "twin"
+    }
+}
+
+impl TwinPlant {
+    /// One tick of the servos and the physics on the setpoint generator's acceleration `used`.
+    fn advance(&mut self, used: &[f64; 8]) -> Result<PlantTick, CueingError> {
+        let ts = self.tick_s;
         let before = self.last.rates;
         let m = self
             .twin
-            .run_trajectory(&self.setpoint_pos, &self.setpoint_vel, &used, ts)
+            .run_trajectory(&self.setpoint_pos, &self.setpoint_vel, used, ts)
             .map_err(|e| CueingError::Model(e.to_string()))?;
         for d in 0..8 {
             self.setpoint_pos[d] += self.setpoint_vel[d] * ts + 0.5 * used[d] * ts * ts;
@@ -167,9 +199,5 @@ impl Plant for TwinPlant {
             },
             cue: [f.x, f.y, f.z - G_MPS2, w.x, w.y, w.z],
         })
-    }
-
-    fn name(&self) -> &'static str {
-        "twin"
     }
 }

@@ -159,7 +159,9 @@ pub fn replay_commands(
 }
 
 /// The twin as a motion controller with a safe stop: once its monitor has seen a breach, the
-/// incoming commands are replaced by braking every DOF's setpoint to rest.
+/// setpoint generator brakes every DOF to rest, ahead of the command path (a frozen command
+/// path cannot hold it up). The run's record keeps the commands the MCA sent; the stop shows
+/// in the twin's states.
 struct StopOnBreach<'a> {
     twin: &'a mut TwinPlant,
     max_acc_mps2: [f64; 8],
@@ -175,13 +177,10 @@ impl cueing::Plant for StopOnBreach<'_> {
     fn step(&mut self, cmd: &[f64; 8]) -> Result<PlantTick, CueingError> {
         if self.stopped_at_s.is_none() && !self.twin.events().is_empty() {
             self.stopped_at_s = Some(self.tick as f64 * self.twin.tick_s());
+            self.twin.engage_safe_stop(self.max_acc_mps2);
         }
-        let used = match self.stopped_at_s {
-            Some(_) => self.twin.braking_command(&self.max_acc_mps2),
-            None => *cmd,
-        };
         self.tick += 1;
-        self.twin.step(&used)
+        self.twin.step(cmd)
     }
 
     fn name(&self) -> &'static str {

@@ -156,7 +156,11 @@ impl ActiveSetQp {
             }
         }
         let equality = (0..m).map(|i| p.lower[i] == p.upper[i]).collect();
-        let a_span = arows.chunks_exact(n.max(1)).map(nonzero_span).collect();
+        let a_span = if n == 0 {
+            vec![(0, 0); m]
+        } else {
+            arows.chunks_exact(n).map(nonzero_span).collect()
+        };
         Ok(Self {
             settings,
             n,
