@@ -158,12 +158,7 @@ pub fn vehicle_for(
                 .into(),
         });
     }
-    Ok(VehicleTrace {
-        ts_s: v.ts_s,
-        specific_force_mps2: v.specific_force_mps2[..commands.len()].to_vec(),
-        angular_rate_radps: v.angular_rate_radps[..commands.len()].to_vec(),
-        speed_mps: v.speed_mps[..commands.len()].to_vec(),
-    })
+    Ok(v.first(commands.len()))
 }
 
 /// Executes the commands on the twin (servos, monitor, `faults`), and with `beside` on the

@@ -188,7 +188,8 @@ impl VehicleTrace {
         (k + 1).min(self.len())
     }
 
-    fn first(&self, n: usize) -> Self {
+    /// The first `n` samples (`n` at most [`VehicleTrace::len`]).
+    pub fn first(&self, n: usize) -> Self {
         Self {
             ts_s: self.ts_s,
             specific_force_mps2: self.specific_force_mps2[..n].to_vec(),
