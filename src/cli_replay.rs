@@ -53,24 +53,102 @@ fn vehicle_scenario(args: &ReplayArgs) -> Result<(Scenario, bool)> {
                 .commands
                 .file_stem()
                 .map_or("commands".into(), |s| s.to_string_lossy().into_owned());
-            let ts = 0.01;
-            Ok((
-                Scenario {
-                    name,
-                    description: "external commands, no vehicle motion".into(),
-                    path: args.commands.clone(),
-                    duration_s: 0.0,
-                    sample_rate_hz: 1.0 / ts,
-                    vehicle: eval::commands::still_vehicle(1, ts),
-                    cueing: Default::default(),
-                    check: Default::default(),
-                    variants: Vec::new(),
-                    commands: None,
-                },
-                false,
-            ))
+            let scen = bare_scenario(name, &args.commands, "external commands, no vehicle motion");
+            Ok((scen, false))
         }
     }
+}
+
+/// A scenario without vehicle motion (fidelity not assessed), named `name`, from `path`, at
+/// the default 100 Hz tick.
+pub fn bare_scenario(name: String, path: &Path, description: &str) -> Scenario {
+    let ts = 0.01;
+    Scenario {
+        name,
+        description: description.into(),
+        path: path.to_path_buf(),
+        duration_s: 0.0,
+        sample_rate_hz: 1.0 / ts,
+        vehicle: scenario::VehicleTrace::still(1, ts),
+        cueing: Default::default(),
+        check: Default::default(),
+        variants: Vec::new(),
+        commands: None,
+    }
+}
+
+/// An external MCA's run on the twin (a replay, a live session), ready to be judged.
+pub struct ExternalRun<'a> {
+    pub scen: &'a Scenario,
+    pub cfg: &'a cueing::CueingConfig,
+    pub mech: &'a mechanism::Mechanism,
+    pub result: &'a cueing::RunResult,
+    pub twin: &'a twin::TwinRun,
+    /// Whether a vehicle motion was given to measure fidelity against.
+    pub assessed: bool,
+    pub criteria: &'a eval::check::Criteria,
+}
+
+/// What judging an external run gave, and the files written.
+pub struct Judged {
+    pub ev: eval::Evaluation,
+    pub failures: Vec<eval::check::Failure>,
+    pub reach: crate::cli_mechanism::ReachReport,
+    pub written: Vec<PathBuf>,
+}
+
+/// Judges `run` like any run (fidelity when assessed, workspace, criteria, reach) and writes
+/// its folder to `out`; `source` is the summary's key and value for where the commands came
+/// from.
+pub fn judge_and_write(
+    out: &Path,
+    run: &ExternalRun,
+    source: (&str, serde_json::Value),
+) -> Result<Judged> {
+    let ExternalRun {
+        scen,
+        cfg,
+        mech,
+        result,
+        twin,
+        assessed,
+        criteria,
+    } = *run;
+    let ev = eval::evaluate(result, Some(twin), cfg, mech, criteria.thresholds)?;
+    let outcome = eval::outcome(
+        result,
+        Some(twin),
+        ev.fidelity.clone(),
+        ev.workspace.clone(),
+    );
+    let failures = criteria.failures(&outcome);
+    let reach = crate::cli_mechanism::check_reach(mech, result);
+    let mut doc = serde_json::json!({
+        "scenario": scen.name,
+        "scenario_file": scen.path,
+        "plant": "twin",
+        "mca": "external",
+        "fidelity_assessed": assessed,
+        "summary": result.summary(),
+        "reach": reach,
+        "fidelity": if assessed { serde_json::to_value(&ev.fidelity)? } else { serde_json::Value::Null },
+        "workspace": ev.workspace,
+        "check": {"passed": failures.is_empty(), "criteria": criteria.criteria, "failures": failures},
+    });
+    if let (serde_json::Value::Object(fields), Some(obj)) =
+        (serde_json::to_value(twin)?, doc.as_object_mut())
+    {
+        obj.extend(fields);
+        obj.insert(source.0.to_string(), source.1);
+    }
+    let written =
+        crate::write_run_folder(out, scen, cfg, result, Some(twin), &ev, mech, &doc)?.commit()?;
+    Ok(Judged {
+        ev,
+        failures,
+        reach,
+        written,
+    })
 }
 
 pub fn run(args: &ReplayArgs) -> Result<()> {
@@ -83,7 +161,7 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
     let trace = if assessed {
         eval::commands::vehicle_for(&commands, &args.commands, &scen)?
     } else {
-        eval::commands::still_vehicle(commands.len(), ts)
+        scenario::VehicleTrace::still(commands.len(), ts)
     };
     let faults: Vec<_> = args
         .faults
@@ -102,50 +180,28 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
         args.plant == ReplayPlant::Both,
         args.stop_on_breach,
     )?;
-    let ev = eval::evaluate(&result, Some(&twin_run), &cfg, &mech, criteria.thresholds)?;
-    let outcome = eval::outcome(
-        &result,
-        Some(&twin_run),
-        ev.fidelity.clone(),
-        ev.workspace.clone(),
-    );
-    let failures = criteria.failures(&outcome);
-    let reach = crate::cli_mechanism::check_reach(&mech, &result);
-    let mut doc = serde_json::json!({
-        "scenario": scen.name,
-        "scenario_file": scen.path,
-        "plant": "twin",
-        "mca": "external",
-        "commands": {
-            "file": args.commands,
-            "form": commands.form.name(),
-            "ticks": commands.len(),
-            "ignored_columns": commands.ignored_columns,
-            "stop_on_breach": args.stop_on_breach,
-        },
-        "fidelity_assessed": assessed,
-        "summary": result.summary(),
-        "reach": reach,
-        "fidelity": if assessed { serde_json::to_value(&ev.fidelity)? } else { serde_json::Value::Null },
-        "workspace": ev.workspace,
-        "check": {"passed": failures.is_empty(), "criteria": criteria.criteria, "failures": failures},
+    let commands_doc = serde_json::json!({
+        "file": args.commands,
+        "form": commands.form.name(),
+        "ticks": commands.len(),
+        "ignored_columns": commands.ignored_columns,
+        "stop_on_breach": args.stop_on_breach,
     });
-    if let (serde_json::Value::Object(fields), Some(obj)) =
-        (serde_json::to_value(&twin_run)?, doc.as_object_mut())
-    {
-        obj.extend(fields);
-    }
-    let written = crate::write_run_folder(
-        &args.out,
-        &scen,
-        &cfg,
-        &result,
-        Some(&twin_run),
-        &ev,
-        &mech,
-        &doc,
-    )?
-    .commit()?;
+    let run = ExternalRun {
+        scen: &scen,
+        cfg: &cfg,
+        mech: &mech,
+        result: &result,
+        twin: &twin_run,
+        assessed,
+        criteria: &criteria,
+    };
+    let Judged {
+        ev,
+        failures,
+        reach,
+        written,
+    } = judge_and_write(&args.out, &run, ("commands", commands_doc))?;
     print_outcome(args, &commands, &twin_run, &reach, assessed, &ev, &failures);
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     println!("wrote {}", names.join(", "));

@@ -2,6 +2,7 @@
 
 mod cli_fidelity;
 mod cli_fuzz;
+mod cli_live;
 mod cli_margin;
 mod cli_mechanism;
 mod cli_optimum;
@@ -63,6 +64,11 @@ enum Command {
     /// Execute an external MCA's 8-DOF commands (CSV or a recording) on the twin, with the
     /// same servos, monitor, faults, criteria, recording, render and report as `run`.
     Replay(cli_replay::ReplayArgs),
+    /// The twin as the machine in a live loop: 8-DOF commands over UDP (binary or JSON),
+    /// paced at 1 kHz or in lockstep, state replies each tick, watchdog, recording.
+    Serve(cli_live::ServeArgs),
+    /// Stream a command file to `cuetwin serve` over UDP in real time (or in lockstep).
+    Send(cli_live::SendArgs),
     /// Reproduce the paper's studies.
     Study {
         #[command(subcommand)]
@@ -269,6 +275,14 @@ fn main() {
     // Ctrl-C (or a SIGTERM): remove every output still being written, so nothing left behind
     // looks complete; a rename of finished outputs in progress completes first
     if let Err(e) = ctrlc::set_handler(|| {
+        // a live session ends at its next tick and writes its recording; a second Ctrl-C
+        // abandons it like any command
+        use std::sync::atomic::Ordering;
+        if cli_live::GRACEFUL.load(Ordering::SeqCst) && !cli_live::STOP.swap(true, Ordering::SeqCst)
+        {
+            eprintln!("interrupted: ending the session, writing its recording");
+            return;
+        }
         output::abandon_all();
         eprintln!("interrupted: outputs still being written were removed");
         std::process::exit(130);
@@ -302,6 +316,8 @@ fn main() {
             }
         }),
         Command::Replay(args) => cli_replay::run(&args),
+        Command::Serve(args) => cli_live::serve(&args),
+        Command::Send(args) => cli_live::send(&args),
         Command::Study { study } => cli_study::run_study(study),
         Command::Bench(args) => cli_study::run_bench(args),
         Command::Mechanism(args) => cli_mechanism::run(args),

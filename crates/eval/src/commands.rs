@@ -8,7 +8,7 @@ use cueing::plant::IdealPlant;
 use cueing::{CueingConfig, RunResult};
 use mechanism::Mechanism;
 use scenario::commands::DOF_NAMES;
-use scenario::{CommandSamples, CommandTrace, Scenario, VehicleTrace, STANDARD_GRAVITY_MPS2};
+use scenario::{CommandSamples, CommandTrace, Scenario, VehicleTrace};
 use serde_json::Value;
 use twin::{Fault, TwinRun};
 
@@ -120,17 +120,6 @@ pub fn replay_criteria(
             &safety_criteria(),
             &format!("{} (replay defaults)", commands_file.display()),
         ),
-    }
-}
-
-/// A vehicle standing still for `n` ticks: what a replay without a vehicle is measured against
-/// (its fidelity is then not assessed).
-pub fn still_vehicle(n: usize, ts_s: f64) -> VehicleTrace {
-    VehicleTrace {
-        ts_s,
-        specific_force_mps2: vec![[0.0, 0.0, STANDARD_GRAVITY_MPS2]; n],
-        angular_rate_radps: vec![[0.0; 3]; n],
-        speed_mps: vec![0.0; n],
     }
 }
 

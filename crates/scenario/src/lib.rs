@@ -141,6 +141,17 @@ pub struct VehicleTrace {
 }
 
 impl VehicleTrace {
+    /// A vehicle standing still for `n` samples of `ts_s`: what commands without a vehicle
+    /// motion are measured against (their fidelity is then not assessed).
+    pub fn still(n: usize, ts_s: f64) -> Self {
+        Self {
+            ts_s,
+            specific_force_mps2: vec![[0.0, 0.0, STANDARD_GRAVITY_MPS2]; n],
+            angular_rate_radps: vec![[0.0; 3]; n],
+            speed_mps: vec![0.0; n],
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.specific_force_mps2.len()
     }

@@ -32,9 +32,9 @@ mod session;
 mod world;
 
 pub use monitor::{BreachKind, Event, Monitor};
-pub use plant::TwinPlant;
+pub use plant::{SafeStop, TwinPlant};
 pub use session::{
-    fault_after_end, parse_fault, replay_commands, run_closed_loop, FaultSpecError, TwinRun,
-    TwinRunError,
+    fault_after_end, package, parse_fault, plant_for, replay_commands, run_closed_loop,
+    FaultSpecError, TwinRun, TwinRunError,
 };
 pub use world::{Fault, ServoGains, Twin, TwinConfig, TwinError, TwinMeasurement, TwinTiming};

@@ -29,6 +29,23 @@ pub enum BreachKind {
 }
 
 impl BreachKind {
+    /// Every kind, in declaration order (the bit order of a live state's breach flags).
+    pub const ALL: [BreachKind; 13] = [
+        BreachKind::LegStroke,
+        BreachKind::LegSpeed,
+        BreachKind::LegForce,
+        BreachKind::UniversalJoint,
+        BreachKind::SphericalJoint,
+        BreachKind::RailTravel,
+        BreachKind::RailSpeed,
+        BreachKind::RailForce,
+        BreachKind::DofLimit,
+        BreachKind::TrackingError,
+        BreachKind::ActuatorFault,
+        BreachKind::CommandStale,
+        BreachKind::Collision,
+    ];
+
     pub fn name(self) -> &'static str {
         match self {
             BreachKind::LegStroke => "leg_stroke",
@@ -139,6 +156,17 @@ impl Monitor {
             e.end_s = Some(self.last_seen_s.remove(i));
             self.closed.push(e);
         }
+    }
+
+    /// The kinds of the events open now, as bits (bit `i`: [`BreachKind::ALL`]`[i]`).
+    pub fn active_flags(&self) -> u32 {
+        self.open.iter().fold(0, |bits, e| {
+            let i = BreachKind::ALL
+                .iter()
+                .position(|k| *k == e.kind)
+                .unwrap_or(0);
+            bits | (1 << i)
+        })
     }
 
     /// Every event so far, closed ones first, then the open ones.

@@ -18,9 +18,11 @@ pub struct TwinPlant {
     setpoint_vel: [f64; 8],
     last: TwinMeasurement,
     last_cmd: [f64; 8],
-    /// Once set, the safe stop: every DOF's setpoint braked to rest within these accelerations
-    /// (m/s², rad/s²), whatever is commanded or frozen.
-    safe_stop_max_acc: Option<[f64; 8]>,
+    /// Once set, the safe stop: ahead of whatever is commanded or frozen.
+    safe_stop: Option<SafeStop>,
+    /// The servo-rate setpoint generator ([`TwinPlant::step_servo`]): physics steps into the
+    /// current tick, the head's world velocity and the DOF rates when the tick began.
+    servo_tick: Option<ServoTick>,
     /// Largest loop-closure gap seen, m.
     pub max_loop_gap_m: f64,
     /// Largest tracking error of a translation DOF (setpoint − measured), m.
@@ -31,6 +33,34 @@ pub struct TwinPlant {
     pub link_log: Vec<Vec<nalgebra::Isometry3<f64>>>,
     /// Twin time at which the run started (after settling), s.
     start_s: f64,
+}
+
+/// A motion controller's safe stop, acting in the setpoint generator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SafeStop {
+    /// Every DOF braked to rest within these accelerations (m/s², rad/s²), where it is.
+    Brake { max_acc: [f64; 8] },
+    /// Every DOF braked and then brought back to neutral within these accelerations and
+    /// velocities (m/s, rad/s), coming to rest there.
+    ToNeutral {
+        max_acc: [f64; 8],
+        max_vel: [f64; 8],
+    },
+}
+
+/// A DOF's return to neutral ends as an exponential approach with this time constant, s: a
+/// pure braking profile would chatter at the target from one step to the next.
+const NEUTRAL_APPROACH_S: f64 = 0.1;
+
+/// The return to neutral plans with this share of the braking acceleration, so the braking
+/// into neutral never needs more than the limit.
+const NEUTRAL_BRAKING_SHARE: f64 = 0.5;
+
+#[derive(Debug, Clone, Copy)]
+struct ServoTick {
+    steps_done: usize,
+    head_velocity_mps: nalgebra::Vector3<f64>,
+    rates_before: [f64; 8],
 }
 
 fn dofs(m: &TwinMeasurement) -> [f64; 8] {
@@ -58,7 +88,8 @@ impl TwinPlant {
             start_s,
             last,
             last_cmd: [0.0; 8],
-            safe_stop_max_acc: None,
+            safe_stop: None,
+            servo_tick: None,
         })
     }
 }
@@ -74,17 +105,54 @@ impl TwinPlant {
         self.tick_s
     }
 
-    /// Engages the safe stop (a motion controller's, ahead of the command path and its
-    /// faults): from the next tick every DOF's setpoint brakes to rest within `max_acc`.
-    pub fn engage_safe_stop(&mut self, max_acc: [f64; 8]) {
-        self.safe_stop_max_acc = Some(max_acc);
+    /// Engages a safe stop (a motion controller's, ahead of the command path and its faults)
+    /// from the next setpoint step on.
+    pub fn engage(&mut self, stop: SafeStop) {
+        self.safe_stop = Some(stop);
     }
 
-    /// The command that brings every DOF's setpoint to rest as fast as `max_acc` (per DOF,
-    /// m/s² or rad/s²) allows: within one tick where that suffices.
-    fn braking_command(&self, max_acc: &[f64; 8]) -> [f64; 8] {
+    /// Engages the safe stop that brakes every DOF to rest within `max_acc`.
+    pub fn engage_safe_stop(&mut self, max_acc: [f64; 8]) {
+        self.engage(SafeStop::Brake { max_acc });
+    }
+
+    /// A live loop's watchdog found the latest command `age_s` old, past its `limit_s`: the
+    /// command-stale event, and `stop` engaged.
+    pub fn watchdog_stop(&mut self, age_s: f64, limit_s: f64, stop: SafeStop) {
+        let t = self.twin.time_s();
+        self.twin.monitor.flag(
+            t,
+            crate::BreachKind::CommandStale,
+            "watchdog",
+            age_s,
+            limit_s,
+        );
+        self.engage(stop);
+    }
+
+    /// The safe stop engaged, if any.
+    pub fn safe_stop(&self) -> Option<SafeStop> {
+        self.safe_stop
+    }
+
+    /// The setpoint generator's position (m, rad) and velocity (m/s, rad/s) per DOF.
+    pub fn setpoint(&self) -> ([f64; 8], [f64; 8]) {
+        (self.setpoint_pos, self.setpoint_vel)
+    }
+
+    /// The acceleration the safe stop commands for a setpoint step of `dt_s`.
+    fn stop_command(&self, stop: &SafeStop, dt_s: f64) -> [f64; 8] {
         std::array::from_fn(|d| {
-            (-self.setpoint_vel[d] / self.tick_s).clamp(-max_acc[d], max_acc[d])
+            let (p, v) = (self.setpoint_pos[d], self.setpoint_vel[d]);
+            let (max_acc, wanted_vel) = match stop {
+                SafeStop::Brake { max_acc } => (max_acc[d], 0.0),
+                SafeStop::ToNeutral { max_acc, max_vel } => {
+                    let braking = (2.0 * NEUTRAL_BRAKING_SHARE * max_acc[d] * p.abs()).sqrt();
+                    let speed = braking.min(max_vel[d]).min(p.abs() / NEUTRAL_APPROACH_S);
+                    (max_acc[d], -p.signum() * speed)
+                }
+            };
+            ((wanted_vel - v) / dt_s).clamp(-max_acc, max_acc)
         })
     }
 
@@ -114,11 +182,28 @@ impl Plant for TwinPlant {
     }
 
     fn step(&mut self, cmd: &[f64; 8]) -> Result<PlantTick, CueingError> {
-        let used = match self.safe_stop_max_acc {
+        let before = self.last.rates;
+        let used = self.take_command(cmd, self.tick_s);
+        let m = self.advance(&used, self.tick_s)?;
+        let f = m.head_specific_force_mps2;
+        Ok(self.finish_tick(m, before, f))
+    }
+
+    fn name(&self) -> &'static str {
+        "twin"
+    }
+}
+
+impl TwinPlant {
+    /// What the setpoint generator takes for a step of `dt_s` when `cmd` is commanded: the
+    /// safe stop's command once engaged, the last command while the command path is frozen,
+    /// else `cmd`.
+    fn take_command(&mut self, cmd: &[f64; 8], dt_s: f64) -> [f64; 8] {
+        let used = match self.safe_stop {
             // the stop is ahead of the command path: nothing sent there is stale any more
-            Some(max_acc) => {
+            Some(stop) => {
                 self.twin.stale_command = None;
-                self.braking_command(&max_acc)
+                self.stop_command(&stop, dt_s)
             }
             None => {
                 // a frozen cueing output: the setpoint generator keeps integrating its last
@@ -136,19 +221,49 @@ impl Plant for TwinPlant {
             }
         };
         self.last_cmd = used;
-        self.advance(&used)
+        used
     }
 
-    fn name(&self) -> &'static str {
-        "twin"
+    /// One physics step of the servo-rate setpoint generator, as a live motion controller
+    /// runs it: `cmd` (the latest acceleration command) is taken for this physics step only,
+    /// so a new command acts from the next step on. Returns the tick's record when this step
+    /// ends a cueing tick (every `tick_s / physics_dt_s` steps).
+    pub fn step_servo(&mut self, cmd: &[f64; 8]) -> Result<Option<PlantTick>, CueingError> {
+        let dt = self.twin.config.physics_dt_s;
+        let steps_per_tick = (self.tick_s / dt).round().max(1.0) as usize;
+        let tick = match self.servo_tick {
+            Some(t) => t,
+            None => ServoTick {
+                steps_done: 0,
+                head_velocity_mps: self.twin.head_velocity_mps(),
+                rates_before: self.last.rates,
+            },
+        };
+        let used = self.take_command(cmd, dt);
+        let m = self.advance(&used, dt)?;
+        self.last = m;
+        if tick.steps_done + 1 < steps_per_tick {
+            self.servo_tick = Some(ServoTick {
+                steps_done: tick.steps_done + 1,
+                ..tick
+            });
+            return Ok(None);
+        }
+        self.servo_tick = None;
+        let f = self
+            .twin
+            .mean_specific_force_since(tick.head_velocity_mps, steps_per_tick as f64 * dt);
+        Ok(Some(self.finish_tick(m, tick.rates_before, f)))
     }
-}
 
-impl TwinPlant {
-    /// One tick of the servos and the physics on the setpoint generator's acceleration `used`.
-    fn advance(&mut self, used: &[f64; 8]) -> Result<PlantTick, CueingError> {
-        let ts = self.tick_s;
-        let before = self.last.rates;
+    /// Servos and physics for `duration_s` on the setpoint generator's acceleration `used`;
+    /// the setpoint moves on by the same span.
+    fn advance(
+        &mut self,
+        used: &[f64; 8],
+        duration_s: f64,
+    ) -> Result<TwinMeasurement, CueingError> {
+        let ts = duration_s;
         let m = self
             .twin
             .run_trajectory(&self.setpoint_pos, &self.setpoint_vel, used, ts)
@@ -177,6 +292,18 @@ impl TwinPlant {
                 };
             self.setpoint_pos[d] = meas[d] + (self.setpoint_pos[d] - meas[d]).clamp(-band, band);
         }
+        Ok(m)
+    }
+
+    /// The end of a cueing tick measured as `m`, the DOF rates `before` it began and the
+    /// head's specific force `f` over it: the logs, and the tick's state and cue.
+    fn finish_tick(
+        &mut self,
+        m: TwinMeasurement,
+        before: [f64; 8],
+        f: nalgebra::Vector3<f64>,
+    ) -> PlantTick {
+        let ts = self.tick_s;
         let mut acc = [0.0; 8];
         for d in 0..8 {
             acc[d] = (m.rates[d] - before[d]) / ts;
@@ -188,16 +315,15 @@ impl TwinPlant {
         self.leg_log.push(row);
         self.link_log
             .push(self.twin.link_poses().into_iter().map(|(_, p)| p).collect());
-        let f = m.head_specific_force_mps2;
         let w = m.head_angular_velocity_radps;
         self.last = m;
-        Ok(PlantTick {
+        PlantTick {
             state: PlatformState {
                 pos: dofs(&m),
                 vel: m.rates,
                 acc,
             },
             cue: [f.x, f.y, f.z - G_MPS2, w.x, w.y, w.z],
-        })
+        }
     }
 }

@@ -197,6 +197,22 @@ fn drive(
     ideal: Option<RunResult>,
     run: &mut dyn FnMut(&VehicleTrace, &mut TwinPlant) -> Result<RunResult, TwinRunError>,
 ) -> Result<(RunResult, TwinRun), TwinRunError> {
+    let mut plant = plant_for(cfg, mech, faults, trace.ts_s)?;
+    let start = Instant::now();
+    let result = run(trace, &mut plant)?;
+    let wall = start.elapsed().as_secs_f64();
+    let run = package(plant, &result, wall, ideal);
+    Ok((result, run))
+}
+
+/// The twin of `mech` settled at neutral, its monitor checking `cfg`'s DOF boxes, with
+/// `faults` scheduled at their times into the run, for cueing ticks of `tick_s`.
+pub fn plant_for(
+    cfg: &CueingConfig,
+    mech: &Mechanism,
+    faults: &[(Fault, f64)],
+    tick_s: f64,
+) -> Result<TwinPlant, TwinError> {
     let l = &cfg.limits;
     let config = TwinConfig {
         dof_limits: Some([
@@ -209,13 +225,21 @@ fn drive(
         ]),
         ..TwinConfig::default()
     };
-    let mut plant = TwinPlant::new(mech, config, trace.ts_s)?;
+    let mut plant = TwinPlant::new(mech, config, tick_s)?;
     for &(f, t) in faults {
         plant.inject(f, t);
     }
-    let start = Instant::now();
-    let result = run(trace, &mut plant)?;
-    let wall = start.elapsed().as_secs_f64();
+    Ok(plant)
+}
+
+/// A finished run's figures: `plant` after it executed `result` in `wall_s` seconds, and the
+/// ideal plant's own run beside it, if any.
+pub fn package(
+    mut plant: TwinPlant,
+    result: &RunResult,
+    wall_s: f64,
+    ideal: Option<RunResult>,
+) -> TwinRun {
     let ideal_ticks = ideal.map(|ideal| {
         ideal
             .ticks
@@ -232,7 +256,7 @@ fn drive(
         *breaches.entry(e.kind.name().to_string()).or_insert(0) += 1;
     }
     let timing = plant.twin.timing;
-    let run = TwinRun {
+    TwinRun {
         time_physics_s: timing.physics_s,
         time_servo_s: timing.servo_s,
         time_monitor_s: timing.monitor_s,
@@ -242,7 +266,7 @@ fn drive(
             .flat_map(|t| t.channels.iter())
             .map(|c| c.solve_time_s)
             .sum(),
-        wall_s: wall,
+        wall_s,
         collisions: events
             .iter()
             .filter(|e| e.kind == BreachKind::Collision)
@@ -250,7 +274,7 @@ fn drive(
         breaches,
         max_tracking_error_m: plant.max_tracking_error_m,
         max_loop_closure_error_m: plant.max_loop_gap_m,
-        realtime_factor: result.ticks.len() as f64 * trace.ts_s / wall.max(1e-9),
+        realtime_factor: result.ticks.len() as f64 * plant.tick_s() / wall_s.max(1e-9),
         events,
         leg_log: std::mem::take(&mut plant.leg_log),
         link_names: plant
@@ -262,8 +286,7 @@ fn drive(
         link_log: std::mem::take(&mut plant.link_log),
         ideal_ticks,
         stopped_at_s: None,
-    };
-    Ok((result, run))
+    }
 }
 
 /// Why a twin run failed.

@@ -644,11 +644,8 @@ impl Twin {
             self.timing.physics_s += (t2 - t1).as_secs_f64();
             self.timing.monitor_s += (t3 - t2).as_secs_f64();
         }
-        let v_end = self.head_velocity_now();
-        let a_world = (v_end - v_start) / (steps as f64 * dt);
-        self.head_velocity = v_end;
-        let r = nrot(self.world.bodies[self.platform].rotation());
-        self.head_specific_force = r.inverse() * (a_world + Vector3::new(0.0, 0.0, G_MPS2));
+        self.head_specific_force = self.mean_specific_force_since(v_start, steps as f64 * dt);
+        self.head_velocity = self.head_velocity_now();
         Ok(self.measure())
     }
 
@@ -810,6 +807,24 @@ impl Twin {
             }
         }
         out
+    }
+
+    /// The head point's world velocity now, m/s.
+    pub fn head_velocity_mps(&self) -> Vector3<f64> {
+        self.head_velocity_now()
+    }
+
+    /// The specific force at the head in the head frame, m/s², over the last `duration_s`
+    /// seconds, in which the head's velocity went from `v_start` (world, m/s) to its velocity
+    /// now: the mean acceleration over that span.
+    pub fn mean_specific_force_since(
+        &self,
+        v_start: Vector3<f64>,
+        duration_s: f64,
+    ) -> Vector3<f64> {
+        let a_world = (self.head_velocity_now() - v_start) / duration_s;
+        let r = nrot(self.world.bodies[self.platform].rotation());
+        r.inverse() * (a_world + Vector3::new(0.0, 0.0, G_MPS2))
     }
 
     fn head_velocity_now(&self) -> Vector3<f64> {

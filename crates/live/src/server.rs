@@ -1,0 +1,561 @@
+//! The twin as a live motion controller: commands arrive over UDP, the twin runs paced to
+//! the wall clock at its physics rate (or one cueing tick per command, in lockstep), and it
+//! replies with its measured state every tick.
+//!
+//! # Real time
+//!
+//! Physics step `n` is scheduled at `n · dt` after the session starts (`dt` the twin's physics
+//! step, 1 ms). Before each step the loop takes every datagram that has arrived (a receiver
+//! thread stamps each on arrival), and the servo-rate setpoint generator
+//! ([`twin::TwinPlant::step_servo`]) applies the newest valid command from that step on. A step
+//! that starts late is not skipped: simulated time stays exact and the loop catches up.
+//!
+//! **Watchdog**: once a first command has come, no valid command for `watchdog_s` raises the
+//! `command_stale` event and engages the stop to neutral within the machine's acceleration and
+//! velocity limits ([`twin::SafeStop::ToNeutral`]). The stop latches: later commands are counted
+//! and ignored, as a motion controller needs a reset after a watchdog stop.
+//!
+//! # Lockstep
+//!
+//! Each command with a new sequence number advances the twin one cueing tick on that command
+//! (the tick-synchronous setpoint generator that `replay` runs), and the reply follows. Nothing
+//! moves between packets, so there is no watchdog: a silent sender only pauses the session.
+//! The outputs depend on the packets alone, not on the machine's load.
+//!
+//! # End
+//!
+//! A session ends at a tick boundary when an end packet arrives, when `duration_s` of simulated
+//! time is done (at most [`scenario::MAX_DURATION_S`]), or when the caller's stop flag is set
+//! (Ctrl-C). What it ran is returned either way, for a complete recording.
+
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use cueing::{CueingConfig, CueingError, Dof, Plant, PlantTick, PlatformState, RunResult};
+use scenario::VehicleTrace;
+use twin::{BreachKind, SafeStop, TwinPlant, TwinRun};
+
+use crate::packet::{self, Command, Encoding, Incoming, State};
+use crate::stats::{count_late, PacketStats, Percentiles};
+
+/// How the session advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pacing {
+    /// Physics steps on the wall clock.
+    RealTime,
+    /// One cueing tick per new command.
+    Lockstep,
+}
+
+/// Settings of a session.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServeSettings {
+    pub pacing: Pacing,
+    /// Real time: no valid command for this long, s, trips the watchdog.
+    pub watchdog_s: f64,
+    /// Simulated seconds after which the session ends; `None`: at [`scenario::MAX_DURATION_S`].
+    pub duration_s: Option<f64>,
+}
+
+impl Default for ServeSettings {
+    fn default() -> Self {
+        Self {
+            pacing: Pacing::RealTime,
+            watchdog_s: DEFAULT_WATCHDOG_S,
+            duration_s: None,
+        }
+    }
+}
+
+/// Ten ticks of a 100 Hz sender: long enough for a loaded sender's jitter, short enough that
+/// the platform cannot run far on a stale command.
+pub const DEFAULT_WATCHDOG_S: f64 = 0.1;
+
+/// Why a session ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    EndPacket,
+    Duration,
+    Interrupted,
+}
+
+/// A finished session: the run as `replay` would record it, and the loop's own figures.
+pub struct Session {
+    pub result: RunResult,
+    pub twin: TwinRun,
+    pub stats: PacketStats,
+    pub end: EndReason,
+    /// When the watchdog tripped, s into the session.
+    pub watchdog_at_s: Option<f64>,
+    /// The measured DOF positions (m, rad) and rates at the end.
+    pub final_state: PlatformState,
+    /// The cueing tick, s.
+    pub tick_s: f64,
+}
+
+/// Why a session could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    #[error("live: {what}: {source}")]
+    Io {
+        what: &'static str,
+        source: std::io::Error,
+    },
+    #[error("live: the twin failed: {0}")]
+    Twin(#[from] CueingError),
+    #[error("live: {field} = {value}: {problem}; fix: {fix}")]
+    Settings {
+        field: &'static str,
+        value: f64,
+        problem: &'static str,
+        fix: &'static str,
+    },
+}
+
+/// A datagram as it arrived.
+struct Datagram {
+    at: Instant,
+    from: SocketAddr,
+    bytes: Vec<u8>,
+}
+
+/// The receiver thread: blocks on the socket, stamps and forwards every datagram.
+struct Inbox {
+    rx: Receiver<Datagram>,
+    done: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+/// The receiver thread wakes this often to see whether the session ended.
+const RECEIVER_POLL: Duration = Duration::from_millis(20);
+
+/// The largest UDP payload.
+const MAX_DATAGRAM: usize = 65_536;
+
+/// The pacer sleeps until this long before a deadline, then spins (sleeps overshoot by tens of
+/// microseconds).
+const SPIN: Duration = Duration::from_micros(200);
+
+impl Inbox {
+    fn spawn(socket: &UdpSocket) -> Result<Self, LiveError> {
+        let io = |what| move |source| LiveError::Io { what, source };
+        let sock = socket.try_clone().map_err(io("cloning the socket"))?;
+        sock.set_read_timeout(Some(RECEIVER_POLL))
+            .map_err(io("setting the socket's read timeout"))?;
+        let (tx, rx) = mpsc::channel();
+        let done = Arc::new(AtomicBool::new(false));
+        let stop = done.clone();
+        let thread = std::thread::spawn(move || {
+            let mut buf = vec![0u8; MAX_DATAGRAM];
+            while !stop.load(Ordering::Relaxed) {
+                // timeouts and ICMP errors from a vanished peer alike: keep listening
+                if let Ok((len, from)) = sock.recv_from(&mut buf) {
+                    let d = Datagram {
+                        at: Instant::now(),
+                        from,
+                        bytes: buf[..len].to_vec(),
+                    };
+                    if tx.send(d).is_err() {
+                        return;
+                    }
+                }
+            }
+        });
+        Ok(Self {
+            rx,
+            done,
+            thread: Some(thread),
+        })
+    }
+}
+
+impl Drop for Inbox {
+    fn drop(&mut self) {
+        self.done.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The session's state between packets and steps.
+struct Loop<'a> {
+    socket: &'a UdpSocket,
+    plant: TwinPlant,
+    start: Instant,
+    stats: PacketStats,
+    ticks: Vec<PlantTick>,
+    commands: Vec<[f64; 8]>,
+    current_acc: [f64; 8],
+    newest_seq: Option<u64>,
+    applied_seq: Option<u64>,
+    reply_to: Option<(SocketAddr, Encoding)>,
+    last_valid: Option<Instant>,
+    ended: bool,
+    watchdog_at_s: Option<f64>,
+    offsets_s: Vec<f64>,
+    latencies_s: Vec<f64>,
+    lateness_s: Vec<f64>,
+    stop_limits: SafeStop,
+    pacing: Pacing,
+    breach_names: Vec<&'static str>,
+}
+
+/// Runs a session on `socket` with `plant` (settled at neutral, faults scheduled) until it
+/// ends; `progress(simulated s, stats)` is called about once a simulated second.
+pub fn serve(
+    socket: &UdpSocket,
+    plant: TwinPlant,
+    cfg: &CueingConfig,
+    settings: &ServeSettings,
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(f64, &PacketStats),
+) -> Result<Session, LiveError> {
+    check_settings(settings)?;
+    let inbox = Inbox::spawn(socket)?;
+    let limits = &cfg.limits;
+    let mut l = Loop {
+        socket,
+        plant,
+        start: Instant::now(),
+        stats: PacketStats::default(),
+        ticks: Vec::new(),
+        commands: Vec::new(),
+        current_acc: [0.0; 8],
+        newest_seq: None,
+        applied_seq: None,
+        reply_to: None,
+        last_valid: None,
+        ended: false,
+        watchdog_at_s: None,
+        offsets_s: Vec::new(),
+        latencies_s: Vec::new(),
+        lateness_s: Vec::new(),
+        stop_limits: SafeStop::ToNeutral {
+            max_acc: Dof::ALL.map(|d| limits.get(d).acceleration),
+            max_vel: Dof::ALL.map(|d| limits.get(d).velocity),
+        },
+        pacing: settings.pacing,
+        breach_names: BreachKind::ALL.iter().map(|k| k.name()).collect(),
+    };
+    let tick_s = l.plant.tick_s();
+    let max_ticks =
+        (settings.duration_s.unwrap_or(scenario::MAX_DURATION_S) / tick_s).round() as usize;
+    let end = match settings.pacing {
+        Pacing::RealTime => {
+            l.run_real_time(&inbox, max_ticks, settings.watchdog_s, stop, progress)?
+        }
+        Pacing::Lockstep => l.run_lockstep(&inbox, max_ticks, stop, progress)?,
+    };
+    drop(inbox);
+    l.finish(cfg, end)
+}
+
+fn check_settings(s: &ServeSettings) -> Result<(), LiveError> {
+    if !(s.watchdog_s.is_finite() && s.watchdog_s > 0.0 && s.watchdog_s <= 10.0) {
+        return Err(LiveError::Settings {
+            field: "watchdog",
+            value: s.watchdog_s,
+            problem: "not a time in (0, 10] s",
+            fix: "give the watchdog in seconds, e.g. 0.1",
+        });
+    }
+    if let Some(d) = s.duration_s {
+        if !(d.is_finite() && d > 0.0 && d <= scenario::MAX_DURATION_S) {
+            return Err(LiveError::Settings {
+                field: "duration",
+                value: d,
+                problem: "not a session length in (0, 3600] s",
+                fix: "give the session length in seconds, or leave it out",
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Sleeps, then spins, until `deadline`.
+pub(crate) fn wait_until(deadline: Instant) {
+    loop {
+        let now = Instant::now();
+        if now >= deadline {
+            return;
+        }
+        let left = deadline - now;
+        if left > SPIN {
+            std::thread::sleep(left - SPIN);
+        } else {
+            std::hint::spin_loop();
+        }
+    }
+}
+
+impl Loop<'_> {
+    fn run_real_time(
+        &mut self,
+        inbox: &Inbox,
+        max_ticks: usize,
+        watchdog_s: f64,
+        stop: &AtomicBool,
+        progress: &mut dyn FnMut(f64, &PacketStats),
+    ) -> Result<EndReason, LiveError> {
+        let dt = self.plant.twin.config.physics_dt_s;
+        let steps_per_tick = (self.plant.tick_s() / dt).round().max(1.0) as u64;
+        let mut pending: Option<(Command, Instant)> = None;
+        self.start = Instant::now();
+        for n in 0u64.. {
+            if n % steps_per_tick == 0 {
+                if let Some(end) = self.ending(max_ticks, stop) {
+                    return Ok(end);
+                }
+                if self.ticks.len() % 100 == 0 {
+                    progress(self.ticks.len() as f64 * self.plant.tick_s(), &self.stats);
+                }
+            }
+            let deadline = self.start + Duration::from_secs_f64(n as f64 * dt);
+            wait_until(deadline);
+            let began = Instant::now();
+            let late_s = (began - deadline).as_secs_f64();
+            self.lateness_s.push(late_s);
+            if late_s > dt {
+                self.stats.overruns += 1;
+            }
+            while let Ok(d) = inbox.rx.try_recv() {
+                if let Some(c) = self.accept(&d) {
+                    if pending.replace((c, d.at)).is_some() {
+                        self.stats.superseded += 1;
+                    }
+                }
+            }
+            self.watch(began, n as f64 * dt, watchdog_s);
+            if let Some((c, at)) = pending.take() {
+                self.apply(&c, at);
+            }
+            if let Some(tick) = self.plant.step_servo(&self.current_acc)? {
+                self.record(tick);
+            }
+        }
+        unreachable!("the step counter does not run out")
+    }
+
+    fn run_lockstep(
+        &mut self,
+        inbox: &Inbox,
+        max_ticks: usize,
+        stop: &AtomicBool,
+        progress: &mut dyn FnMut(f64, &PacketStats),
+    ) -> Result<EndReason, LiveError> {
+        loop {
+            if let Some(end) = self.ending(max_ticks, stop) {
+                return Ok(end);
+            }
+            let d = match inbox.rx.recv_timeout(RECEIVER_POLL) {
+                Ok(d) => d,
+                Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => {
+                    return Err(LiveError::Io {
+                        what: "receiving",
+                        source: std::io::Error::other("the receiver thread ended"),
+                    })
+                }
+            };
+            let newest = self.newest_seq;
+            match self.accept(&d) {
+                Some(c) => {
+                    self.apply(&c, d.at);
+                    let tick = self.plant.step(&c.acc)?;
+                    self.record(tick);
+                    if self.ticks.len() % 100 == 0 {
+                        progress(self.ticks.len() as f64 * self.plant.tick_s(), &self.stats);
+                    }
+                }
+                // a sender that missed the reply asks again: the state once more
+                None if newest.is_some()
+                    && self.newest_seq == newest
+                    && self.ticks.last().is_some() =>
+                {
+                    if let Ok((Incoming::Command(c), _)) = packet::decode(&d.bytes) {
+                        if Some(c.seq) == newest {
+                            let tick = *self.ticks.last().expect("a tick");
+                            self.reply(&tick);
+                        }
+                    }
+                }
+                None => {}
+            }
+        }
+    }
+
+    /// Whether the session ends now, at a tick boundary.
+    fn ending(&self, max_ticks: usize, stop: &AtomicBool) -> Option<EndReason> {
+        if stop.load(Ordering::Relaxed) {
+            Some(EndReason::Interrupted)
+        } else if self.ended {
+            Some(EndReason::EndPacket)
+        } else if self.ticks.len() >= max_ticks {
+            Some(EndReason::Duration)
+        } else {
+            None
+        }
+    }
+
+    /// Sorts a datagram: a new command to apply (returned), an end, or a counted drop.
+    fn accept(&mut self, d: &Datagram) -> Option<Command> {
+        self.stats.received += 1;
+        let (packet, enc) = match packet::decode(&d.bytes) {
+            Ok(p) => p,
+            Err(m) => {
+                self.stats.malformed(&m);
+                return None;
+            }
+        };
+        let c = match packet {
+            Incoming::End { .. } => {
+                self.ended = true;
+                self.reply_to = Some((d.from, enc));
+                return None;
+            }
+            Incoming::Command(c) => c,
+        };
+        if let Some(newest) = self.newest_seq {
+            if c.seq <= newest {
+                self.stats.reordered_or_duplicate += 1;
+                return None;
+            }
+            self.stats.missing += c.seq - newest - 1;
+        }
+        self.newest_seq = Some(c.seq);
+        self.stats.commands += 1;
+        self.offsets_s
+            .push((d.at - self.start).as_secs_f64() - c.sent_s);
+        self.reply_to = Some((d.from, enc));
+        self.last_valid = Some(d.at);
+        if self.watchdog_at_s.is_some() {
+            self.stats.ignored_after_stop += 1;
+            return None;
+        }
+        Some(c)
+    }
+
+    /// The setpoint generator takes `c` (arrived at `at`) from this step on.
+    fn apply(&mut self, c: &Command, at: Instant) {
+        self.latencies_s.push((Instant::now() - at).as_secs_f64());
+        let (pos, _) = self.plant.setpoint();
+        let drift = pos
+            .iter()
+            .zip(&c.pos)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        self.stats.max_setpoint_drift = self.stats.max_setpoint_drift.max(drift);
+        self.current_acc = c.acc;
+        self.applied_seq = Some(c.seq);
+        self.stats.applied += 1;
+    }
+
+    /// The watchdog, at `now`, `session_s` into the session.
+    fn watch(&mut self, now: Instant, session_s: f64, limit_s: f64) {
+        let Some(last) = self.last_valid else { return };
+        let age = now.saturating_duration_since(last).as_secs_f64();
+        if self.watchdog_at_s.is_none() && age > limit_s {
+            self.watchdog_at_s = Some(session_s);
+            self.plant.watchdog_stop(age, limit_s, self.stop_limits);
+        }
+    }
+
+    fn record(&mut self, tick: PlantTick) {
+        self.ticks.push(tick);
+        self.commands.push(self.current_acc);
+        self.reply(&tick);
+    }
+
+    /// The state after `tick`, to the sender of the last valid packet.
+    fn reply(&mut self, tick: &PlantTick) {
+        let Some((to, enc)) = self.reply_to else {
+            return;
+        };
+        let legs = self.plant.leg_log.last().copied().unwrap_or([0.0; 12]);
+        let c = &tick.cue;
+        let state = State {
+            seq: self.ticks.len() as u64,
+            t_s: self.ticks.len() as f64 * self.plant.tick_s(),
+            applied_seq: self.applied_seq,
+            pos: tick.state.pos,
+            vel: tick.state.vel,
+            head_specific_force_mps2: [c[0], c[1], c[2] + scenario::STANDARD_GRAVITY_MPS2],
+            head_angular_velocity_radps: [c[3], c[4], c[5]],
+            leg_lengths_m: std::array::from_fn(|i| legs[i]),
+            leg_forces_n: std::array::from_fn(|i| legs[6 + i]),
+            breach_flags: self.plant.twin.monitor.active_flags(),
+            watchdog_tripped: self.watchdog_at_s.is_some(),
+            safe_stop: self.plant.safe_stop().is_some(),
+        };
+        match self
+            .socket
+            .send_to(&state.encode(enc, &self.breach_names), to)
+        {
+            Ok(_) => self.stats.replies += 1,
+            Err(_) => self.stats.reply_errors += 1,
+        }
+    }
+
+    /// The session as a run: the recorded ticks through the same bookkeeping as `replay`.
+    fn finish(mut self, cfg: &CueingConfig, end: EndReason) -> Result<Session, LiveError> {
+        let wall_s = self.start.elapsed().as_secs_f64();
+        let tick_s = self.plant.tick_s();
+        let n = self.ticks.len();
+        let trace = VehicleTrace::still(n, tick_s);
+        let final_state = self.plant.measure();
+        let mut recorded = Recorded {
+            ticks: &self.ticks,
+            next: 0,
+        };
+        let result = cueing::replay(&trace, cfg, &self.commands, &mut recorded)?;
+        self.stats.latency = Percentiles::of_seconds(&self.latencies_s);
+        self.stats.lateness = Percentiles::of_seconds(&self.lateness_s);
+        // in lockstep the sender's clock is the tick count: nothing can be late against it
+        if self.pacing == Pacing::RealTime {
+            self.stats.late = count_late(&self.offsets_s, tick_s);
+        }
+        let twin = twin::package(self.plant, &result, wall_s, None);
+        Ok(Session {
+            result,
+            twin,
+            stats: self.stats,
+            end,
+            watchdog_at_s: self.watchdog_at_s,
+            final_state,
+            tick_s,
+        })
+    }
+}
+
+/// The ticks a session ran, played back to `cueing::replay` for its records.
+struct Recorded<'a> {
+    ticks: &'a [PlantTick],
+    next: usize,
+}
+
+impl Plant for Recorded<'_> {
+    fn measure(&self) -> PlatformState {
+        self.next
+            .checked_sub(1)
+            .map_or_else(PlatformState::default, |k| self.ticks[k].state)
+    }
+
+    fn step(&mut self, _cmd: &[f64; 8]) -> Result<PlantTick, CueingError> {
+        let tick =
+            self.ticks.get(self.next).copied().ok_or_else(|| {
+                CueingError::Model("a live session's record ran out of ticks".into())
+            })?;
+        self.next += 1;
+        Ok(tick)
+    }
+
+    fn name(&self) -> &'static str {
+        "twin"
+    }
+}

@@ -1,0 +1,202 @@
+//! Live sessions on loopback, the server in a thread and the test as its sender.
+
+use std::net::UdpSocket;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use cueing::CueingConfig;
+use live::{Command, Encoding, Incoming, Pacing, ServeSettings, Session, State};
+use mechanism::Mechanism;
+use scenario::VehicleTrace;
+
+const TS: f64 = 0.01;
+
+/// A surge and sway the machine follows easily: rail and hexapod x, hexapod y (m/s²).
+fn surge(ticks: usize) -> Vec<[f64; 8]> {
+    (0..ticks)
+        .map(|k| {
+            let s = (std::f64::consts::TAU * k as f64 * TS / 2.0).sin();
+            [0.4 * s, 0.0, 0.8 * s, -0.5 * s, 0.0, 0.0, 0.0, 0.0]
+        })
+        .collect()
+}
+
+fn start_server(
+    settings: ServeSettings,
+) -> (std::net::SocketAddr, std::thread::JoinHandle<Session>) {
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = socket.local_addr().unwrap();
+    let handle = std::thread::spawn(move || {
+        let cfg = CueingConfig::default();
+        let plant = twin::plant_for(&cfg, Mechanism::bundled(), &[], TS).unwrap();
+        let stop = AtomicBool::new(false);
+        live::serve(&socket, plant, &cfg, &settings, &stop, &mut |_, _| {}).unwrap()
+    });
+    (addr, handle)
+}
+
+fn command(seq: u64, acc: [f64; 8]) -> Incoming {
+    Incoming::Command(Command {
+        seq,
+        sent_s: seq as f64 * TS,
+        pos: [0.0; 8],
+        vel: [0.0; 8],
+        acc,
+    })
+}
+
+/// Every kind of bad datagram, with the category the server must count it under.
+fn garbage(seq: u64, acc: [f64; 8]) -> Vec<(Vec<u8>, Option<&'static str>)> {
+    let good = command(seq, acc).encode(Encoding::Binary);
+    let mut nan = good.clone();
+    nan[152..160].copy_from_slice(&f64::NAN.to_le_bytes());
+    let mut huge = good.clone();
+    huge[24..32].copy_from_slice(&1e300f64.to_le_bytes());
+    let mut version = good.clone();
+    version[4] = 9;
+    vec![
+        (b"hello twin".to_vec(), Some("not_a_packet")),
+        (good[..100].to_vec(), Some("length")),
+        (nan, Some("out_of_range")),
+        (huge, Some("out_of_range")),
+        (version, Some("version")),
+        (
+            br#"{"kind":"command","version":1,"seq":"x"}"#.to_vec(),
+            Some("json"),
+        ),
+        (vec![0xff; 2000], Some("not_a_packet")),
+    ]
+}
+
+fn await_reply(sock: &UdpSocket, seq: u64) -> State {
+    let mut buf = vec![0u8; 65_536];
+    loop {
+        let (len, _) = sock
+            .recv_from(&mut buf)
+            .expect("a reply within the timeout");
+        if let Some(s) = State::decode(&buf[..len]) {
+            if s.applied_seq == Some(seq) {
+                return s;
+            }
+        }
+    }
+}
+
+#[test]
+fn lockstep_with_garbage_between_commands_gives_the_replay_bit_for_bit_and_counts_every_drop() {
+    let ticks = 150;
+    let acc = surge(ticks);
+    let (addr, server) = start_server(ServeSettings {
+        pacing: Pacing::Lockstep,
+        ..Default::default()
+    });
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    sock.set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    let mut expected = std::collections::BTreeMap::new();
+    let mut duplicates = 0;
+    for (k, a) in acc.iter().enumerate() {
+        let seq = k as u64;
+        if k % 10 == 5 {
+            for (bytes, category) in garbage(seq, *a) {
+                sock.send_to(&bytes, addr).unwrap();
+                *expected.entry(category.unwrap().to_string()).or_insert(0) += 1;
+            }
+            // the previous command again: a duplicate, dropped (and answered again)
+            sock.send_to(&command(seq - 1, acc[k - 1]).encode(Encoding::Binary), addr)
+                .unwrap();
+            duplicates += 1;
+        }
+        let enc = if k % 2 == 0 {
+            Encoding::Binary
+        } else {
+            Encoding::Json
+        };
+        sock.send_to(&command(seq, *a).encode(enc), addr).unwrap();
+        await_reply(&sock, seq);
+    }
+    sock.send_to(
+        &Incoming::End {
+            seq: ticks as u64,
+            sent_s: 0.0,
+        }
+        .encode(Encoding::Binary),
+        addr,
+    )
+    .unwrap();
+    let session = server.join().unwrap();
+    assert_eq!(session.stats.malformed, expected);
+    assert_eq!(session.stats.reordered_or_duplicate, duplicates);
+    assert_eq!(session.stats.applied, ticks);
+    assert_eq!(session.stats.missing, 0);
+    assert_eq!(session.result.ticks.len(), ticks);
+
+    let cfg = CueingConfig::default();
+    let trace = VehicleTrace::still(ticks, TS);
+    let (replay, _) =
+        twin::replay_commands(&trace, &cfg, Mechanism::bundled(), &[], &acc, None, false).unwrap();
+    for (live, rep) in session.result.ticks.iter().zip(&replay.ticks) {
+        assert_eq!(live.platform, rep.platform, "tick at {} s", rep.t_s);
+        assert_eq!(live.sim_cue, rep.sim_cue, "tick at {} s", rep.t_s);
+        assert_eq!(live.command, rep.command);
+    }
+    // the surge really moved the platform: equality is not of two platforms at rest
+    let peak = replay
+        .ticks
+        .iter()
+        .map(|t| t.platform.pos[2].abs())
+        .fold(0.0, f64::max);
+    assert!(peak > 0.05, "peak surge {peak} m");
+}
+
+#[test]
+fn a_sender_that_falls_silent_trips_the_watchdog_and_the_platform_stops_at_neutral() {
+    let (addr, server) = start_server(ServeSettings {
+        pacing: Pacing::RealTime,
+        watchdog_s: 0.1,
+        duration_s: Some(4.0),
+    });
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    // one second of a surge pulse that leaves the platform away from neutral, then silence
+    let mut acc = surge(100);
+    for a in &mut acc[50..] {
+        *a = [0.0; 8];
+    }
+    let settings = live::SendSettings::default();
+    let report = live::send(
+        &sock,
+        addr,
+        &acc,
+        TS,
+        &live::SendSettings {
+            silent_after_s: Some(1.0),
+            ..settings
+        },
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    assert!(!report.ended);
+    let session = server.join().unwrap();
+    // simulated time lags the wall clock where a build cannot keep real time: what counts is
+    // that every command came in before the trip
+    assert!(session.watchdog_at_s.is_some(), "the watchdog tripped");
+    // (a loop behind its schedule applies only the newest of the commands waiting)
+    assert_eq!(session.stats.commands, 100);
+    assert_eq!(session.stats.applied + session.stats.superseded, 100);
+    assert_eq!(session.stats.ignored_after_stop, 0);
+    // it had left neutral while commanded
+    let peak = session
+        .result
+        .ticks
+        .iter()
+        .map(|t| t.platform.pos[2].abs())
+        .fold(0.0, f64::max);
+    assert!(peak > 0.02, "peak surge {peak} m");
+    for (d, p) in session.final_state.pos.iter().enumerate() {
+        assert!(p.abs() < 1e-3, "DOF {d} ended at {p}");
+    }
+    let kinds: Vec<_> = session.twin.breaches.keys().cloned().collect();
+    assert_eq!(kinds, ["command_stale"], "{:?}", session.twin.events);
+    assert_eq!(session.twin.collisions, 0);
+    assert_eq!(session.stats.malformed.len(), 0);
+}

@@ -1,0 +1,94 @@
+//! `cuetwin serve` and `cuetwin send` end to end, on loopback.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Stdio};
+
+use common::{cuetwin, fails, json, scratch, succeeds};
+
+const COMMANDS: &str = "scenarios/replay/washout_surge_commands.csv";
+
+/// Starts `cuetwin serve ARGS` on a free port; the child and the address it listens on.
+fn serve(args: &[&str]) -> (Child, String) {
+    let mut child = cuetwin()
+        .arg("serve")
+        .args(["--listen", "127.0.0.1:0"])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.as_mut().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .strip_prefix("listening on ")
+        .and_then(|l| l.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no address in {line:?}"))
+        .to_string();
+    (child, addr)
+}
+
+fn finished(child: Child) -> String {
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+#[test]
+fn lockstep_serve_and_send_of_a_command_file_write_the_replays_outputs() {
+    let dir = scratch("live", "lockstep");
+    let (served, replayed) = (dir.join("serve"), dir.join("replay"));
+    let (child, addr) = serve(&["--lockstep", "--out", served.to_str().unwrap()]);
+    succeeds(cuetwin().args(["send", COMMANDS, "--lockstep", "--to", &addr]));
+    let stdout = finished(child);
+    assert!(stdout.contains("check: PASS"), "{stdout}");
+    succeeds(cuetwin().args(["replay", COMMANDS, "--out", replayed.to_str().unwrap()]));
+    for file in ["timeseries.csv", "events.json"] {
+        let a = std::fs::read(served.join(file)).unwrap();
+        let b = std::fs::read(replayed.join(file)).unwrap();
+        assert!(a == b, "{file} differs between serve --lockstep and replay");
+    }
+    let live = &json(&served.join("summary.json"))["live"];
+    assert_eq!(live["end"], "end_packet");
+    assert_eq!(live["packets"]["applied"], 1501);
+    assert_eq!(live["packets"]["missing"], 0);
+    assert!(served.join("run.mcap").is_file());
+}
+
+#[test]
+fn ctrl_c_ends_a_real_time_session_with_a_complete_recording() {
+    let dir = scratch("live", "interrupt");
+    let (child, _addr) = serve(&["--out", dir.to_str().unwrap()]);
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // SAFETY: signalling our own child process.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGINT);
+    }
+    finished(child);
+    let live = &json(&dir.join("summary.json"))["live"];
+    assert_eq!(live["end"], "interrupted");
+    for file in ["timeseries.csv", "events.json", "run.mcap"] {
+        assert!(dir.join(file).is_file(), "{file}");
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".part"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn serve_refuses_a_network_address_without_allow_remote() {
+    let err = fails(cuetwin().args(["serve", "--listen", "0.0.0.0:9870", "--duration", "1"]));
+    assert!(err.contains("--allow-remote"), "{err}");
+}
+
+#[test]
+fn send_refuses_a_rate_outside_1_to_1000_naming_the_fix() {
+    let err = fails(cuetwin().args(["send", COMMANDS, "--rate", "0"]));
+    assert!(err.contains("--rate 0") && err.contains("fix"), "{err}");
+}
