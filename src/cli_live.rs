@@ -21,6 +21,19 @@ pub struct ServeArgs {
     /// network).
     #[arg(long)]
     allow_remote: bool,
+    /// What the packets carry: `commands` (an external MCA's 8-DOF commands) or `vehicle`
+    /// (vehicle motion at the driver's head; cuetwin's MCA, tuned by the flags below, drives
+    /// the twin).
+    #[arg(long, value_enum, default_value = "commands")]
+    mode: ModeArg,
+    /// Vehicle mode: a scenario whose [cueing] table tunes cuetwin's MCA (its vehicle
+    /// motion is not used: that comes over the network).
+    #[arg(long)]
+    tuning_from: Option<PathBuf>,
+    /// (--duration S: the session ends after S simulated seconds, else at an end packet or
+    /// Ctrl-C.)
+    #[command(flatten)]
+    tuning: crate::Tuning,
     /// Advance one cueing tick per received command instead of running on the wall clock
     /// (deterministic; no watchdog).
     #[arg(long)]
@@ -29,9 +42,6 @@ pub struct ServeArgs {
     /// platform to neutral.
     #[arg(long, default_value_t = 100.0)]
     watchdog_ms: f64,
-    /// End the session after this many simulated seconds (else at an end packet or Ctrl-C).
-    #[arg(long)]
-    duration: Option<f64>,
     /// Output folder (timeseries.csv, events.json, run.mcap, summary.json with the packet
     /// statistics).
     #[arg(long, default_value = "out/serve")]
@@ -44,14 +54,25 @@ pub struct ServeArgs {
     urdf: PathBuf,
 }
 
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ModeArg {
+    Commands,
+    Vehicle,
+}
+
 #[derive(clap::Args)]
 pub struct SendArgs {
     /// The command file (as `replay` reads it: CSV or a recording).
-    commands: PathBuf,
+    #[arg(required_unless_present = "vehicle", conflicts_with = "vehicle")]
+    commands: Option<PathBuf>,
+    /// Stream vehicle motion instead (a scenario, or a vehicle CSV at 100 Hz), at its own
+    /// sample rate (for `serve --mode vehicle`).
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
     /// The server's address.
     #[arg(long, default_value = "127.0.0.1:9870")]
     to: SocketAddr,
-    /// Commands per second (the file is resampled to it).
+    /// Commands per second (the command file is resampled to it).
     #[arg(long, default_value_t = 100.0)]
     rate: f64,
     /// Wait for each command's reply before the next (for `serve --lockstep`).
@@ -79,22 +100,31 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
     refuse_remote(&args.listen, args.allow_remote)?;
     output::clear_outputs(&args.out, &eval::RUN_OUTPUTS)?;
     let name = "live".to_string();
-    let scen = crate::cli_replay::bare_scenario(name, &args.out, "a live UDP session");
-    let cfg = cueing::CueingConfig::from_table(&scen.cueing)?;
+    let still = scenario::VehicleTrace::still(1, 1.0 / scenario::DEFAULT_SAMPLE_RATE_HZ);
+    let mut scen = scenario::Scenario::bare(name, &args.out, "a live UDP session", still);
+    if let Some(t) = &args.tuning_from {
+        scen.cueing = scenario::Scenario::load(t)?.cueing;
+    }
+    let cfg = args.tuning.config_for(&scen)?;
     let faults: Vec<_> = args
         .faults
         .iter()
         .map(|f| crate::cli_twin::parse_fault(f))
         .collect::<Result<_>>()?;
     let mech = crate::cli_mechanism::load(&args.urdf)?;
+    let mode = match args.mode {
+        ModeArg::Commands => live::Mode::Commands,
+        ModeArg::Vehicle => live::Mode::Vehicle,
+    };
     let settings = live::ServeSettings {
+        mode,
         pacing: if args.lockstep {
             live::Pacing::Lockstep
         } else {
             live::Pacing::RealTime
         },
         watchdog_s: args.watchdog_ms / 1e3,
-        duration_s: args.duration,
+        duration_s: args.tuning.duration,
     };
     let tick_s = 1.0 / scen.sample_rate_hz;
     let plant = twin::plant_for(&cfg, &mech, &faults, tick_s)?;
@@ -117,26 +147,39 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
     );
     let pb = crate::progress_bar(0, "serving");
     GRACEFUL.store(true, Ordering::SeqCst);
-    let session = live::serve(&socket, plant, &cfg, &settings, &STOP, &mut |t, stats| {
-        pb.set_message(format!("{t:.0} s, {} commands", stats.applied));
-        pb.tick();
-    });
+    let session = live::serve(
+        &socket,
+        plant,
+        &cfg,
+        &mech,
+        &settings,
+        &STOP,
+        &mut |t, stats| {
+            pb.set_message(format!("{t:.0} s, {} commands", stats.applied));
+            pb.tick();
+        },
+    );
     GRACEFUL.store(false, Ordering::SeqCst);
     pb.finish_and_clear();
     let session = session?;
     let criteria = eval::commands::replay_criteria(None, &args.out)?;
+    // vehicle mode: fidelity against the vehicle motion received
+    if let Some(trace) = &session.vehicle {
+        scen.vehicle = trace.clone();
+    }
     let run = crate::cli_replay::ExternalRun {
         scen: &scen,
         cfg: &cfg,
         mech: &mech,
         result: &session.result,
         twin: &session.twin,
-        assessed: false,
+        assessed: session.vehicle.is_some(),
         criteria: &criteria,
     };
     let live_doc = serde_json::json!({
         "listen": addr.to_string(),
         "pacing": if args.lockstep { "lockstep" } else { "real_time" },
+        "mode": mode,
         "watchdog_ms": args.watchdog_ms,
         "end": session.end,
         "watchdog_tripped_at_s": session.watchdog_at_s,
@@ -166,14 +209,21 @@ fn print_session(s: &live::Session, j: &crate::cli_replay::Judged) {
         "lockstep, no schedule".to_string()
     } else {
         format!(
-            "physics step lateness: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms, {} overruns",
-            p.lateness.p50_ms, p.lateness.p99_ms, p.lateness.max_ms, p.overruns
+            "physics step lateness: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms, {} overruns; step work p50 {:.3} ms, p99 {:.3} ms",
+            p.lateness.p50_ms, p.lateness.p99_ms, p.lateness.max_ms, p.overruns,
+            p.step_work.p50_ms, p.step_work.p99_ms
         )
     };
     println!(
         "arrival to applied: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms; {schedule}",
         p.latency.p50_ms, p.latency.p99_ms, p.latency.max_ms
     );
+    if p.mca_delay.count > 0 {
+        println!(
+            "MCA (own thread): tick start to command applied p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+            p.mca_delay.p50_ms, p.mca_delay.p99_ms, p.mca_delay.max_ms
+        );
+    }
     if let Some(t) = s.watchdog_at_s {
         println!("watchdog: tripped at {t:.3} s; stopped to neutral");
     }
@@ -207,8 +257,28 @@ pub fn send(args: &SendArgs) -> Result<()> {
             bail!("--silent-after {s}: not a time in seconds ≥ 0");
         }
     }
-    let ts = 1.0 / args.rate;
-    let commands = eval::commands::load(&args.commands, ts)?;
+    let (ts, accel, trace);
+    let stream = match (&args.commands, &args.vehicle) {
+        (_, Some(v)) => {
+            let scen = scenario::Scenario::load_vehicle(v)?;
+            if scen.sample_rate_hz != scenario::DEFAULT_SAMPLE_RATE_HZ {
+                bail!(
+                    "--vehicle {}: sampled at {} Hz; `serve` runs 100 Hz ticks, one vehicle sample each; fix: give sample_rate_hz = 100",
+                    v.display(),
+                    scen.sample_rate_hz
+                );
+            }
+            ts = 1.0 / scen.sample_rate_hz;
+            trace = scen.vehicle;
+            live::Stream::Vehicle(&trace)
+        }
+        (Some(c), None) => {
+            ts = 1.0 / args.rate;
+            accel = eval::commands::load(c, ts)?.accel;
+            live::Stream::Commands(&accel)
+        }
+        (None, None) => bail!("give a command file or --vehicle SCENARIO"),
+    };
     let bind = if args.to.is_ipv4() {
         "0.0.0.0:0"
     } else {
@@ -226,11 +296,11 @@ pub fn send(args: &SendArgs) -> Result<()> {
         ..Default::default()
     };
     GRACEFUL.store(true, Ordering::SeqCst);
-    let report = live::send(&socket, args.to, &commands.accel, ts, &settings, &STOP);
+    let report = live::send(&socket, args.to, stream, ts, &settings, &STOP);
     GRACEFUL.store(false, Ordering::SeqCst);
     let r = report?;
     println!(
-        "sent {} commands ({} again) to {}, {} replies{}",
+        "sent {} packets ({} again) to {}, {} replies{}",
         r.sent,
         r.resent,
         args.to,

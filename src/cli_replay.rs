@@ -12,8 +12,9 @@ pub struct ReplayArgs {
     /// The command file: CSV (`t_s` and per DOF positions, positions and velocities, or
     /// accelerations; see the README) or a recording (`.mcap`) with a `/dofs/command` channel.
     commands: PathBuf,
-    /// The vehicle motion the commands cue (a scenario file): fidelity is measured against
-    /// it and its `[check]` criteria apply. Without it fidelity is not assessed.
+    /// The vehicle motion the commands cue: a scenario file (its `[check]` criteria apply),
+    /// or a vehicle CSV (`t,f_x,f_y,f_z,w_x,w_y,w_z` at 100 Hz); fidelity is measured
+    /// against it. Without it fidelity is not assessed.
     #[arg(long)]
     vehicle: Option<PathBuf>,
     /// `twin`, or `both`: the ideal platform executes the commands too.
@@ -47,33 +48,21 @@ enum ReplayPlant {
 /// command file (fidelity then not assessed).
 fn vehicle_scenario(args: &ReplayArgs) -> Result<(Scenario, bool)> {
     match &args.vehicle {
-        Some(p) => Ok((Scenario::load(p)?, true)),
+        Some(p) => Ok((Scenario::load_vehicle(p)?, true)),
         None => {
             let name = args
                 .commands
                 .file_stem()
                 .map_or("commands".into(), |s| s.to_string_lossy().into_owned());
-            let scen = bare_scenario(name, &args.commands, "external commands, no vehicle motion");
+            let still = scenario::VehicleTrace::still(1, 1.0 / scenario::DEFAULT_SAMPLE_RATE_HZ);
+            let scen = Scenario::bare(
+                name,
+                &args.commands,
+                "external commands, no vehicle motion",
+                still,
+            );
             Ok((scen, false))
         }
-    }
-}
-
-/// A scenario without vehicle motion (fidelity not assessed), named `name`, from `path`, at
-/// the default 100 Hz tick.
-pub fn bare_scenario(name: String, path: &Path, description: &str) -> Scenario {
-    let ts = 0.01;
-    Scenario {
-        name,
-        description: description.into(),
-        path: path.to_path_buf(),
-        duration_s: 0.0,
-        sample_rate_hz: 1.0 / ts,
-        vehicle: scenario::VehicleTrace::still(1, ts),
-        cueing: Default::default(),
-        check: Default::default(),
-        variants: Vec::new(),
-        commands: None,
     }
 }
 

@@ -92,3 +92,43 @@ fn send_refuses_a_rate_outside_1_to_1000_naming_the_fix() {
     let err = fails(cuetwin().args(["send", COMMANDS, "--rate", "0"]));
     assert!(err.contains("--rate 0") && err.contains("fix"), "{err}");
 }
+
+#[test]
+fn lockstep_vehicle_mode_writes_the_twin_closed_loops_outputs() {
+    let dir = scratch("live", "vehicle");
+    let (served, ran) = (dir.join("serve"), dir.join("run"));
+    let scen = "scenarios/step_surge.toml";
+    let (child, addr) = serve(&[
+        "--mode",
+        "vehicle",
+        "--lockstep",
+        "--tuning-from",
+        scen,
+        "--out",
+        served.to_str().unwrap(),
+    ]);
+    succeeds(cuetwin().args(["send", "--vehicle", scen, "--lockstep", "--to", &addr]));
+    finished(child);
+    succeeds(cuetwin().args([
+        "run",
+        scen,
+        "--plant",
+        "twin",
+        "--out",
+        ran.to_str().unwrap(),
+    ]));
+    let (h1, r1) = common::csv_rows(&served.join("timeseries.csv"));
+    let (h2, r2) = common::csv_rows(&ran.join("timeseries.csv"));
+    assert_eq!(h1, h2);
+    assert_eq!(r1.len(), r2.len());
+    // every column but the wall-clock solve times
+    let keep: Vec<usize> = (0..h1.len()).filter(|&i| !h1[i].ends_with("_ms")).collect();
+    for (k, (a, b)) in r1.iter().zip(&r2).enumerate() {
+        for &i in &keep {
+            assert_eq!(a[i], b[i], "{} at row {k}", h1[i]);
+        }
+    }
+    let summary = json(&served.join("summary.json"));
+    assert_eq!(summary["fidelity_assessed"], true);
+    assert_eq!(summary["live"]["mode"], "vehicle");
+}

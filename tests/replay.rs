@@ -266,3 +266,30 @@ fn a_suite_case_naming_commands_gates_the_external_mca_by_its_criteria() {
         101
     );
 }
+
+#[test]
+fn a_vehicle_csv_is_a_reference_for_fidelity_like_a_scenario() {
+    let dir = scratch("replay", "vehicle_csv");
+    // the vehicle brakes at 1 m/s² for the file's 15 s: a surge cue to judge the commands by
+    let mut text = String::from("t,f_x,f_y,f_z,w_x,w_y,w_z\n");
+    for k in 0..=1500 {
+        text.push_str(&format!("{:.2},-1.0,0,9.80665,0,0,0\n", k as f64 / 100.0));
+    }
+    let vehicle = dir.join("braking.csv");
+    std::fs::write(&vehicle, text).unwrap();
+    let out = dir.join("out");
+    succeeds(cuetwin().args([
+        "replay",
+        "scenarios/replay/washout_surge_commands.csv",
+        "--vehicle",
+        vehicle.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let s = json(&out.join("summary.json"));
+    assert_eq!(s["fidelity_assessed"], true);
+    assert_eq!(s["scenario"], "braking");
+    let fx = &s["fidelity"]["axes"][0];
+    assert_eq!(fx["axis"], "fx");
+    assert!(fx["twin_vs_vehicle"]["rmse"].as_f64().unwrap() > 0.0);
+}

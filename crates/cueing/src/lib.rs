@@ -42,6 +42,7 @@ pub mod classical;
 pub mod config;
 pub mod coupled;
 pub mod crosscheck;
+pub mod live;
 pub mod metrics;
 pub mod mpc;
 pub mod optimum;

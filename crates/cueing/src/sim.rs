@@ -223,42 +223,13 @@ pub fn run_observed(
         });
     }
     let ts = trace.ts_s;
-    if (cfg.horizon[0].step_s - ts).abs() > 1e-12 {
-        return Err(CueingError::Config {
-            field: "horizon[0].step_s".into(),
-            problem: format!(
-                "{} s differs from the scenario's sample period {ts} s",
-                cfg.horizon[0].step_s
-            ),
-            fix: "make the first horizon segment's step equal to 1 / sample_rate_hz".into(),
-        });
-    }
+    check_tick(cfg, ts)?;
     let reference = perceive_vehicle(trace, cfg)?;
     let predictor = Predictor::new(cfg.preview, &reference, trace);
-    let mut sim_perception = Perception::new(&cfg.vestibular.model(), ts)?;
-    let mut controller = Controller::build(cfg, machine, ts)?;
-    let qp_sizes = match &controller {
-        Controller::Coupled(h) => vec![QpSize {
-            channel: None,
-            variables: h.n_vars(),
-            rows: h.n_rows(),
-            states: h.channels().iter().map(|c| c.n_states()).sum(),
-            moves: h.channels()[0].n_moves(),
-        }],
-        c => c
-            .channels()
-            .iter()
-            .map(|c| QpSize {
-                channel: Some(c.channel.kind),
-                variables: c.n_vars(),
-                rows: c.n_rows(),
-                states: c.n_states(),
-                moves: c.n_moves(),
-            })
-            .collect(),
-    };
+    let mut mca = Stepper::new(cfg, machine, ts)?;
+    let qp_sizes = mca.qp_sizes();
     let mut log = QpLog::default();
-    if let Controller::Mpc(chs) = &controller {
+    if let Controller::Mpc(chs) = &mca.controller {
         if log_every > 0 {
             log.problems = chs
                 .iter()
@@ -268,64 +239,23 @@ pub fn run_observed(
     }
     let n = trace.len();
     let mut ticks = Vec::with_capacity(n);
-    let mut observer = Observer::new(cfg.feedback, ts);
-    let axes: Vec<Vec<CueAxis>> = controller
-        .channels()
-        .iter()
-        .map(|m| m.channel.cues.iter().map(|c| c.axis).collect())
-        .collect();
     for k in 0..n {
         let t = k as f64 * ts;
-        let measured = observer.correct(&plant.measure());
         let veh = vehicle_cue(trace, k);
-        let mut command = [0.0; 8];
-        let mut channels = Vec::new();
-        if let Controller::Classical(c) = &mut controller {
-            command = c.tick(&veh);
-        } else {
-            for mpc in controller.channels_mut() {
-                let dofs = &mpc.channel.dofs;
-                let pos: Vec<f64> = dofs.iter().map(|d| measured.pos[d.index()]).collect();
-                let vel: Vec<f64> = dofs.iter().map(|d| measured.vel[d.index()]).collect();
-                mpc.assemble_state(&pos, &vel, sim_perception.state());
-            }
-            // channel c's cue references dt seconds from now
-            let r = |c: usize, dt: f64, out: &mut [f64]| {
-                for (o, &a) in out.iter_mut().zip(&axes[c]) {
-                    *o = predictor.at(k, dt, a);
-                }
-            };
-            match &mut controller {
-                Controller::Mpc(chs) => {
-                    for (c, mpc) in chs.iter_mut().enumerate() {
-                        let out = mpc.solve(t, &|dt, o: &mut [f64]| r(c, dt, o));
-                        if log_every > 0 && k % log_every == 0 {
-                            log.records.push(qp_record(k, c, mpc, &out));
-                        }
-                        channels.push(out);
-                    }
-                }
-                Controller::Coupled(h) => channels = h.solve(t, &r),
-                Controller::Classical(_) => {}
-            }
-            for (mpc, out) in controller.channels().iter().zip(&channels) {
-                for (d, a) in mpc.channel.dofs.iter().zip(&out.accel) {
-                    command[d.index()] = *a;
+        let (command, channels) =
+            mca.command(t, &plant.measure(), &veh, &|dt, a| predictor.at(k, dt, a));
+        if let Controller::Mpc(chs) = &mca.controller {
+            if log_every > 0 && k % log_every == 0 {
+                for (c, (mpc, out)) in chs.iter().zip(&channels).enumerate() {
+                    log.records.push(qp_record(k, c, mpc, out));
                 }
             }
-            observe(k, controller.channels());
         }
-        observer.predict(&command);
+        if !matches!(mca.controller, Controller::Classical(_)) {
+            observe(k, mca.controller.channels());
+        }
         let tick = plant.step(&command)?;
-        ticks.push(record_tick(
-            t,
-            veh,
-            reference[k],
-            tick,
-            &mut sim_perception,
-            command,
-            channels,
-        ));
+        ticks.push(mca.record(t, veh, reference[k], tick, command, channels));
         progress(k + 1, n);
     }
     Ok((
@@ -337,6 +267,143 @@ pub fn run_observed(
         },
         log,
     ))
+}
+
+/// The MCA as a system stepped one tick at a time: the controller, its state observer, and
+/// the perception of the simulator's own motion (the MPC's organ states).
+pub(crate) struct Stepper {
+    controller: Controller,
+    observer: Observer,
+    /// Per channel, the cue axes its references are asked for.
+    axes: Vec<Vec<CueAxis>>,
+    sim_perception: Perception,
+}
+
+impl Stepper {
+    pub(crate) fn new(
+        cfg: &CueingConfig,
+        machine: &Mechanism,
+        ts: f64,
+    ) -> Result<Self, CueingError> {
+        let controller = Controller::build(cfg, machine, ts)?;
+        let axes = controller
+            .channels()
+            .iter()
+            .map(|m| m.channel.cues.iter().map(|c| c.axis).collect())
+            .collect();
+        Ok(Self {
+            controller,
+            observer: Observer::new(cfg.feedback, ts),
+            axes,
+            sim_perception: Perception::new(&cfg.vestibular.model(), ts)?,
+        })
+    }
+
+    pub(crate) fn qp_sizes(&self) -> Vec<QpSize> {
+        match &self.controller {
+            Controller::Coupled(h) => vec![QpSize {
+                channel: None,
+                variables: h.n_vars(),
+                rows: h.n_rows(),
+                states: h.channels().iter().map(|c| c.n_states()).sum(),
+                moves: h.channels()[0].n_moves(),
+            }],
+            c => c
+                .channels()
+                .iter()
+                .map(|c| QpSize {
+                    channel: Some(c.channel.kind),
+                    variables: c.n_vars(),
+                    rows: c.n_rows(),
+                    states: c.n_states(),
+                    moves: c.n_moves(),
+                })
+                .collect(),
+        }
+    }
+
+    /// The 8-DOF command at time `t` from the plant's `measured` state, the vehicle cue `veh`
+    /// (classical washout) and `predict(dt, axis)`, the perceived reference `dt` s ahead (MPC).
+    pub(crate) fn command(
+        &mut self,
+        t: f64,
+        measured: &PlatformState,
+        veh: &[f64; 6],
+        predict: &dyn Fn(f64, CueAxis) -> f64,
+    ) -> ([f64; 8], Vec<ChannelOutput>) {
+        let measured = self.observer.correct(measured);
+        let mut command = [0.0; 8];
+        let mut channels = Vec::new();
+        if let Controller::Classical(c) = &mut self.controller {
+            command = c.tick(veh);
+        } else {
+            for mpc in self.controller.channels_mut() {
+                let dofs = &mpc.channel.dofs;
+                let pos: Vec<f64> = dofs.iter().map(|d| measured.pos[d.index()]).collect();
+                let vel: Vec<f64> = dofs.iter().map(|d| measured.vel[d.index()]).collect();
+                mpc.assemble_state(&pos, &vel, self.sim_perception.state());
+            }
+            let axes = &self.axes;
+            // channel c's cue references dt seconds from now
+            let r = |c: usize, dt: f64, out: &mut [f64]| {
+                for (o, &a) in out.iter_mut().zip(&axes[c]) {
+                    *o = predict(dt, a);
+                }
+            };
+            match &mut self.controller {
+                Controller::Mpc(chs) => {
+                    for (c, mpc) in chs.iter_mut().enumerate() {
+                        channels.push(mpc.solve(t, &|dt, o: &mut [f64]| r(c, dt, o)));
+                    }
+                }
+                Controller::Coupled(h) => channels = h.solve(t, &r),
+                Controller::Classical(_) => {}
+            }
+            for (mpc, out) in self.controller.channels().iter().zip(&channels) {
+                for (d, a) in mpc.channel.dofs.iter().zip(&out.accel) {
+                    command[d.index()] = *a;
+                }
+            }
+        }
+        self.observer.predict(&command);
+        (command, channels)
+    }
+
+    /// The tick the plant ran on `command`, recorded; the simulator's perception moves on.
+    pub(crate) fn record(
+        &mut self,
+        t: f64,
+        vehicle_cue: [f64; 6],
+        vehicle_perceived: [f64; 6],
+        tick: PlantTick,
+        command: [f64; 8],
+        channels: Vec<ChannelOutput>,
+    ) -> TickRecord {
+        record_tick(
+            t,
+            vehicle_cue,
+            vehicle_perceived,
+            tick,
+            &mut self.sim_perception,
+            command,
+            channels,
+        )
+    }
+}
+
+/// The MPC's first horizon step must be the tick.
+pub(crate) fn check_tick(cfg: &CueingConfig, ts: f64) -> Result<(), CueingError> {
+    if (cfg.horizon[0].step_s - ts).abs() > 1e-12 {
+        return Err(CueingError::Config {
+            field: "horizon[0].step_s".into(),
+            problem: format!(
+                "{} s differs from the scenario's sample period {ts} s",
+                cfg.horizon[0].step_s
+            ),
+            fix: "make the first horizon segment's step equal to 1 / sample_rate_hz".into(),
+        });
+    }
+    Ok(())
 }
 
 /// One channel's solve as the QP log records it.

@@ -17,6 +17,6 @@ pub mod server;
 pub mod stats;
 
 pub use packet::{Command, Encoding, Incoming, Malformed, State};
-pub use sender::{send, SendReport, SendSettings};
-pub use server::{serve, EndReason, LiveError, Pacing, ServeSettings, Session};
+pub use sender::{send, SendReport, SendSettings, Stream};
+pub use server::{serve, EndReason, LiveError, Mode, Pacing, ServeSettings, Session};
 pub use stats::{PacketStats, Percentiles};

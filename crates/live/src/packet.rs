@@ -7,7 +7,7 @@
 //! |---|---|---|
 //! | 0 | 4 | magic `CTWN` |
 //! | 4 | 2 | version, u16 = [`VERSION`] |
-//! | 6 | 2 | kind, u16: 1 command, 2 state, 3 end |
+//! | 6 | 2 | kind, u16: 1 command, 2 state, 3 end, 4 vehicle |
 //! | 8 | 8 | sequence number, u64 (the sender's; each packet one more than the last) |
 //! | 16 | 8 | time, f64 s (the sender's clock; a state's: the twin's time into the session) |
 //!
@@ -17,6 +17,11 @@
 //! position and velocity are where the sender expects the setpoint to be, and the server reports
 //! how far its own setpoint drifted from them (lost packets show there). Every value must be
 //! finite and inside the ranges of a command file ([`scenario::commands`]).
+//!
+//! A **vehicle** sample ([`VEHICLE_BYTES`] = 80 bytes; `serve --mode vehicle`) then has the
+//! specific force at the driver's head in the head frame (3 × f64, m/s², +9.81 on z at rest,
+//! each within ±100), the head's angular rate (3 × f64, rad/s, within ±10) and the forward speed
+//! (f64, m/s, 0…100, or NaN when unknown). cuetwin's own MCA turns it into the command.
 //!
 //! An **end** (24 bytes, the header alone) ends the session cleanly.
 //!
@@ -30,21 +35,25 @@
 //!
 //! JSON packets carry the same fields by name: `{"kind": "command", "version": 1, "seq": 7,
 //! "t_s": 0.07, "pos": [8 numbers], "vel": [...], "acc": [...]}`; `{"kind": "end", "version": 1,
-//! "seq": 8, "t_s": 0.08}`; a state has `applied_seq` (null before the first command), `pos`,
+//! "seq": 8, "t_s": 0.08}`; `{"kind": "vehicle", "version": 1, "seq": 9, "t_s": 0.09, "f": [3
+//! numbers], "w": [3 numbers], "speed_mps": 12.5}` (`null`: unknown); a state has `applied_seq` (null before the first command), `pos`,
 //! `vel`, `head_specific_force_mps2`, `head_angular_velocity_radps`, `leg_lengths_m`,
 //! `leg_forces_n`, `breaches` (names) and `watchdog_tripped`, `safe_stop`. The server replies in
 //! the encoding of the sender's last valid packet.
 
+use cueing::live::VehicleSample;
 use scenario::commands::{
     DOF_NAMES, MAX_COMMAND_ACCEL_MPS2, MAX_COMMAND_ANGLE_RAD, MAX_COMMAND_ANGULAR_ACCEL_RADPS2,
     MAX_COMMAND_POSITION_M, MAX_COMMAND_RATE_RADPS, MAX_COMMAND_VELOCITY_MPS,
 };
+use scenario::{MAX_ANGULAR_RATE_RADPS, MAX_SPECIFIC_FORCE_MPS2, MAX_SPEED_MPS};
 use serde_json::{json, Value};
 
 pub const MAGIC: [u8; 4] = *b"CTWN";
 pub const VERSION: u16 = 1;
 pub const HEADER_BYTES: usize = 24;
 pub const COMMAND_BYTES: usize = HEADER_BYTES + 3 * 64;
+pub const VEHICLE_BYTES: usize = HEADER_BYTES + 7 * 8;
 pub const STATE_BYTES: usize = HEADER_BYTES + 8 + 2 * 64 + 2 * 24 + 2 * 48 + 8;
 /// The longest JSON packet read, bytes (a command with 24 long numbers is under 1 kB).
 pub const MAX_JSON_BYTES: usize = 4096;
@@ -52,6 +61,7 @@ pub const MAX_JSON_BYTES: usize = 4096;
 const KIND_COMMAND: u16 = 1;
 const KIND_STATE: u16 = 2;
 const KIND_END: u16 = 3;
+const KIND_VEHICLE: u16 = 4;
 
 /// DOFs `0..5` are translations (m), the rest rotations (rad).
 const LINEAR_DOFS: usize = 5;
@@ -70,7 +80,15 @@ pub struct Command {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Incoming {
     Command(Command),
-    End { seq: u64, sent_s: f64 },
+    Vehicle {
+        seq: u64,
+        sent_s: f64,
+        sample: VehicleSample,
+    },
+    End {
+        seq: u64,
+        sent_s: f64,
+    },
 }
 
 /// How a packet was encoded (the reply uses the same).
@@ -107,7 +125,7 @@ pub enum Malformed {
     NotAPacket { len: usize },
     #[error("version {0}; this server speaks version 1")]
     Version(u64),
-    #[error("kind {0}: a sender sends commands (1) or an end (3)")]
+    #[error("kind {0}: a sender sends commands (1), vehicle samples (4) or an end (3)")]
     Kind(String),
     #[error("{len} bytes for a {kind}; it has {expected}")]
     Length {
@@ -120,6 +138,19 @@ pub enum Malformed {
         field: &'static str,
         dof: usize,
         name: &'static str,
+        value: f64,
+        limit: f64,
+    },
+    #[error("a {got} packet, but this session takes {wants}; fix: start `cuetwin serve --mode {wants_mode}`, or send {wants}")]
+    Mode {
+        got: &'static str,
+        wants: &'static str,
+        wants_mode: &'static str,
+    },
+    #[error("{field}[{index}] = {value}: outside ±{limit}")]
+    VehicleRange {
+        field: &'static str,
+        index: usize,
         value: f64,
         limit: f64,
     },
@@ -137,7 +168,8 @@ impl Malformed {
             Malformed::Version(_) => "version",
             Malformed::Kind(_) => "kind",
             Malformed::Length { .. } => "length",
-            Malformed::OutOfRange { .. } => "out_of_range",
+            Malformed::OutOfRange { .. } | Malformed::VehicleRange { .. } => "out_of_range",
+            Malformed::Mode { .. } => "mode",
             Malformed::Time(_) => "time",
             Malformed::Json(_) => "json",
         }
@@ -219,6 +251,17 @@ pub fn decode(bytes: &[u8]) -> Result<(Incoming, Encoding), Malformed> {
             expect("end", HEADER_BYTES)?;
             Incoming::End { seq, sent_s }
         }
+        KIND_VEHICLE => {
+            expect("vehicle", VEHICLE_BYTES)?;
+            let at = |i: usize| f64_at(bytes, 24 + 8 * i);
+            vehicle(
+                seq,
+                sent_s,
+                [at(0), at(1), at(2)],
+                [at(3), at(4), at(5)],
+                at(6),
+            )?
+        }
         other => return Err(Malformed::Kind(other.to_string())),
     };
     Ok((packet, Encoding::Binary))
@@ -241,6 +284,48 @@ fn command(
         vel,
         acc,
     }))
+}
+
+fn vehicle(
+    seq: u64,
+    sent_s: f64,
+    f: [f64; 3],
+    w: [f64; 3],
+    speed_mps: f64,
+) -> Result<Incoming, Malformed> {
+    let check = |field, v: &[f64; 3], limit: f64| {
+        for (index, &value) in v.iter().enumerate() {
+            if !(value.abs() <= limit) {
+                return Err(Malformed::VehicleRange {
+                    field,
+                    index,
+                    value,
+                    limit,
+                });
+            }
+        }
+        Ok(())
+    };
+    check("f", &f, MAX_SPECIFIC_FORCE_MPS2)?;
+    check("w", &w, MAX_ANGULAR_RATE_RADPS)?;
+    // NaN: unknown; anything else a speed
+    if !speed_mps.is_nan() && !(0.0..=MAX_SPEED_MPS).contains(&speed_mps) {
+        return Err(Malformed::VehicleRange {
+            field: "speed_mps",
+            index: 0,
+            value: speed_mps,
+            limit: MAX_SPEED_MPS,
+        });
+    }
+    Ok(Incoming::Vehicle {
+        seq,
+        sent_s,
+        sample: VehicleSample {
+            specific_force_mps2: f,
+            angular_rate_radps: w,
+            speed_mps,
+        },
+    })
 }
 
 fn f64_at(bytes: &[u8], at: usize) -> f64 {
@@ -284,8 +369,29 @@ fn decode_json(bytes: &[u8]) -> Result<Incoming, Malformed> {
         }
         Ok(out)
     };
+    let three = |name: &str| -> Result<[f64; 3], Malformed> {
+        let bad = || Malformed::Json(format!("`{name}` is not a list of 3 numbers"));
+        let list = field(name)?
+            .as_array()
+            .filter(|l| l.len() == 3)
+            .ok_or_else(bad)?;
+        let mut out = [0.0; 3];
+        for (o, x) in out.iter_mut().zip(list) {
+            *o = x.as_f64().ok_or_else(bad)?;
+        }
+        Ok(out)
+    };
     match field("kind")?.as_str() {
         Some("command") => command(seq, sent_s, dofs("pos")?, dofs("vel")?, dofs("acc")?),
+        Some("vehicle") => {
+            let speed = match field("speed_mps")? {
+                Value::Null => f64::NAN,
+                v => v
+                    .as_f64()
+                    .ok_or_else(|| Malformed::Json("`speed_mps` is not a number or null".into()))?,
+            };
+            vehicle(seq, sent_s, three("f")?, three("w")?, speed)
+        }
         Some("end") => Ok(Incoming::End { seq, sent_s }),
         other => Err(Malformed::Kind(format!("{other:?}"))),
     }
@@ -306,6 +412,14 @@ fn put(out: &mut Vec<u8>, values: &[f64]) {
 }
 
 impl Incoming {
+    /// The packet's sequence number.
+    pub fn seq(&self) -> u64 {
+        match self {
+            Incoming::Command(c) => c.seq,
+            Incoming::Vehicle { seq, .. } | Incoming::End { seq, .. } => *seq,
+        }
+    }
+
     /// The packet as a sender writes it.
     pub fn encode(&self, enc: Encoding) -> Vec<u8> {
         match (self, enc) {
@@ -321,6 +435,38 @@ impl Incoming {
                 let mut out = Vec::with_capacity(HEADER_BYTES);
                 header(&mut out, KIND_END, *seq, *sent_s);
                 out
+            }
+            (
+                Incoming::Vehicle {
+                    seq,
+                    sent_s,
+                    sample,
+                },
+                Encoding::Binary,
+            ) => {
+                let mut out = Vec::with_capacity(VEHICLE_BYTES);
+                header(&mut out, KIND_VEHICLE, *seq, *sent_s);
+                put(&mut out, &sample.specific_force_mps2);
+                put(&mut out, &sample.angular_rate_radps);
+                put(&mut out, &[sample.speed_mps]);
+                out
+            }
+            (
+                Incoming::Vehicle {
+                    seq,
+                    sent_s,
+                    sample,
+                },
+                Encoding::Json,
+            ) => {
+                let speed = (!sample.speed_mps.is_nan()).then_some(sample.speed_mps);
+                json!({
+                    "kind": "vehicle", "version": VERSION, "seq": seq, "t_s": sent_s,
+                    "f": sample.specific_force_mps2, "w": sample.angular_rate_radps,
+                    "speed_mps": speed,
+                })
+                .to_string()
+                .into_bytes()
             }
             (Incoming::Command(c), Encoding::Json) => json!({
                 "kind": "command", "version": VERSION, "seq": c.seq, "t_s": c.sent_s,
@@ -541,6 +687,50 @@ mod tests {
             State::decode(&none.encode(Encoding::Binary, &names())),
             Some(none)
         );
+    }
+
+    #[test]
+    fn a_vehicle_sample_of_unknown_speed_round_trips_as_nan_and_bad_ones_are_refused() {
+        let sample = VehicleSample {
+            speed_mps: f64::NAN,
+            ..VehicleSample::still()
+        };
+        let p = Incoming::Vehicle {
+            seq: 1,
+            sent_s: 0.0,
+            sample,
+        };
+        for enc in [Encoding::Binary, Encoding::Json] {
+            let Ok((Incoming::Vehicle { sample: back, .. }, _)) = decode(&p.encode(enc)) else {
+                panic!("not a vehicle packet")
+            };
+            assert!(back.speed_mps.is_nan());
+            assert_eq!(back.specific_force_mps2, sample.specific_force_mps2);
+        }
+        let bad = |sample: VehicleSample| {
+            let p = Incoming::Vehicle {
+                seq: 1,
+                sent_s: 0.0,
+                sample,
+            };
+            decode(&p.encode(Encoding::Binary)).unwrap_err().to_string()
+        };
+        let s = VehicleSample::still();
+        let e = bad(VehicleSample {
+            specific_force_mps2: [0.0, 101.0, 9.8],
+            ..s
+        });
+        assert!(e.contains("f[1] = 101"), "{e}");
+        let e = bad(VehicleSample {
+            angular_rate_radps: [0.0, 0.0, f64::INFINITY],
+            ..s
+        });
+        assert!(e.contains("w[2] = inf"), "{e}");
+        let e = bad(VehicleSample {
+            speed_mps: -1.0,
+            ..s
+        });
+        assert!(e.contains("speed_mps"), "{e}");
     }
 
     fn refused(bytes: &[u8]) -> &'static str {

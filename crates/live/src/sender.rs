@@ -5,6 +5,9 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use cueing::live::VehicleSample;
+use scenario::VehicleTrace;
+
 use crate::packet::{Command, Encoding, Incoming, State};
 use crate::server::LiveError;
 use crate::stats::Percentiles;
@@ -50,13 +53,31 @@ pub struct SendReport {
     pub last_state: Option<State>,
 }
 
-/// Streams `acc` (one 8-DOF acceleration per tick of `ts_s`) to `to`: sequence numbers from
-/// 0, sender time `k · ts_s`, position and velocity the double integrator's from rest at
-/// neutral; then an end packet unless `silent_after_s` cut the stream.
+/// What a sender streams, one packet per tick.
+#[derive(Debug, Clone, Copy)]
+pub enum Stream<'a> {
+    /// 8-DOF accelerations; each packet's position and velocity are the double integrator's
+    /// from rest at neutral.
+    Commands(&'a [[f64; 8]]),
+    /// Vehicle motion at the driver's head.
+    Vehicle(&'a VehicleTrace),
+}
+
+impl Stream<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Stream::Commands(acc) => acc.len(),
+            Stream::Vehicle(trace) => trace.len(),
+        }
+    }
+}
+
+/// Streams `stream` (one packet per tick of `ts_s`) to `to`: sequence numbers from 0, sender
+/// time `k · ts_s`; then an end packet unless `silent_after_s` cut the stream.
 pub fn send(
     socket: &UdpSocket,
     to: SocketAddr,
-    acc: &[[f64; 8]],
+    stream: Stream,
     ts_s: f64,
     settings: &SendSettings,
     stop: &AtomicBool,
@@ -69,23 +90,39 @@ pub fn send(
     let mut lateness = Vec::new();
     let start = Instant::now();
     let mut buf = vec![0u8; 65_536];
-    for (k, a) in acc.iter().enumerate() {
+    let n = stream.len();
+    for k in 0..n {
         let t = k as f64 * ts_s;
         if stop.load(Ordering::Relaxed) || settings.silent_after_s.is_some_and(|s| t >= s) {
             break;
         }
-        let bytes = Incoming::Command(Command {
-            seq: k as u64,
-            sent_s: t,
-            pos,
-            vel,
-            acc: *a,
-        })
-        .encode(settings.encoding);
-        for d in 0..8 {
-            pos[d] += vel[d] * ts_s + 0.5 * a[d] * ts_s * ts_s;
-            vel[d] += a[d] * ts_s;
-        }
+        let packet = match stream {
+            Stream::Commands(acc) => {
+                let a = acc[k];
+                let c = Incoming::Command(Command {
+                    seq: k as u64,
+                    sent_s: t,
+                    pos,
+                    vel,
+                    acc: a,
+                });
+                for d in 0..8 {
+                    pos[d] += vel[d] * ts_s + 0.5 * a[d] * ts_s * ts_s;
+                    vel[d] += a[d] * ts_s;
+                }
+                c
+            }
+            Stream::Vehicle(trace) => Incoming::Vehicle {
+                seq: k as u64,
+                sent_s: t,
+                sample: VehicleSample {
+                    specific_force_mps2: trace.specific_force_mps2[k],
+                    angular_rate_radps: trace.angular_rate_radps[k],
+                    speed_mps: trace.speed_mps.get(k).copied().unwrap_or(f64::NAN),
+                },
+            },
+        };
+        let bytes = packet.encode(settings.encoding);
         if settings.lockstep {
             let sent = Instant::now();
             exchange(
@@ -111,8 +148,8 @@ pub fn send(
     }
     if settings.silent_after_s.is_none() && !stop.load(Ordering::Relaxed) {
         let end = Incoming::End {
-            seq: acc.len() as u64,
-            sent_s: acc.len() as f64 * ts_s,
+            seq: n as u64,
+            sent_s: n as f64 * ts_s,
         };
         socket
             .send_to(&end.encode(settings.encoding), to)

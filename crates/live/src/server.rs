@@ -35,11 +35,13 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use cueing::live::{LiveMca, VehicleSample};
 use cueing::{CueingConfig, CueingError, Dof, Plant, PlantTick, PlatformState, RunResult};
+use mechanism::Mechanism;
 use scenario::VehicleTrace;
 use twin::{BreachKind, SafeStop, TwinPlant, TwinRun};
 
-use crate::packet::{self, Command, Encoding, Incoming, State};
+use crate::packet::{self, Command, Encoding, Incoming, Malformed, State};
 use crate::stats::{count_late, PacketStats, Percentiles};
 
 /// How the session advances.
@@ -51,9 +53,20 @@ pub enum Pacing {
     Lockstep,
 }
 
+/// What the packets carry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// 8-DOF commands of an external MCA.
+    Commands,
+    /// Vehicle motion, which cuetwin's own MCA turns into commands each tick.
+    Vehicle,
+}
+
 /// Settings of a session.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServeSettings {
+    pub mode: Mode,
     pub pacing: Pacing,
     /// Real time: no valid command for this long, s, trips the watchdog.
     pub watchdog_s: f64,
@@ -64,6 +77,7 @@ pub struct ServeSettings {
 impl Default for ServeSettings {
     fn default() -> Self {
         Self {
+            mode: Mode::Commands,
             pacing: Pacing::RealTime,
             watchdog_s: DEFAULT_WATCHDOG_S,
             duration_s: None,
@@ -96,6 +110,8 @@ pub struct Session {
     pub final_state: PlatformState,
     /// The cueing tick, s.
     pub tick_s: f64,
+    /// Vehicle mode: the vehicle motion received, one sample per tick (held between packets).
+    pub vehicle: Option<VehicleTrace>,
 }
 
 /// Why a session could not run.
@@ -183,6 +199,14 @@ impl Drop for Inbox {
     }
 }
 
+/// What a session's loop runs against: its packets, its end and its watchdog.
+struct Run<'a> {
+    inbox: &'a Inbox,
+    max_ticks: usize,
+    watchdog_s: f64,
+    stop: &'a AtomicBool,
+}
+
 /// The session's state between packets and steps.
 struct Loop<'a> {
     socket: &'a UdpSocket,
@@ -201,22 +225,34 @@ struct Loop<'a> {
     offsets_s: Vec<f64>,
     latencies_s: Vec<f64>,
     lateness_s: Vec<f64>,
+    work_s: Vec<f64>,
+    mca_delay_s: Vec<f64>,
     stop_limits: SafeStop,
     pacing: Pacing,
+    mode: Mode,
+    /// Vehicle mode: cuetwin's MCA, and the vehicle sample it is fed (the newest arrived).
+    mca: Option<LiveMca>,
+    vehicle: VehicleSample,
     breach_names: Vec<&'static str>,
 }
 
 /// Runs a session on `socket` with `plant` (settled at neutral, faults scheduled) until it
-/// ends; `progress(simulated s, stats)` is called about once a simulated second.
+/// ends; vehicle mode runs `cfg`'s MCA, planning with `machine`. `progress(simulated s,
+/// stats)` is called about once a simulated second.
 pub fn serve(
     socket: &UdpSocket,
     plant: TwinPlant,
     cfg: &CueingConfig,
+    machine: &Mechanism,
     settings: &ServeSettings,
     stop: &AtomicBool,
     progress: &mut dyn FnMut(f64, &PacketStats),
 ) -> Result<Session, LiveError> {
     check_settings(settings)?;
+    let mca = match settings.mode {
+        Mode::Commands => None,
+        Mode::Vehicle => Some(LiveMca::new(cfg, machine, plant.tick_s())?),
+    };
     let inbox = Inbox::spawn(socket)?;
     let limits = &cfg.limits;
     let mut l = Loop {
@@ -236,21 +272,29 @@ pub fn serve(
         offsets_s: Vec::new(),
         latencies_s: Vec::new(),
         lateness_s: Vec::new(),
+        work_s: Vec::new(),
+        mca_delay_s: Vec::new(),
         stop_limits: SafeStop::ToNeutral {
             max_acc: Dof::ALL.map(|d| limits.get(d).acceleration),
             max_vel: Dof::ALL.map(|d| limits.get(d).velocity),
         },
         pacing: settings.pacing,
+        mode: settings.mode,
+        mca,
+        vehicle: VehicleSample::still(),
         breach_names: BreachKind::ALL.iter().map(|k| k.name()).collect(),
     };
     let tick_s = l.plant.tick_s();
-    let max_ticks =
-        (settings.duration_s.unwrap_or(scenario::MAX_DURATION_S) / tick_s).round() as usize;
+    let run = Run {
+        inbox: &inbox,
+        max_ticks: (settings.duration_s.unwrap_or(scenario::MAX_DURATION_S) / tick_s).round()
+            as usize,
+        watchdog_s: settings.watchdog_s,
+        stop,
+    };
     let end = match settings.pacing {
-        Pacing::RealTime => {
-            l.run_real_time(&inbox, max_ticks, settings.watchdog_s, stop, progress)?
-        }
-        Pacing::Lockstep => l.run_lockstep(&inbox, max_ticks, stop, progress)?,
+        Pacing::RealTime => l.run_real_time(&run, progress)?,
+        Pacing::Lockstep => l.run_lockstep(&run, progress)?,
     };
     drop(inbox);
     l.finish(cfg, end)
@@ -295,21 +339,55 @@ pub(crate) fn wait_until(deadline: Instant) {
 }
 
 impl Loop<'_> {
+    /// Real time; in vehicle mode the MCA runs on a thread of its own, as on a motion system
+    /// the cueing computer does beside the motion controller: its solve does not hold up the
+    /// physics steps, and its command acts from the step after it is done.
     fn run_real_time(
         &mut self,
-        inbox: &Inbox,
-        max_ticks: usize,
-        watchdog_s: f64,
-        stop: &AtomicBool,
+        run: &Run,
         progress: &mut dyn FnMut(f64, &PacketStats),
+    ) -> Result<EndReason, LiveError> {
+        let Some(mca) = self.mca.take() else {
+            return self.paced(run, progress, &mut None);
+        };
+        std::thread::scope(|scope| {
+            let (requests, rx) = mpsc::channel();
+            let (tx, commands) = mpsc::channel();
+            let thread = scope.spawn(move || mca_thread(mca, rx, tx));
+            let mut link = Some(McaLink {
+                requests,
+                commands,
+                asked: None,
+                last_tick: None,
+            });
+            let end = self.paced(run, progress, &mut link);
+            let link = link.expect("the link stays");
+            // the last tick to the MCA's record; a closed channel means the thread failed
+            let _ = link.requests.send(McaRequest::Finish {
+                tick: link.last_tick,
+            });
+            drop(link);
+            let mca = thread
+                .join()
+                .map_err(|_| CueingError::Model("the MCA thread panicked".into()))??;
+            self.mca = Some(mca);
+            end
+        })
+    }
+
+    fn paced(
+        &mut self,
+        run: &Run,
+        progress: &mut dyn FnMut(f64, &PacketStats),
+        link: &mut Option<McaLink>,
     ) -> Result<EndReason, LiveError> {
         let dt = self.plant.twin.config.physics_dt_s;
         let steps_per_tick = (self.plant.tick_s() / dt).round().max(1.0) as u64;
-        let mut pending: Option<(Command, Instant)> = None;
+        let mut pending: Option<(Valid, Instant)> = None;
         self.start = Instant::now();
         for n in 0u64.. {
             if n % steps_per_tick == 0 {
-                if let Some(end) = self.ending(max_ticks, stop) {
+                if let Some(end) = self.ending(run) {
                     return Ok(end);
                 }
                 if self.ticks.len() % 100 == 0 {
@@ -324,36 +402,75 @@ impl Loop<'_> {
             if late_s > dt {
                 self.stats.overruns += 1;
             }
-            while let Ok(d) = inbox.rx.try_recv() {
+            while let Ok(d) = run.inbox.rx.try_recv() {
                 if let Some(c) = self.accept(&d) {
                     if pending.replace((c, d.at)).is_some() {
                         self.stats.superseded += 1;
                     }
                 }
             }
-            self.watch(began, n as f64 * dt, watchdog_s);
-            if let Some((c, at)) = pending.take() {
-                self.apply(&c, at);
+            self.watch(began, n as f64 * dt, run.watchdog_s);
+            let boundary = n % steps_per_tick == 0;
+            // a command acts from this physics step; a vehicle sample at the MCA's next tick
+            if self.mode == Mode::Commands || boundary {
+                if let Some((v, at)) = pending.take() {
+                    self.apply(&v, at);
+                }
+            }
+            if let Some(link) = link {
+                self.exchange(link, boundary)?;
             }
             if let Some(tick) = self.plant.step_servo(&self.current_acc)? {
-                self.record(tick);
+                self.record(tick)?;
+                if let Some(link) = link {
+                    link.last_tick = Some(tick);
+                }
             }
+            self.work_s.push(began.elapsed().as_secs_f64());
         }
         unreachable!("the step counter does not run out")
     }
 
+    /// Vehicle mode in real time, each physics step: the MCA's command once it has come; at
+    /// a tick's start, the next request (waiting for the last command first if the MCA took
+    /// longer than a tick).
+    fn exchange(&mut self, link: &mut McaLink, boundary: bool) -> Result<(), LiveError> {
+        let gone = || CueingError::Model("the MCA thread ended".into());
+        if let Some(asked) = link.asked {
+            let answer = if boundary {
+                Some(link.commands.recv().map_err(|_| gone())?)
+            } else {
+                link.commands.try_recv().ok()
+            };
+            if let Some(command) = answer {
+                self.current_acc = command;
+                self.mca_delay_s.push(asked.elapsed().as_secs_f64());
+                link.asked = None;
+            }
+        }
+        if boundary {
+            link.requests
+                .send(McaRequest::Cue {
+                    tick: link.last_tick.take(),
+                    sample: self.vehicle,
+                    measured: self.plant.measure(),
+                })
+                .map_err(|_| gone())?;
+            link.asked = Some(Instant::now());
+        }
+        Ok(())
+    }
+
     fn run_lockstep(
         &mut self,
-        inbox: &Inbox,
-        max_ticks: usize,
-        stop: &AtomicBool,
+        run: &Run,
         progress: &mut dyn FnMut(f64, &PacketStats),
     ) -> Result<EndReason, LiveError> {
         loop {
-            if let Some(end) = self.ending(max_ticks, stop) {
+            if let Some(end) = self.ending(run) {
                 return Ok(end);
             }
-            let d = match inbox.rx.recv_timeout(RECEIVER_POLL) {
+            let d = match run.inbox.rx.recv_timeout(RECEIVER_POLL) {
                 Ok(d) => d,
                 Err(RecvTimeoutError::Timeout) => continue,
                 Err(RecvTimeoutError::Disconnected) => {
@@ -365,24 +482,20 @@ impl Loop<'_> {
             };
             let newest = self.newest_seq;
             match self.accept(&d) {
-                Some(c) => {
-                    self.apply(&c, d.at);
-                    let tick = self.plant.step(&c.acc)?;
-                    self.record(tick);
+                Some(v) => {
+                    self.apply(&v, d.at);
+                    self.cue();
+                    let tick = self.plant.step(&self.current_acc)?;
+                    self.record(tick)?;
                     if self.ticks.len() % 100 == 0 {
                         progress(self.ticks.len() as f64 * self.plant.tick_s(), &self.stats);
                     }
                 }
                 // a sender that missed the reply asks again: the state once more
-                None if newest.is_some()
-                    && self.newest_seq == newest
-                    && self.ticks.last().is_some() =>
-                {
-                    if let Ok((Incoming::Command(c), _)) = packet::decode(&d.bytes) {
-                        if Some(c.seq) == newest {
-                            let tick = *self.ticks.last().expect("a tick");
-                            self.reply(&tick);
-                        }
+                None if newest.is_some() && self.ticks.last().is_some() => {
+                    if packet::decode(&d.bytes).is_ok_and(|(p, _)| Some(p.seq()) == newest) {
+                        let tick = *self.ticks.last().expect("a tick");
+                        self.reply(&tick);
                     }
                 }
                 None => {}
@@ -391,20 +504,21 @@ impl Loop<'_> {
     }
 
     /// Whether the session ends now, at a tick boundary.
-    fn ending(&self, max_ticks: usize, stop: &AtomicBool) -> Option<EndReason> {
-        if stop.load(Ordering::Relaxed) {
+    fn ending(&self, run: &Run) -> Option<EndReason> {
+        if run.stop.load(Ordering::Relaxed) {
             Some(EndReason::Interrupted)
         } else if self.ended {
             Some(EndReason::EndPacket)
-        } else if self.ticks.len() >= max_ticks {
+        } else if self.ticks.len() >= run.max_ticks {
             Some(EndReason::Duration)
         } else {
             None
         }
     }
 
-    /// Sorts a datagram: a new command to apply (returned), an end, or a counted drop.
-    fn accept(&mut self, d: &Datagram) -> Option<Command> {
+    /// Sorts a datagram: a new command or vehicle sample to apply (returned), an end, or a
+    /// counted drop.
+    fn accept(&mut self, d: &Datagram) -> Option<Valid> {
         self.stats.received += 1;
         let (packet, enc) = match packet::decode(&d.bytes) {
             Ok(p) => p,
@@ -413,47 +527,83 @@ impl Loop<'_> {
                 return None;
             }
         };
-        let c = match packet {
-            Incoming::End { .. } => {
+        let (seq, sent_s, valid) = match (packet, self.mode) {
+            (Incoming::End { .. }, _) => {
                 self.ended = true;
                 self.reply_to = Some((d.from, enc));
                 return None;
             }
-            Incoming::Command(c) => c,
+            (Incoming::Command(c), Mode::Commands) => (c.seq, c.sent_s, Valid::Command(c)),
+            (
+                Incoming::Vehicle {
+                    seq,
+                    sent_s,
+                    sample,
+                },
+                Mode::Vehicle,
+            ) => (seq, sent_s, Valid::Vehicle(sample)),
+            (_, mode) => {
+                let (got, wants, wants_mode) = match mode {
+                    Mode::Commands => ("vehicle", "commands", "commands"),
+                    Mode::Vehicle => ("command", "vehicle samples", "vehicle"),
+                };
+                self.stats.malformed(&Malformed::Mode {
+                    got,
+                    wants,
+                    wants_mode,
+                });
+                return None;
+            }
         };
         if let Some(newest) = self.newest_seq {
-            if c.seq <= newest {
+            if seq <= newest {
                 self.stats.reordered_or_duplicate += 1;
                 return None;
             }
-            self.stats.missing += c.seq - newest - 1;
+            self.stats.missing += seq - newest - 1;
         }
-        self.newest_seq = Some(c.seq);
+        self.newest_seq = Some(seq);
         self.stats.commands += 1;
         self.offsets_s
-            .push((d.at - self.start).as_secs_f64() - c.sent_s);
+            .push((d.at - self.start).as_secs_f64() - sent_s);
         self.reply_to = Some((d.from, enc));
         self.last_valid = Some(d.at);
         if self.watchdog_at_s.is_some() {
             self.stats.ignored_after_stop += 1;
             return None;
         }
-        Some(c)
+        Some(valid)
     }
 
-    /// The setpoint generator takes `c` (arrived at `at`) from this step on.
-    fn apply(&mut self, c: &Command, at: Instant) {
+    /// The setpoint generator takes a command (arrived at `at`) from this step on; a vehicle
+    /// sample is what the MCA reads from its next tick on.
+    fn apply(&mut self, v: &Valid, at: Instant) {
         self.latencies_s.push((Instant::now() - at).as_secs_f64());
-        let (pos, _) = self.plant.setpoint();
-        let drift = pos
-            .iter()
-            .zip(&c.pos)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        self.stats.max_setpoint_drift = self.stats.max_setpoint_drift.max(drift);
-        self.current_acc = c.acc;
-        self.applied_seq = Some(c.seq);
         self.stats.applied += 1;
+        match v {
+            Valid::Command(c) => {
+                let (pos, _) = self.plant.setpoint();
+                let drift = pos
+                    .iter()
+                    .zip(&c.pos)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                self.stats.max_setpoint_drift = self.stats.max_setpoint_drift.max(drift);
+                self.current_acc = c.acc;
+                self.applied_seq = Some(c.seq);
+            }
+            Valid::Vehicle(sample) => {
+                self.vehicle = *sample;
+                self.applied_seq = self.newest_seq;
+            }
+        }
+    }
+
+    /// Vehicle mode, at a tick's start: the MCA's command for the newest vehicle sample.
+    fn cue(&mut self) {
+        if let Some(mca) = &mut self.mca {
+            self.current_acc = mca.command(&self.vehicle, &self.plant.measure());
+        }
     }
 
     /// The watchdog, at `now`, `session_s` into the session.
@@ -466,10 +616,14 @@ impl Loop<'_> {
         }
     }
 
-    fn record(&mut self, tick: PlantTick) {
+    fn record(&mut self, tick: PlantTick) -> Result<(), LiveError> {
+        if let Some(mca) = &mut self.mca {
+            mca.record(tick)?;
+        }
         self.ticks.push(tick);
         self.commands.push(self.current_acc);
         self.reply(&tick);
+        Ok(())
     }
 
     /// The state after `tick`, to the sender of the last valid packet.
@@ -507,15 +661,28 @@ impl Loop<'_> {
         let wall_s = self.start.elapsed().as_secs_f64();
         let tick_s = self.plant.tick_s();
         let n = self.ticks.len();
-        let trace = VehicleTrace::still(n, tick_s);
         let final_state = self.plant.measure();
-        let mut recorded = Recorded {
-            ticks: &self.ticks,
-            next: 0,
+        let (result, vehicle) = match self.mca.take() {
+            Some(mca) => {
+                let (result, trace) = mca.finish("twin");
+                (result, Some(trace))
+            }
+            None => {
+                let mut recorded = Recorded {
+                    ticks: &self.ticks,
+                    next: 0,
+                };
+                let still = VehicleTrace::still(n, tick_s);
+                (
+                    cueing::replay(&still, cfg, &self.commands, &mut recorded)?,
+                    None,
+                )
+            }
         };
-        let result = cueing::replay(&trace, cfg, &self.commands, &mut recorded)?;
         self.stats.latency = Percentiles::of_seconds(&self.latencies_s);
         self.stats.lateness = Percentiles::of_seconds(&self.lateness_s);
+        self.stats.step_work = Percentiles::of_seconds(&self.work_s);
+        self.stats.mca_delay = Percentiles::of_seconds(&self.mca_delay_s);
         // in lockstep the sender's clock is the tick count: nothing can be late against it
         if self.pacing == Pacing::RealTime {
             self.stats.late = count_late(&self.offsets_s, tick_s);
@@ -529,8 +696,67 @@ impl Loop<'_> {
             watchdog_at_s: self.watchdog_at_s,
             final_state,
             tick_s,
+            vehicle,
         })
     }
+}
+
+/// The physics loop's side of the MCA thread.
+struct McaLink {
+    requests: mpsc::Sender<McaRequest>,
+    commands: Receiver<[f64; 8]>,
+    /// When the command being computed was asked for.
+    asked: Option<Instant>,
+    /// The tick that ended since the last request, for the MCA's record.
+    last_tick: Option<PlantTick>,
+}
+
+enum McaRequest {
+    /// Record the tick that ended (on the last command), then the command for `sample` from
+    /// `measured`.
+    Cue {
+        tick: Option<PlantTick>,
+        sample: VehicleSample,
+        measured: PlatformState,
+    },
+    /// Record the last tick and hand the MCA back.
+    Finish { tick: Option<PlantTick> },
+}
+
+fn mca_thread(
+    mut mca: LiveMca,
+    requests: Receiver<McaRequest>,
+    commands: mpsc::Sender<[f64; 8]>,
+) -> Result<LiveMca, CueingError> {
+    for request in requests {
+        match request {
+            McaRequest::Cue {
+                tick,
+                sample,
+                measured,
+            } => {
+                if let Some(t) = tick {
+                    mca.record(t)?;
+                }
+                if commands.send(mca.command(&sample, &measured)).is_err() {
+                    break;
+                }
+            }
+            McaRequest::Finish { tick } => {
+                if let Some(t) = tick {
+                    mca.record(t)?;
+                }
+                break;
+            }
+        }
+    }
+    Ok(mca)
+}
+
+/// A packet to apply.
+enum Valid {
+    Command(Command),
+    Vehicle(VehicleSample),
 }
 
 /// The ticks a session ran, played back to `cueing::replay` for its records.

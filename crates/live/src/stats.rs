@@ -67,6 +67,12 @@ pub struct PacketStats {
     pub lateness: Percentiles,
     /// Physics steps that started more than a step late.
     pub overruns: usize,
+    /// Wall-clock time of each physics step's work (packets, servos, physics, monitor,
+    /// reply): what the schedule has to fit in (real-time sessions).
+    pub step_work: Percentiles,
+    /// Vehicle mode in real time: from a tick's start to the physics step that applied the
+    /// MCA's command for it (its solve, on a thread of its own).
+    pub mca_delay: Percentiles,
     /// Largest distance between the position a command said the setpoint should be at and
     /// the setpoint generator's own, m or rad (over all DOFs).
     pub max_setpoint_drift: f64,

@@ -11,6 +11,13 @@ use scenario::VehicleTrace;
 
 const TS: f64 = 0.01;
 
+/// One session at a time: a real-time session shares the machine with nothing else of ours.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// A surge and sway the machine follows easily: rail and hexapod x, hexapod y (m/s²).
 fn surge(ticks: usize) -> Vec<[f64; 8]> {
     (0..ticks)
@@ -30,7 +37,16 @@ fn start_server(
         let cfg = CueingConfig::default();
         let plant = twin::plant_for(&cfg, Mechanism::bundled(), &[], TS).unwrap();
         let stop = AtomicBool::new(false);
-        live::serve(&socket, plant, &cfg, &settings, &stop, &mut |_, _| {}).unwrap()
+        live::serve(
+            &socket,
+            plant,
+            &cfg,
+            Mechanism::bundled(),
+            &settings,
+            &stop,
+            &mut |_, _| {},
+        )
+        .unwrap()
     });
     (addr, handle)
 }
@@ -84,6 +100,7 @@ fn await_reply(sock: &UdpSocket, seq: u64) -> State {
 
 #[test]
 fn lockstep_with_garbage_between_commands_gives_the_replay_bit_for_bit_and_counts_every_drop() {
+    let _one = serial();
     let ticks = 150;
     let acc = surge(ticks);
     let (addr, server) = start_server(ServeSettings {
@@ -151,22 +168,30 @@ fn lockstep_with_garbage_between_commands_gives_the_replay_bit_for_bit_and_count
 
 #[test]
 fn a_sender_that_falls_silent_trips_the_watchdog_and_the_platform_stops_at_neutral() {
+    let _one = serial();
     let (addr, server) = start_server(ServeSettings {
         pacing: Pacing::RealTime,
         watchdog_s: 0.1,
         duration_s: Some(4.0),
+        ..Default::default()
     });
     let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
-    // one second of a surge pulse that leaves the platform away from neutral, then silence
-    let mut acc = surge(100);
-    for a in &mut acc[50..] {
-        *a = [0.0; 8];
-    }
+    // half a second of surge that leaves the hexapod 0.125 m forward at rest, then silence
+    let acc: Vec<[f64; 8]> = (0..100)
+        .map(|k| {
+            let a = match k {
+                0..25 => 2.0,
+                25..50 => -2.0,
+                _ => 0.0,
+            };
+            [0.0, 0.0, a, 0.0, 0.0, 0.0, 0.0, 0.0]
+        })
+        .collect();
     let settings = live::SendSettings::default();
     let report = live::send(
         &sock,
         addr,
-        &acc,
+        live::Stream::Commands(&acc),
         TS,
         &live::SendSettings {
             silent_after_s: Some(1.0),
@@ -184,14 +209,15 @@ fn a_sender_that_falls_silent_trips_the_watchdog_and_the_platform_stops_at_neutr
     assert_eq!(session.stats.commands, 100);
     assert_eq!(session.stats.applied + session.stats.superseded, 100);
     assert_eq!(session.stats.ignored_after_stop, 0);
-    // it had left neutral while commanded
+    // it had left neutral while commanded (less than 0.125 m where a loaded machine's loop
+    // ran behind and took only the newest of the commands waiting)
     let peak = session
         .result
         .ticks
         .iter()
         .map(|t| t.platform.pos[2].abs())
         .fold(0.0, f64::max);
-    assert!(peak > 0.02, "peak surge {peak} m");
+    assert!(peak > 0.01, "peak surge {peak} m");
     for (d, p) in session.final_state.pos.iter().enumerate() {
         assert!(p.abs() < 1e-3, "DOF {d} ended at {p}");
     }
@@ -199,4 +225,72 @@ fn a_sender_that_falls_silent_trips_the_watchdog_and_the_platform_stops_at_neutr
     assert_eq!(kinds, ["command_stale"], "{:?}", session.twin.events);
     assert_eq!(session.twin.collisions, 0);
     assert_eq!(session.stats.malformed.len(), 0);
+}
+
+#[test]
+fn lockstep_vehicle_mode_runs_cuetwins_mca_as_the_closed_loop_on_the_twin_does() {
+    let _one = serial();
+    // two seconds of a braking car swerving: the MPC works on every axis
+    let ticks = 200;
+    let trace = VehicleTrace {
+        ts_s: TS,
+        specific_force_mps2: (0..ticks)
+            .map(|k| {
+                let t = k as f64 * TS;
+                [
+                    -3.0 * (t / 0.5).min(1.0),
+                    2.0 * (std::f64::consts::PI * t).sin(),
+                    9.80665,
+                ]
+            })
+            .collect(),
+        angular_rate_radps: (0..ticks)
+            .map(|k| [0.0, 0.0, 0.2 * (std::f64::consts::PI * k as f64 * TS).sin()])
+            .collect(),
+        speed_mps: (0..ticks).map(|k| 20.0 - 3.0 * k as f64 * TS).collect(),
+    };
+    let (addr, server) = start_server(ServeSettings {
+        mode: live::Mode::Vehicle,
+        pacing: Pacing::Lockstep,
+        ..Default::default()
+    });
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let settings = live::SendSettings {
+        lockstep: true,
+        ..Default::default()
+    };
+    live::send(
+        &sock,
+        addr,
+        live::Stream::Vehicle(&trace),
+        TS,
+        &settings,
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let session = server.join().unwrap();
+    assert_eq!(session.vehicle.as_ref(), Some(&trace));
+    let cfg = CueingConfig::default();
+    let (closed, _) = twin::run_closed_loop(
+        &trace,
+        &cfg,
+        Mechanism::bundled(),
+        &[],
+        false,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    assert_eq!(session.result.ticks.len(), closed.ticks.len());
+    for (live, run) in session.result.ticks.iter().zip(&closed.ticks) {
+        assert_eq!(live.command, run.command, "tick at {} s", run.t_s);
+        assert_eq!(live.platform, run.platform, "tick at {} s", run.t_s);
+        assert_eq!(live.sim_perceived, run.sim_perceived);
+        assert_eq!(live.vehicle_perceived, run.vehicle_perceived);
+    }
+    let peak = closed
+        .ticks
+        .iter()
+        .map(|t| t.command[2].abs())
+        .fold(0.0, f64::max);
+    assert!(peak > 0.1, "the MCA commanded {peak} m/s² at most");
 }

@@ -278,7 +278,50 @@ pub struct Scenario {
     pub commands: Option<std::path::PathBuf>,
 }
 
+/// The sample rate of a bare vehicle CSV and of a scenario built without a file, Hz.
+pub const DEFAULT_SAMPLE_RATE_HZ: f64 = 100.0;
+
 impl Scenario {
+    /// A scenario of `vehicle` motion alone, sampled at [`DEFAULT_SAMPLE_RATE_HZ`], with
+    /// the default `[cueing]` and no `[check]`: for commands and sessions that bring no
+    /// scenario file (`path` names where they came from).
+    pub fn bare(name: String, path: &Path, description: &str, vehicle: VehicleTrace) -> Self {
+        Self {
+            name,
+            description: description.into(),
+            path: path.to_path_buf(),
+            duration_s: vehicle.duration_s(),
+            sample_rate_hz: DEFAULT_SAMPLE_RATE_HZ,
+            vehicle,
+            cueing: toml::Table::new(),
+            check: toml::Table::new(),
+            variants: Vec::new(),
+            commands: None,
+        }
+    }
+
+    /// Vehicle motion from a scenario file, or from a bare vehicle CSV (`.csv`: the format of
+    /// a scenario's `vehicle.csv`, at [`DEFAULT_SAMPLE_RATE_HZ`]) as a [`Scenario::bare`].
+    pub fn load_vehicle(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
+        let path = path.as_ref();
+        let is_csv = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+        if !is_csv {
+            return Self::load(path);
+        }
+        let trace = csv_trace::read(path, 1.0 / DEFAULT_SAMPLE_RATE_HZ, None)?;
+        let name = path
+            .file_stem()
+            .map_or("vehicle".into(), |s| s.to_string_lossy().into_owned());
+        Ok(Self::bare(
+            name,
+            path,
+            "vehicle motion from a CSV trace",
+            trace,
+        ))
+    }
+
     /// Reads and validates a scenario file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
         let path = path.as_ref();

@@ -72,7 +72,8 @@ pub struct QpSolution {
 }
 
 /// A QP solver with fixed H and (except through [`QpSolver::replace_rows`]) fixed A.
-pub trait QpSolver {
+/// (`Send`: a live session solves on a thread of its own.)
+pub trait QpSolver: Send {
     fn solve(&mut self, f: &[f64], lower: &[f64], upper: &[f64], out: &mut QpSolution) -> QpStatus;
     fn backend(&self) -> QpBackend;
 
