@@ -237,6 +237,7 @@ fn bench_render_once(
                 signals: &signals,
                 ideal_states: ideal.as_deref(),
                 mech: &mech,
+                documents: &[],
             },
         )?;
         *recorded = Some(dir.clone());

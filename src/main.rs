@@ -497,6 +497,12 @@ pub fn write_run_folder(
         let text = serde_json::to_string_pretty(&rep.events)?;
         files.add(&out.join("events.json"), text.as_bytes())?;
     }
+    // a live session's statistics travel in the recording too
+    let documents: Vec<(&str, String)> = doc
+        .get("live")
+        .map(|live| ("live", live.to_string()))
+        .into_iter()
+        .collect();
     eval::recording::record_run(
         &files.stage(&out.join("run.mcap"))?,
         &eval::recording::RunRecording {
@@ -509,6 +515,7 @@ pub fn write_run_folder(
             signals: &ev.signals,
             ideal_states: ev.ideal_states.as_deref(),
             mech,
+            documents: &documents,
         },
     )?;
     files.add(

@@ -55,7 +55,12 @@ fn lockstep_serve_and_send_of_a_command_file_write_the_replays_outputs() {
     assert_eq!(live["end"], "end_packet");
     assert_eq!(live["packets"]["applied"], 1501);
     assert_eq!(live["packets"]["missing"], 0);
-    assert!(served.join("run.mcap").is_file());
+    // the packet statistics travel in the recording too
+    let attached = record::attachment(&served.join("run.mcap"), "live.json")
+        .unwrap()
+        .expect("a live.json attachment");
+    let attached: serde_json::Value = serde_json::from_slice(&attached).unwrap();
+    assert_eq!(&attached, live);
 }
 
 #[test]

@@ -295,6 +295,7 @@ fn run_case_inner(
                 signals: &ev.signals,
                 ideal_states: ev.ideal_states.as_deref(),
                 mech,
+                documents: &[],
             },
         )?;
     }

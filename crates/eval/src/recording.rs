@@ -62,6 +62,9 @@ pub struct RunRecording<'a> {
     pub signals: &'a Signals,
     pub ideal_states: Option<&'a [PlatformState]>,
     pub mech: &'a Mechanism,
+    /// Further JSON documents of the run, by name (a live session's packet statistics): each a
+    /// metadata record `{json: …}` and an attachment `<name>.json`.
+    pub documents: &'a [(&'a str, String)],
 }
 
 /// Writes `path` (an `.mcap`) for a finished run.
@@ -203,6 +206,10 @@ pub fn record_run(path: &Path, run: &RunRecording) -> Result<PathBuf, EvalError>
         BTreeMap::from([("json".into(), config.clone())]),
     )?;
     r.attach("cueing_config.json", "application/json", config.as_bytes())?;
+    for (name, json) in info.documents {
+        r.metadata(name, BTreeMap::from([("json".into(), json.clone())]))?;
+        r.attach(&format!("{name}.json"), "application/json", json.as_bytes())?;
+    }
     if let Ok(text) = std::fs::read(info.scenario_file) {
         r.attach("scenario.toml", "application/toml", &text)?;
     }

@@ -36,16 +36,22 @@ pub enum Target {
     Cli,
     /// MCAP recordings: the verifying reader.
     Mcap,
+    /// An external MCA's command CSV: the reader and the resampling to the tick.
+    Commands,
+    /// Live-loop datagrams: the packet decoder (binary and JSON), as `serve` receives them.
+    Packet,
 }
 
 impl Target {
-    pub const ALL: [Target; 6] = [
+    pub const ALL: [Target; 8] = [
         Target::Scenario,
         Target::CsvTrace,
         Target::Urdf,
         Target::Check,
         Target::Cli,
         Target::Mcap,
+        Target::Commands,
+        Target::Packet,
     ];
 
     pub fn name(self) -> &'static str {
@@ -56,6 +62,8 @@ impl Target {
             Target::Check => "check",
             Target::Cli => "cli",
             Target::Mcap => "mcap",
+            Target::Commands => "commands",
+            Target::Packet => "packet",
         }
     }
 

@@ -18,6 +18,7 @@ const SCENARIOS: [&str; 10] = [
     include_str!("../../../scenarios/faults/rail_brake.toml"),
 ];
 const URDF: &str = include_str!("../../../assets/urdf/ultimate8.urdf");
+const COMMANDS: &str = include_str!("../../../scenarios/replay/washout_surge_commands.csv");
 const SUITE: &str = include_str!("../../../scenarios/suite.toml");
 
 /// `[check]` keys and `[[variant]]` sweeps added to a bundled scenario for the check target.
@@ -139,6 +140,7 @@ impl Harness {
                 signals: &signals,
                 ideal_states: ideal.as_deref(),
                 mech: &mech,
+                documents: &[],
             },
         )
         .map_err(|e| s(&e))?;
@@ -156,6 +158,8 @@ impl Harness {
             Target::Check => self.check(rng, k),
             Target::Cli => self.cli(rng, k),
             Target::Mcap => self.mcap(rng),
+            Target::Commands => self.commands(rng, k),
+            Target::Packet => packet(rng),
         }
     }
 
@@ -275,6 +279,23 @@ impl Harness {
         }
     }
 
+    fn commands(&self, rng: &mut SplitMix64, k: u64) -> Result<Verdict, String> {
+        let text = mutate_text(COMMANDS, rng);
+        let trace = self.with_files(k, &[("c.csv", &text)], |d| {
+            scenario::CommandTrace::load_csv(&d.join("c.csv"), 0.01).map_err(|e| e.to_string())
+        })??;
+        let limit = scenario::commands::MAX_COMMAND_ACCEL_MPS2;
+        Ok(
+            match trace.accel.iter().flatten().find(|a| !(a.abs() <= limit)) {
+                Some(a) => Verdict::NonFinite(format!("command acceleration {a}")),
+                None if trace.len() < 2 || trace.len() > scenario::MAX_SAMPLES => {
+                    Verdict::NonFinite(format!("{} ticks", trace.len()))
+                }
+                None => Verdict::Accepted,
+            },
+        )
+    }
+
     fn mcap(&self, rng: &mut SplitMix64) -> Result<Verdict, String> {
         let bytes = mutate_bytes(&self.mcap_base, rng);
         record::verify_bytes(&bytes).map_err(|e| e.to_string())?;
@@ -310,4 +331,53 @@ fn camera(text: &str) -> Result<Verdict, String> {
     // without the renderer there is no camera parser: fuzz the fault parser instead
     twin::parse_fault(text).map_err(|e| e.to_string())?;
     Ok(Verdict::Accepted)
+}
+
+/// A valid datagram of every kind, mutated, through the server's decoder; what it accepts
+/// must be finite (the ranges are the decoder's own to check).
+fn packet(rng: &mut SplitMix64) -> Result<Verdict, String> {
+    use live::{Command, Encoding, Incoming};
+    let command = Incoming::Command(Command {
+        seq: 7,
+        sent_s: 0.07,
+        pos: [0.01, -0.02, 0.03, 0.0, 0.1, 0.01, -0.01, 0.02],
+        vel: [0.1; 8],
+        acc: [-1.5, 0.5, 2.0, -0.25, 0.0, 0.1, 0.2, -0.3],
+    });
+    let vehicle = Incoming::Vehicle {
+        seq: 8,
+        sent_s: 0.08,
+        sample: cueing::live::VehicleSample {
+            specific_force_mps2: [-2.0, 1.0, 9.81],
+            angular_rate_radps: [0.0, 0.01, 0.2],
+            speed_mps: 12.0,
+        },
+    };
+    let end = Incoming::End {
+        seq: 9,
+        sent_s: 0.09,
+    };
+    let base = [command, vehicle, end][rng.below(3)];
+    let enc = if rng.below(2) == 0 {
+        Encoding::Binary
+    } else {
+        Encoding::Json
+    };
+    let bytes = mutate_bytes(&base.encode(enc), rng);
+    let (p, _) = live::packet::decode(&bytes).map_err(|e| e.to_string())?;
+    let values: Vec<f64> = match p {
+        Incoming::Command(c) => c.pos.iter().chain(&c.vel).chain(&c.acc).copied().collect(),
+        Incoming::Vehicle { sample, sent_s, .. } => sample
+            .specific_force_mps2
+            .iter()
+            .chain(&sample.angular_rate_radps)
+            .copied()
+            .chain([sent_s])
+            .collect(),
+        Incoming::End { sent_s, .. } => vec![sent_s],
+    };
+    Ok(match values.iter().find(|x| !x.is_finite()) {
+        Some(x) => Verdict::NonFinite(format!("packet value {x}")),
+        None => Verdict::Accepted,
+    })
 }
