@@ -119,7 +119,7 @@ pub fn run(args: FidelityArgs) -> Result<()> {
         "twin" => true,
         other => anyhow::bail!("--plant `{other}`: use ideal or twin"),
     };
-    let mech = crate::cli_mechanism::load(&opts.urdf)?;
+    let mech = crate::cli_mechanism::load(opts.urdf.as_deref())?;
     let scens = opts.paper_scenarios()?;
     let qp = opts.base()?.qp;
     let jobs: Vec<(usize, &str)> = (0..scens.len())

@@ -35,7 +35,7 @@ pub fn run(args: FuzzArgs) -> Result<bool> {
             .map(|t| match Target::from_name(t) {
                 Some(t) => Ok(t),
                 None => {
-                    bail!("fuzz target `{t}`: use scenario, csv_trace, urdf, check, cli or mcap")
+                    bail!("fuzz target `{t}`: use scenario, csv_trace, urdf, check, cli, mcap, commands or packet")
                 }
             })
             .collect::<Result<_>>()?

@@ -50,8 +50,8 @@ pub struct ServeArgs {
     #[arg(long = "fault", value_name = "KIND@TIME")]
     faults: Vec<String>,
     /// The mechanism of the twin.
-    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
-    urdf: PathBuf,
+    #[arg(long)]
+    urdf: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -111,7 +111,7 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
         .iter()
         .map(|f| crate::cli_twin::parse_fault(f))
         .collect::<Result<_>>()?;
-    let mech = crate::cli_mechanism::load(&args.urdf)?;
+    let mech = crate::cli_mechanism::load(args.urdf.as_deref())?;
     let mode = match args.mode {
         ModeArg::Commands => live::Mode::Commands,
         ModeArg::Vehicle => live::Mode::Vehicle,
@@ -273,6 +273,13 @@ pub fn send(args: &SendArgs) -> Result<()> {
             live::Stream::Vehicle(&trace)
         }
         (Some(c), None) => {
+            // in lockstep each packet is one of the server's 10 ms ticks
+            if args.lockstep && args.rate != scenario::DEFAULT_SAMPLE_RATE_HZ {
+                bail!(
+                    "--rate {} with --lockstep: each command advances `serve --lockstep` one 10 ms tick; fix: --rate 100",
+                    args.rate
+                );
+            }
             ts = 1.0 / args.rate;
             accel = eval::commands::load(c, ts)?.accel;
             live::Stream::Commands(&accel)

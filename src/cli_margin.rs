@@ -71,7 +71,7 @@ fn at(plan: &Plan, t: f64) -> [f64; 6] {
 
 pub fn run(args: MarginArgs) -> Result<()> {
     let opts = &args.opts;
-    let mech = crate::cli_mechanism::load(&opts.urdf)?;
+    let mech = crate::cli_mechanism::load(opts.urdf.as_deref())?;
     let mut rows = Vec::new();
     for scen in opts.paper_scenarios()? {
         let trace = opts.trace(&scen)?;

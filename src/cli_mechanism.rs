@@ -7,13 +7,11 @@ use clap::Args;
 use cueing::{CueingConfig, Dof, RunResult};
 use mechanism::{Mechanism, Pose6, Pose8, Twist, ViolationKind};
 
-pub const DEFAULT_URDF: &str = "assets/urdf/ultimate8.urdf";
-
 #[derive(Args)]
 pub struct MechanismArgs {
     /// The mechanism's URDF.
-    #[arg(long, default_value = DEFAULT_URDF)]
-    urdf: PathBuf,
+    #[arg(long)]
+    urdf: Option<PathBuf>,
     /// Check one pose instead: "x=0.1 y=0 z=0.05 roll=0 pitch=5 yaw=0 rail_x=0.5 rail_y=0"
     /// (metres and degrees; missing keys are 0).
     #[arg(long)]
@@ -91,12 +89,39 @@ fn table_i_box(cfg: &CueingConfig) -> Pose6 {
     }
 }
 
-pub fn load(path: &Path) -> Result<Mechanism> {
-    Ok(Mechanism::load(path)?)
+/// The mechanism of `--urdf PATH`, else the bundled one (compiled in: commands work from any
+/// folder).
+pub fn load(path: Option<&Path>) -> Result<Mechanism> {
+    match path {
+        Some(p) => Ok(Mechanism::load(p)?),
+        None => Ok(Mechanism::bundled().clone()),
+    }
+}
+
+/// The mechanism of a finished run in `dir`: `--urdf PATH`, else the URDF its recording
+/// carries, else the bundled one.
+pub fn load_for_run(path: Option<&Path>, dir: &Path) -> Result<Mechanism> {
+    if path.is_some() {
+        return load(path);
+    }
+    let recording = dir.join("run.mcap");
+    match record::attachment(&recording, "mechanism.urdf") {
+        Ok(Some(bytes)) => {
+            let text = String::from_utf8(bytes).map_err(|_| {
+                anyhow::anyhow!(
+                    "{}: its mechanism.urdf is not UTF-8; fix: pass --urdf",
+                    recording.display()
+                )
+            })?;
+            let origin = PathBuf::from(format!("{}:mechanism.urdf", recording.display()));
+            Ok(Mechanism::from_str(&text, &origin)?)
+        }
+        _ => load(None),
+    }
 }
 
 pub fn run(args: MechanismArgs) -> Result<()> {
-    let m = load(&args.urdf)?;
+    let m = load(args.urdf.as_deref())?;
     if let Some(pose) = &args.pose {
         let pose = parse_pose(pose)?;
         let legs = m.inverse(&pose.hexapod);

@@ -29,8 +29,8 @@ pub struct OptimumArgs {
     #[arg(long, default_value_t = 1e-8)]
     eps: f64,
     /// The mechanism the optimal poses are checked against (reach), and the twin's.
-    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
-    urdf: PathBuf,
+    #[arg(long)]
+    urdf: Option<PathBuf>,
     /// Where the optimal commands are replayed: the ideal plant, the twin, or the twin with the
     /// ideal plant beside it (its servos, monitor and events in the run folder).
     #[arg(long, default_value = "ideal")]
@@ -177,7 +177,7 @@ pub fn run(args: OptimumArgs) -> Result<()> {
         "--plant `{}`: use ideal, twin or both",
         args.plant
     );
-    let mech = crate::cli_mechanism::load(&args.urdf)?;
+    let mech = crate::cli_mechanism::load(args.urdf.as_deref())?;
     let scens: Vec<Scenario> = files.iter().map(Scenario::load).collect::<Result<_, _>>()?;
     if let Some(dir) = &args.out {
         // one folder per scenario, none shared; earlier outputs cleared before any work

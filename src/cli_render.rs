@@ -36,8 +36,8 @@ pub struct RenderOpts {
     #[arg(long, default_value_t = 4)]
     pub msaa: u32,
     /// The mechanism (its visual geometry).
-    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
-    pub urdf: PathBuf,
+    #[arg(long)]
+    pub urdf: Option<PathBuf>,
 }
 
 impl Default for RenderOpts {
@@ -50,7 +50,7 @@ impl Default for RenderOpts {
             size: "1280x720".into(),
             ghost: false,
             msaa: 4,
-            urdf: crate::cli_mechanism::DEFAULT_URDF.into(),
+            urdf: None,
         }
     }
 }
@@ -80,7 +80,7 @@ pub fn render_dir(dir: &Path, o: &RenderOpts) -> Result<()> {
     let (w, h) = parse_size(&o.size)?;
     anyhow::ensure!(o.fps > 0 && o.fps <= 240, "--fps {}: give 1…240", o.fps);
     let camera: render::CameraSpec = o.camera.join(" ").parse()?;
-    let mech = crate::cli_mechanism::load(&o.urdf)?;
+    let mech = crate::cli_mechanism::load_for_run(o.urdf.as_deref(), dir)?;
     let scene = render::Scene::from_mechanism(&mech)?;
     let run = render::review::load_run(dir)?;
     let mut r = render::Renderer::with_samples(w, h, o.msaa)?;
@@ -166,7 +166,7 @@ pub fn render_dir(_dir: &Path, _o: &RenderOpts) -> Result<()> {
 
 /// `bench --render`: render + encode frames per second of a recorded run.
 #[cfg(feature = "render")]
-pub fn bench_render(scenario: &Path, frames: usize, urdf: &Path, json: bool) -> Result<()> {
+pub fn bench_render(scenario: &Path, frames: usize, urdf: Option<&Path>, json: bool) -> Result<()> {
     let mut rows = Vec::new();
     let mut dir_done = None;
     for samples in [4, 1] {
@@ -208,7 +208,7 @@ pub fn bench_render(scenario: &Path, frames: usize, urdf: &Path, json: bool) -> 
 fn bench_render_once(
     scenario: &Path,
     frames: usize,
-    urdf: &Path,
+    urdf: Option<&Path>,
     samples: u32,
     recorded: &mut Option<PathBuf>,
 ) -> Result<(String, render::review::RenderStats)> {

@@ -34,8 +34,8 @@ pub struct ReplayArgs {
     #[arg(long)]
     render: bool,
     /// The mechanism of the twin.
-    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
-    urdf: PathBuf,
+    #[arg(long)]
+    urdf: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -158,7 +158,7 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
         .map(|f| crate::cli_twin::parse_fault(f))
         .collect::<Result<_>>()?;
     crate::cli_twin::faults_inside(&faults, &trace, "--fault")?;
-    let mech = crate::cli_mechanism::load(&args.urdf)?;
+    let mech = crate::cli_mechanism::load(args.urdf.as_deref())?;
     let criteria = eval::commands::replay_criteria(assessed.then_some(&scen), &args.commands)?;
     let (result, twin_run) = eval::commands::execute(
         &trace,
@@ -195,14 +195,18 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     println!("wrote {}", names.join(", "));
     if args.render {
-        render(&args.out, &args.urdf, args.plant == ReplayPlant::Both)?;
+        render(
+            &args.out,
+            args.urdf.as_deref(),
+            args.plant == ReplayPlant::Both,
+        )?;
     }
     Ok(())
 }
 
-fn render(out: &Path, urdf: &Path, ghost: bool) -> Result<()> {
+fn render(out: &Path, urdf: Option<&Path>, ghost: bool) -> Result<()> {
     let opts = crate::cli_render::RenderOpts {
-        urdf: urdf.to_path_buf(),
+        urdf: urdf.map(Path::to_path_buf),
         ghost,
         ..Default::default()
     };

@@ -31,8 +31,8 @@ pub struct StudyOptions {
     #[arg(long, default_value = "ideal")]
     pub plant: String,
     /// The mechanism for --plant twin (and the reach check of every commanded pose).
-    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
-    pub urdf: PathBuf,
+    #[arg(long)]
+    pub urdf: Option<PathBuf>,
 }
 
 impl StudyOptions {
@@ -70,7 +70,7 @@ impl StudyOptions {
     fn mechanism(&self) -> Result<Option<mechanism::Mechanism>> {
         match self.plant.as_str() {
             "ideal" => Ok(None),
-            "twin" => Ok(Some(crate::cli_mechanism::load(&self.urdf)?)),
+            "twin" => Ok(Some(crate::cli_mechanism::load(self.urdf.as_deref())?)),
             other => anyhow::bail!("--plant `{other}`: use ideal or twin"),
         }
     }
@@ -128,8 +128,9 @@ pub struct BenchArgs {
     /// JSON on stdout instead of Markdown.
     #[arg(long)]
     json: bool,
-    /// Backends to time (comma-separated).
-    #[arg(long, value_delimiter = ',', default_value = "active-set,clarabel")]
+    /// Backends to time (comma-separated): the real-time one by default; `active-set,clarabel`
+    /// times the interior-point reference too (minutes).
+    #[arg(long, value_delimiter = ',', default_value = "active-set")]
     backends: Vec<String>,
     /// Instead of timing: solve every QP of the 3 paper scenarios × 6 strategies (exact and
     /// lagged plant) with both backends and compare status, objective and first move.
@@ -149,8 +150,8 @@ pub struct BenchArgs {
     #[arg(long, default_value = "ideal")]
     plant: String,
     /// The mechanism for --plant twin.
-    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
-    urdf: PathBuf,
+    #[arg(long)]
+    urdf: Option<PathBuf>,
     /// Instead of timing the MCA: frames per second of render + H.264 encode at 1280x720 (a
     /// recorded twin run of --scenario, ghost, HUD and strip charts on).
     #[arg(long)]
@@ -380,7 +381,12 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
         return export_qps(&args, dir);
     }
     if args.render {
-        return crate::cli_render::bench_render(&args.scenario, args.frames, &args.urdf, args.json);
+        return crate::cli_render::bench_render(
+            &args.scenario,
+            args.frames,
+            args.urdf.as_deref(),
+            args.json,
+        );
     }
     if let Some(n) = args.random_qps {
         return bench_random_qps(n, args.seed, args.json);
@@ -662,7 +668,7 @@ fn export_qps(args: &BenchArgs, dir: &Path) -> Result<()> {
 
 /// `cuetwin bench --plant twin`: each paper scenario on the twin, one at a time.
 fn bench_twin(args: &BenchArgs) -> Result<()> {
-    let mech = crate::cli_mechanism::load(&args.urdf)?;
+    let mech = crate::cli_mechanism::load(args.urdf.as_deref())?;
     let mut cfg = CueingConfig::default();
     args.tuning.apply(&mut cfg);
     cfg.validate()?;

@@ -47,7 +47,7 @@ pub fn run(args: TuneArgs) -> Result<()> {
         opts.plant == "ideal",
         "study tune runs on the ideal plant; fix: drop --plant"
     );
-    let mech = crate::cli_mechanism::load(&opts.urdf)?;
+    let mech = crate::cli_mechanism::load(opts.urdf.as_deref())?;
     let scens = opts.paper_scenarios()?;
     let base = opts.base()?;
     let mut configs: Vec<CueingConfig> = vec![CueingConfig {

@@ -58,8 +58,8 @@ pub struct CheckArgs {
     #[arg(long)]
     pub duration: Option<f64>,
     /// The mechanism of the twin.
-    #[arg(long, default_value = crate::cli_mechanism::DEFAULT_URDF)]
-    pub urdf: PathBuf,
+    #[arg(long)]
+    pub urdf: Option<PathBuf>,
     /// Folder for the cases' recordings (`DIR/<case>/run.mcap`, `summary.json`, `events.json`).
     #[arg(long, default_value = "out/check")]
     pub out: PathBuf,
@@ -125,7 +125,7 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
             _ => {}
         }
     }
-    let mech = crate::cli_mechanism::load(&args.urdf)?;
+    let mech = crate::cli_mechanism::load(args.urdf.as_deref())?;
     let all = eval::discover(&args.paths)?;
     anyhow::ensure!(
         !all.is_empty(),

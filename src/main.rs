@@ -48,8 +48,8 @@ enum Command {
         #[arg(long)]
         check_reach: bool,
         /// The mechanism for --check-reach and --plant twin.
-        #[arg(long, default_value = cli_mechanism::DEFAULT_URDF)]
-        urdf: PathBuf,
+        #[arg(long)]
+        urdf: Option<PathBuf>,
         /// The plant: the ideal double integrators, or the URDF mechanism in Rapier.
         #[arg(long, value_enum, default_value = "ideal")]
         plant: PlantArg,
@@ -91,8 +91,8 @@ enum Command {
         /// The run folder.
         dir: PathBuf,
         /// The mechanism (leg limits, key frames).
-        #[arg(long, default_value = cli_mechanism::DEFAULT_URDF)]
-        urdf: PathBuf,
+        #[arg(long)]
+        urdf: Option<PathBuf>,
     },
     /// Structured fuzzing of every input boundary (scenario, csv_trace, urdf, check, cli,
     /// mcap): counts of inputs accepted, refused, and findings (panics, non-finite outputs,
@@ -300,7 +300,16 @@ fn main() {
             plant,
             faults,
             render,
-        } => cmd_run(&scenario, &tuning, &out, &urdf, check_reach, plant, &faults).and_then(|_| {
+        } => cmd_run(
+            &scenario,
+            &tuning,
+            &out,
+            urdf.as_deref(),
+            check_reach,
+            plant,
+            &faults,
+        )
+        .and_then(|_| {
             if render {
                 let opts = cli_render::RenderOpts {
                     urdf: urdf.clone(),
@@ -328,7 +337,7 @@ fn main() {
             Err(e) => Err(e),
         },
         Command::Render(args) => cli_render::render_dir(&args.dir, &args.opts),
-        Command::Report { dir, urdf } => cmd_report(&dir, &urdf),
+        Command::Report { dir, urdf } => cmd_report(&dir, urdf.as_deref()),
         Command::Check(args) => match cli_twin::run_check(args) {
             Ok(true) => Ok(()),
             Ok(false) => std::process::exit(1),
@@ -345,7 +354,7 @@ fn cmd_run(
     path: &Path,
     tuning: &Tuning,
     out: &Path,
-    urdf: &Path,
+    urdf: Option<&Path>,
     check_reach: bool,
     plant: PlantArg,
     fault_args: &[String],
@@ -526,8 +535,8 @@ pub fn write_run_folder(
     Ok(files)
 }
 
-fn cmd_report(dir: &Path, urdf: &Path) -> Result<()> {
-    let mech = cli_mechanism::load(urdf)?;
+fn cmd_report(dir: &Path, urdf: Option<&Path>) -> Result<()> {
+    let mech = cli_mechanism::load_for_run(urdf, dir)?;
     let r = report::write_report(dir, &mech)?;
     println!(
         "wrote {}: {} plots, {} key frames, video {}, adapter {}",

@@ -188,8 +188,20 @@ fn horizon_study_covers_the_four_coarse_steps() {
 }
 
 #[test]
-fn bench_reports_both_backends_with_sizes_iterations_and_budget_ratio() {
+fn bench_times_the_active_set_by_default_and_both_backends_when_asked() {
+    // the default times the real-time backend alone
     let o = succeeds(cuetwin().args(["bench", "--duration", "0.2", "--json"]));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(doc["channels"].as_array().unwrap().len(), 12);
+    assert!(doc["tick_p99_ms"]["clarabel"].is_null());
+    let o = succeeds(cuetwin().args([
+        "bench",
+        "--duration",
+        "0.2",
+        "--json",
+        "--backends",
+        "active-set,clarabel",
+    ]));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let channels = doc["channels"].as_array().unwrap();
     // 3 scenarios × 4 channels × 2 backends

@@ -213,7 +213,13 @@ pub fn record_run(path: &Path, run: &RunRecording) -> Result<PathBuf, EvalError>
     if let Ok(text) = std::fs::read(info.scenario_file) {
         r.attach("scenario.toml", "application/toml", &text)?;
     }
-    if let Ok(urdf) = std::fs::read(&mech.path) {
+    // the bundled mechanism is compiled in: its text is there when its file is not (a command
+    // run outside the repository)
+    let urdf = std::fs::read(&mech.path).ok().or_else(|| {
+        (mech.path == Path::new(mechanism::BUNDLED_URDF_PATH))
+            .then(|| mechanism::BUNDLED_URDF.as_bytes().to_vec())
+    });
+    if let Some(urdf) = urdf {
         r.attach("mechanism.urdf", "application/xml", &urdf)?;
     }
     Ok(r.finish()?)

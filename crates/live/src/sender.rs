@@ -146,7 +146,8 @@ pub fn send(
             drain(socket, &mut report, &mut buf)?;
         }
     }
-    if settings.silent_after_s.is_none() && !stop.load(Ordering::Relaxed) {
+    // an interrupted sender still says it is done; only a deliberately silent one does not
+    if settings.silent_after_s.is_none() {
         let end = Incoming::End {
             seq: n as u64,
             sent_s: n as f64 * ts_s,

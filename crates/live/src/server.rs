@@ -143,12 +143,18 @@ struct Datagram {
 /// The receiver thread: blocks on the socket, stamps and forwards every datagram.
 struct Inbox {
     rx: Receiver<Datagram>,
+    /// Datagrams the receiver thread dropped because the loop had not taken the last
+    /// [`INBOX_CAPACITY`] yet (a flood).
+    overflow: Arc<std::sync::atomic::AtomicUsize>,
     done: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
 }
 
 /// The receiver thread wakes this often to see whether the session ended.
 const RECEIVER_POLL: Duration = Duration::from_millis(20);
+
+/// Datagrams waiting for the loop at most: a flood is dropped (and counted), not queued.
+const INBOX_CAPACITY: usize = 4096;
 
 /// The largest UDP payload.
 const MAX_DATAGRAM: usize = 65_536;
@@ -163,9 +169,11 @@ impl Inbox {
         let sock = socket.try_clone().map_err(io("cloning the socket"))?;
         sock.set_read_timeout(Some(RECEIVER_POLL))
             .map_err(io("setting the socket's read timeout"))?;
-        let (tx, rx) = mpsc::channel();
+        let (tx, rx) = mpsc::sync_channel(INBOX_CAPACITY);
         let done = Arc::new(AtomicBool::new(false));
         let stop = done.clone();
+        let overflow = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let dropped = overflow.clone();
         let thread = std::thread::spawn(move || {
             let mut buf = vec![0u8; MAX_DATAGRAM];
             while !stop.load(Ordering::Relaxed) {
@@ -176,14 +184,19 @@ impl Inbox {
                         from,
                         bytes: buf[..len].to_vec(),
                     };
-                    if tx.send(d).is_err() {
-                        return;
+                    match tx.try_send(d) {
+                        Ok(()) => {}
+                        Err(mpsc::TrySendError::Full(_)) => {
+                            dropped.fetch_add(1, Ordering::Relaxed);
+                        }
+                        Err(mpsc::TrySendError::Disconnected(_)) => return,
                     }
                 }
             }
         });
         Ok(Self {
             rx,
+            overflow,
             done,
             thread: Some(thread),
         })
@@ -219,6 +232,8 @@ struct Loop<'a> {
     newest_seq: Option<u64>,
     applied_seq: Option<u64>,
     reply_to: Option<(SocketAddr, Encoding)>,
+    /// The first sender of a decodable packet: the session's.
+    sender: Option<SocketAddr>,
     last_valid: Option<Instant>,
     ended: bool,
     watchdog_at_s: Option<f64>,
@@ -266,6 +281,7 @@ pub fn serve(
         newest_seq: None,
         applied_seq: None,
         reply_to: None,
+        sender: None,
         last_valid: None,
         ended: false,
         watchdog_at_s: None,
@@ -296,6 +312,7 @@ pub fn serve(
         Pacing::RealTime => l.run_real_time(&run, progress)?,
         Pacing::Lockstep => l.run_lockstep(&run, progress)?,
     };
+    l.stats.overflow = inbox.overflow.load(Ordering::Relaxed);
     drop(inbox);
     l.finish(cfg, end)
 }
@@ -310,11 +327,11 @@ fn check_settings(s: &ServeSettings) -> Result<(), LiveError> {
         });
     }
     if let Some(d) = s.duration_s {
-        if !(d.is_finite() && d > 0.0 && d <= scenario::MAX_DURATION_S) {
+        if !(d.is_finite() && d >= 0.01 && d <= scenario::MAX_DURATION_S) {
             return Err(LiveError::Settings {
                 field: "duration",
                 value: d,
-                problem: "not a session length in (0, 3600] s",
+                problem: "not a session length in [0.01, 3600] s (a tick at least)",
                 fix: "give the session length in seconds, or leave it out",
             });
         }
@@ -362,6 +379,10 @@ impl Loop<'_> {
             });
             let end = self.paced(run, progress, &mut link);
             let link = link.expect("the link stays");
+            // a solve still running gets its answer first, so the thread reads the Finish
+            if link.asked.is_some() {
+                let _ = link.commands.recv();
+            }
             // the last tick to the MCA's record; a closed channel means the thread failed
             let _ = link.requests.send(McaRequest::Finish {
                 tick: link.last_tick,
@@ -383,8 +404,7 @@ impl Loop<'_> {
     ) -> Result<EndReason, LiveError> {
         let dt = self.plant.twin.config.physics_dt_s;
         let steps_per_tick = (self.plant.tick_s() / dt).round().max(1.0) as u64;
-        let mut pending: Option<(Valid, Instant)> = None;
-        self.start = Instant::now();
+        let mut pending: Option<((Valid, f64), Instant)> = None;
         for n in 0u64.. {
             if n % steps_per_tick == 0 {
                 if let Some(end) = self.ending(run) {
@@ -518,8 +538,13 @@ impl Loop<'_> {
 
     /// Sorts a datagram: a new command or vehicle sample to apply (returned), an end, or a
     /// counted drop.
-    fn accept(&mut self, d: &Datagram) -> Option<Valid> {
+    fn accept(&mut self, d: &Datagram) -> Option<(Valid, f64)> {
         self.stats.received += 1;
+        // the session is the first valid sender's: anyone else is counted and ignored
+        if self.sender.is_some_and(|s| s != d.from) {
+            self.stats.foreign += 1;
+            return None;
+        }
         let (packet, enc) = match packet::decode(&d.bytes) {
             Ok(p) => p,
             Err(m) => {
@@ -527,6 +552,7 @@ impl Loop<'_> {
                 return None;
             }
         };
+        self.sender = Some(d.from);
         let (seq, sent_s, valid) = match (packet, self.mode) {
             (Incoming::End { .. }, _) => {
                 self.ended = true;
@@ -564,21 +590,24 @@ impl Loop<'_> {
         }
         self.newest_seq = Some(seq);
         self.stats.commands += 1;
-        self.offsets_s
-            .push((d.at - self.start).as_secs_f64() - sent_s);
         self.reply_to = Some((d.from, enc));
         self.last_valid = Some(d.at);
         if self.watchdog_at_s.is_some() {
             self.stats.ignored_after_stop += 1;
             return None;
         }
-        Some(valid)
+        Some((valid, sent_s))
     }
 
     /// The setpoint generator takes a command (arrived at `at`) from this step on; a vehicle
     /// sample is what the MCA reads from its next tick on.
-    fn apply(&mut self, v: &Valid, at: Instant) {
-        self.latencies_s.push((Instant::now() - at).as_secs_f64());
+    fn apply(&mut self, (v, sent_s): &(Valid, f64), at: Instant) {
+        // one entry per applied packet: at most one a physics step (real time) or a tick
+        // (lockstep), however many arrive
+        self.latencies_s
+            .push(Instant::now().saturating_duration_since(at).as_secs_f64());
+        self.offsets_s
+            .push(at.saturating_duration_since(self.start).as_secs_f64() - sent_s);
         self.stats.applied += 1;
         match v {
             Valid::Command(c) => {
@@ -658,6 +687,13 @@ impl Loop<'_> {
 
     /// The session as a run: the recorded ticks through the same bookkeeping as `replay`.
     fn finish(mut self, cfg: &CueingConfig, end: EndReason) -> Result<Session, LiveError> {
+        // a session that ended before its first tick (an end, or Ctrl-C, before any command)
+        // records one tick at rest: a run has at least one
+        if self.ticks.is_empty() {
+            self.cue();
+            let tick = self.plant.step(&self.current_acc)?;
+            self.record(tick)?;
+        }
         let wall_s = self.start.elapsed().as_secs_f64();
         let tick_s = self.plant.tick_s();
         let n = self.ticks.len();

@@ -48,9 +48,14 @@ pub struct PacketStats {
     pub reordered_or_duplicate: usize,
     /// Sequence numbers skipped between consecutive new commands (lost on the way).
     pub missing: u64,
-    /// Valid commands that arrived more than a tick later than the sender's own clock says
+    /// Applied commands that arrived more than a tick later than the sender's own clock says
     /// they should (against the session's earliest arrival relative to that clock).
     pub late: usize,
+    /// Datagrams from another address than the session's sender (the first one whose
+    /// packet decoded): ignored.
+    pub foreign: usize,
+    /// Datagrams dropped unread because the loop was that far behind a flood.
+    pub overflow: usize,
     /// Commands received after the watchdog stop: ignored (the stop latches).
     pub ignored_after_stop: usize,
     /// Datagrams dropped as malformed, by reason (see [`crate::packet::Malformed::category`]).

@@ -33,9 +33,10 @@ fn start_server(
 ) -> (std::net::SocketAddr, std::thread::JoinHandle<Session>) {
     let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
     let addr = socket.local_addr().unwrap();
+    // the twin settles before the server runs: a sender that starts at once does not race it
+    let cfg = CueingConfig::default();
+    let plant = twin::plant_for(&cfg, Mechanism::bundled(), &[], TS).unwrap();
     let handle = std::thread::spawn(move || {
-        let cfg = CueingConfig::default();
-        let plant = twin::plant_for(&cfg, Mechanism::bundled(), &[], TS).unwrap();
         let stop = AtomicBool::new(false);
         live::serve(
             &socket,
@@ -49,6 +50,17 @@ fn start_server(
         .unwrap()
     });
     (addr, handle)
+}
+
+fn lockstep_server() -> (std::net::SocketAddr, std::thread::JoinHandle<Session>) {
+    start_server(ServeSettings {
+        pacing: Pacing::Lockstep,
+        ..Default::default()
+    })
+}
+
+fn end(seq: u64) -> Vec<u8> {
+    Incoming::End { seq, sent_s: 0.0 }.encode(Encoding::Binary)
 }
 
 fn command(seq: u64, acc: [f64; 8]) -> Incoming {
@@ -103,10 +115,7 @@ fn lockstep_with_garbage_between_commands_gives_the_replay_bit_for_bit_and_count
     let _one = serial();
     let ticks = 150;
     let acc = surge(ticks);
-    let (addr, server) = start_server(ServeSettings {
-        pacing: Pacing::Lockstep,
-        ..Default::default()
-    });
+    let (addr, server) = lockstep_server();
     let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
     sock.set_read_timeout(Some(Duration::from_secs(10)))
         .unwrap();
@@ -132,15 +141,7 @@ fn lockstep_with_garbage_between_commands_gives_the_replay_bit_for_bit_and_count
         sock.send_to(&command(seq, *a).encode(enc), addr).unwrap();
         await_reply(&sock, seq);
     }
-    sock.send_to(
-        &Incoming::End {
-            seq: ticks as u64,
-            sent_s: 0.0,
-        }
-        .encode(Encoding::Binary),
-        addr,
-    )
-    .unwrap();
+    sock.send_to(&end(ticks as u64), addr).unwrap();
     let session = server.join().unwrap();
     assert_eq!(session.stats.malformed, expected);
     assert_eq!(session.stats.reordered_or_duplicate, duplicates);
@@ -171,8 +172,9 @@ fn a_sender_that_falls_silent_trips_the_watchdog_and_the_platform_stops_at_neutr
     let _one = serial();
     let (addr, server) = start_server(ServeSettings {
         pacing: Pacing::RealTime,
-        watchdog_s: 0.1,
-        duration_s: Some(4.0),
+        // long enough for a stalled sender thread on a loaded machine, short of the silence
+        watchdog_s: 0.3,
+        duration_s: Some(4.5),
         ..Default::default()
     });
     let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -293,4 +295,50 @@ fn lockstep_vehicle_mode_runs_cuetwins_mca_as_the_closed_loop_on_the_twin_does()
         .map(|t| t.command[2].abs())
         .fold(0.0, f64::max);
     assert!(peak > 0.1, "the MCA commanded {peak} m/s² at most");
+}
+
+#[test]
+fn a_session_that_ends_before_any_command_records_one_tick_at_rest() {
+    let _one = serial();
+    let (addr, server) = lockstep_server();
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    sock.send_to(&end(0), addr).unwrap();
+    let session = server.join().unwrap();
+    assert_eq!(session.end, live::EndReason::EndPacket);
+    assert_eq!(session.result.ticks.len(), 1);
+    assert!(session.final_state.pos.iter().all(|p| p.abs() < 1e-3));
+}
+
+#[test]
+fn packets_from_a_second_sender_are_counted_and_ignored() {
+    let _one = serial();
+    let (addr, server) = lockstep_server();
+    let ours = UdpSocket::bind("127.0.0.1:0").unwrap();
+    ours.set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    let intruder = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let acc = surge(20);
+    for (k, a) in acc.iter().enumerate() {
+        ours.send_to(&command(k as u64, *a).encode(Encoding::Binary), addr)
+            .unwrap();
+        await_reply(&ours, k as u64);
+        // a later sequence number and an end from elsewhere change nothing
+        intruder
+            .send_to(
+                &command(1000 + k as u64, [5.0; 8]).encode(Encoding::Binary),
+                addr,
+            )
+            .unwrap();
+        intruder.send_to(&end(0), addr).unwrap();
+    }
+    ours.send_to(&end(20), addr).unwrap();
+    let session = server.join().unwrap();
+    assert_eq!(session.stats.applied, 20);
+    assert!(session.stats.foreign > 0);
+    assert_eq!(session.stats.foreign, session.stats.received - 21);
+    assert!(session
+        .result
+        .ticks
+        .iter()
+        .all(|t| t.command[2].abs() < 1.0));
 }

@@ -66,11 +66,12 @@ use std::path::PathBuf;
 /// A bad model or a failed kinematic computation.
 #[derive(Debug, thiserror::Error)]
 pub enum MechanismError {
-    #[error("{path}: cannot read: {source}")]
+    // the OS error is in the message, not also a `source`: a caller printing the chain
+    // would say it twice
+    #[error("{path}: cannot read: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("{path}: not a valid URDF: {message}")]
     Urdf { path: PathBuf, message: String },

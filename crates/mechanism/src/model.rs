@@ -107,9 +107,9 @@ impl Mechanism {
     /// Loads and validates a URDF file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, MechanismError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| MechanismError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| MechanismError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         Self::from_str(&text, path)
     }

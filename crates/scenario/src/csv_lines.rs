@@ -30,9 +30,9 @@ impl CsvLines {
         column: &'static str,
         layout: &'static str,
     ) -> Result<Self, ScenarioError> {
-        let file = std::fs::File::open(path).map_err(|source| ScenarioError::Io {
+        let file = std::fs::File::open(path).map_err(|error| ScenarioError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         Ok(Self {
             path: path.to_path_buf(),
@@ -52,9 +52,9 @@ impl CsvLines {
             let read = (&mut self.reader)
                 .take(MAX_LINE_BYTES as u64 + 2)
                 .read_until(b'\n', &mut self.bytes)
-                .map_err(|source| ScenarioError::Io {
+                .map_err(|error| ScenarioError::Io {
                     path: self.path.clone(),
-                    source,
+                    error,
                 })?;
             if read == 0 {
                 return Ok(None);
