@@ -175,6 +175,20 @@ fn commands_beyond_the_stroke_become_breach_events_and_the_run_goes_on_or_stops_
         .any(|n| n.as_u64() > Some(0)));
     assert_eq!(s["check"]["passed"], false);
     assert!(s.get("stopped_at_s").is_none());
+    // a leg-stroke event states its worst value and its limit in one quantity (the actuator's
+    // stroke coordinate, |q| under a metre and past or at the limit), not a length against a
+    // stroke
+    let strokes: Vec<_> = events
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["kind"] == "leg_stroke")
+        .collect();
+    assert!(!strokes.is_empty(), "no leg_stroke event for x at 0.5 m");
+    for e in strokes {
+        let (worst, limit) = (e["worst"].as_f64().unwrap(), e["limit"].as_f64().unwrap());
+        assert!((worst - limit).abs() < 0.05, "{e}");
+    }
     // with the safe stop: braking from the first breach on, at rest at the end
     let stop = dir.join("stop");
     succeeds(

@@ -151,7 +151,11 @@ impl VideoWriter {
                         brand("avc1"),
                         brand("mp41"),
                     ],
-                    timescale: 1000,
+                    // the movie's timescale is the frame rate: the mp4 crate adds each
+                    // sample's duration to the track header converted to the movie's timescale
+                    // in integers, which at 1000 against 30 fps loses 1/3 ms a frame (a 50 s
+                    // video said 49.5 s)
+                    timescale: self.fps,
                 },
             )
             .map_err(|e| RenderError::Video {
@@ -292,4 +296,48 @@ pub fn decode(path: &Path) -> Result<Decoded, RenderError> {
         duration_s,
         first,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn movie_track_and_media_headers_give_frames_over_fps_exactly() {
+        for (frames, fps) in [(45u32, 30u32), (7, 24), (61, 60)] {
+            let path = std::env::temp_dir().join(format!(
+                "cuetwin-video-{}-{frames}-{fps}.mp4",
+                std::process::id()
+            ));
+            let mut w = VideoWriter::create(&path, 64, 48, fps).unwrap();
+            for k in 0..frames {
+                let shade = (k * 255 / frames) as u8;
+                w.push(&image::RgbaImage::from_pixel(
+                    64,
+                    48,
+                    image::Rgba([shade, 40, 200, 255]),
+                ))
+                .unwrap();
+            }
+            w.finish().unwrap();
+            let size = std::fs::metadata(&path).unwrap().len();
+            let r = mp4::Mp4Reader::read_header(BufReader::new(File::open(&path).unwrap()), size)
+                .unwrap();
+            let want = frames as f64 / fps as f64;
+            let mvhd = &r.moov.mvhd;
+            let movie_s = mvhd.duration as f64 / mvhd.timescale as f64;
+            let trak = &r.moov.traks[0];
+            let track_s = trak.tkhd.duration as f64 / mvhd.timescale as f64;
+            let mdhd = &trak.mdia.mdhd;
+            let media_s = mdhd.duration as f64 / mdhd.timescale as f64;
+            for (what, got) in [("mvhd", movie_s), ("tkhd", track_s), ("mdhd", media_s)] {
+                assert!(
+                    (got - want).abs() < 1e-9,
+                    "{what}: {got} s for {frames} frames at {fps} fps"
+                );
+            }
+            assert_eq!(decode(&path).unwrap().frames, frames);
+            let _ = std::fs::remove_file(&path);
+        }
+    }
 }

@@ -724,7 +724,23 @@ impl Twin {
                 ViolationKind::LegStroke => BreachKind::LegStroke,
                 ViolationKind::RailTravel => BreachKind::RailTravel,
             };
-            checks.push((kind, v.element.clone(), v.value, v.limit));
+            // one quantity per event: a leg's stroke in actuator coordinates, as the end-stop
+            // check above reports it under the same name (not the leg's length)
+            let fixed_m = match v.kind {
+                ViolationKind::LegStroke => self
+                    .mechanism
+                    .legs
+                    .iter()
+                    .find(|l| v.element == format!("{}_actuator", l.name))
+                    .map_or(0.0, |l| l.fixed_length_m),
+                _ => 0.0,
+            };
+            checks.push((
+                kind,
+                v.element.clone(),
+                v.value - fixed_m,
+                v.limit - fixed_m,
+            ));
         }
         if let Some(diff) = self.stale_command {
             checks.push((
