@@ -42,6 +42,10 @@ pub struct ServeArgs {
     /// platform to neutral.
     #[arg(long, default_value_t = 100.0)]
     watchdog_ms: f64,
+    /// Real time: run the physics loop under the real-time FIFO scheduler (needs root or
+    /// CAP_SYS_NICE; otherwise the session says so and runs normally).
+    #[arg(long)]
+    realtime_priority: bool,
     /// Output folder (timeseries.csv, events.json, run.mcap, summary.json with the packet
     /// statistics).
     #[arg(long, default_value = "out/serve")]
@@ -124,6 +128,7 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
             live::Pacing::RealTime
         },
         watchdog_s: args.watchdog_ms / 1e3,
+        realtime_priority: args.realtime_priority,
         duration_s: args.tuning.duration,
     };
     let tick_s = 1.0 / scen.sample_rate_hz;
@@ -218,6 +223,7 @@ fn print_session(s: &live::Session, j: &crate::cli_replay::Judged) {
         "arrival to applied: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms; {schedule}",
         p.latency.p50_ms, p.latency.p99_ms, p.latency.max_ms
     );
+    println!("physics loop scheduling: {}", p.scheduling);
     if p.mca_delay.count > 0 {
         println!(
             "MCA (own thread): tick start to command applied p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",

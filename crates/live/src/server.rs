@@ -72,6 +72,10 @@ pub struct ServeSettings {
     pub watchdog_s: f64,
     /// Simulated seconds after which the session ends; `None`: at [`scenario::MAX_DURATION_S`].
     pub duration_s: Option<f64>,
+    /// Real time: run the physics loop under the real-time FIFO scheduler where the system
+    /// allows it (root or CAP_SYS_NICE), as a motion controller's servo loop runs; the
+    /// statistics say whether it did.
+    pub realtime_priority: bool,
 }
 
 impl Default for ServeSettings {
@@ -81,6 +85,7 @@ impl Default for ServeSettings {
             pacing: Pacing::RealTime,
             watchdog_s: DEFAULT_WATCHDOG_S,
             duration_s: None,
+            realtime_priority: false,
         }
     }
 }
@@ -217,6 +222,7 @@ struct Run<'a> {
     inbox: &'a Inbox,
     max_ticks: usize,
     watchdog_s: f64,
+    realtime_priority: bool,
     stop: &'a AtomicBool,
 }
 
@@ -274,7 +280,10 @@ pub fn serve(
         socket,
         plant,
         start: Instant::now(),
-        stats: PacketStats::default(),
+        stats: PacketStats {
+            scheduling: "normal".into(),
+            ..PacketStats::default()
+        },
         ticks: Vec::new(),
         commands: Vec::new(),
         current_acc: [0.0; 8],
@@ -306,6 +315,7 @@ pub fn serve(
         max_ticks: (settings.duration_s.unwrap_or(scenario::MAX_DURATION_S) / tick_s).round()
             as usize,
         watchdog_s: settings.watchdog_s,
+        realtime_priority: settings.realtime_priority,
         stop,
     };
     let end = match settings.pacing {
@@ -337,6 +347,30 @@ fn check_settings(s: &ServeSettings) -> Result<(), LiveError> {
         }
     }
     Ok(())
+}
+
+/// The physics loop's priority under the FIFO scheduler: above every ordinary thread, below
+/// the kernel's own real-time threads.
+const FIFO_PRIORITY: i32 = 20;
+
+/// Moves the calling thread to the real-time FIFO scheduler; what it is on afterwards.
+fn fifo_scheduling() -> String {
+    #[cfg(target_os = "linux")]
+    {
+        let param = libc::sched_param {
+            sched_priority: FIFO_PRIORITY,
+        };
+        // SAFETY: sched_setscheduler on the calling thread (0) with a valid parameter.
+        let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+        if rc == 0 {
+            return format!("fifo:{FIFO_PRIORITY}");
+        }
+        format!("normal (FIFO refused: {})", std::io::Error::last_os_error())
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        "normal (FIFO scheduling is Linux only)".into()
+    }
 }
 
 /// Sleeps, then spins, until `deadline`.
@@ -405,6 +439,9 @@ impl Loop<'_> {
         let dt = self.plant.twin.config.physics_dt_s;
         let steps_per_tick = (self.plant.tick_s() / dt).round().max(1.0) as u64;
         let mut pending: Option<((Valid, f64), Instant)> = None;
+        if run.realtime_priority {
+            self.stats.scheduling = fifo_scheduling();
+        }
         for n in 0u64.. {
             if n % steps_per_tick == 0 {
                 if let Some(end) = self.ending(run) {

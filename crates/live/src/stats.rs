@@ -36,6 +36,8 @@ impl Percentiles {
 /// Packet statistics of a session.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct PacketStats {
+    /// The physics loop's scheduler: `normal` unless real-time priority was asked for.
+    pub scheduling: String,
     /// Datagrams received, of every kind.
     pub received: usize,
     /// Valid commands whose sequence number was new.
