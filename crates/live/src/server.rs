@@ -22,6 +22,19 @@
 //! moves between packets, so there is no watchdog: a silent sender only pauses the session.
 //! The outputs depend on the packets alone, not on the machine's load.
 //!
+//! # Vehicle mode
+//!
+//! Packets carry vehicle motion and cuetwin's MCA ([`cueing::live::LiveMca`]) turns the newest
+//! sample into the command at each tick's start: inline in lockstep (the closed loop of `run`,
+//! tick for tick), on a thread of its own in real time (its command acts from the physics step
+//! after its solve).
+//!
+//! # Senders and drops
+//!
+//! The first address whose packet decodes owns the session; datagrams from any other address
+//! are counted and ignored. At most [`INBOX_CAPACITY`] datagrams wait for the loop; a flood
+//! beyond that is counted and dropped unread. Malformed packets are counted by reason.
+//!
 //! # End
 //!
 //! A session ends at a tick boundary when an end packet arrives, when `duration_s` of simulated
