@@ -16,19 +16,14 @@ pub struct Percentiles {
 }
 
 impl Percentiles {
-    /// From a sample in seconds (nearest-rank percentiles).
+    /// From a sample in seconds (nearest-rank percentiles, as [`cueing::metrics::Percentiles`]).
     pub fn of_seconds(sample: &[f64]) -> Self {
-        if sample.is_empty() {
-            return Self::default();
-        }
-        let mut s: Vec<f64> = sample.to_vec();
-        s.sort_by(f64::total_cmp);
-        let rank = |p: f64| s[((p * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1];
+        let p = cueing::metrics::Percentiles::of(sample).scaled(1e3);
         Percentiles {
-            count: s.len(),
-            p50_ms: rank(0.50) * 1e3,
-            p99_ms: rank(0.99) * 1e3,
-            max_ms: s[s.len() - 1] * 1e3,
+            count: sample.len(),
+            p50_ms: p.median,
+            p99_ms: p.p99,
+            max_ms: p.max,
         }
     }
 }
