@@ -107,7 +107,7 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
     let still = scenario::VehicleTrace::still(1, 1.0 / scenario::DEFAULT_SAMPLE_RATE_HZ);
     let mut scen = scenario::Scenario::bare(name, &args.out, "a live UDP session", still);
     if let Some(t) = &args.tuning_from {
-        scen.cueing = scenario::Scenario::load(t)?.cueing;
+        scen.cueing = scenario::Scenario::load(crate::cli_scenarios::resolve(t))?.cueing;
     }
     let cfg = args.tuning.config_for(&scen)?;
     let faults: Vec<_> = args
@@ -266,7 +266,7 @@ pub fn send(args: &SendArgs) -> Result<()> {
     let (ts, accel, trace);
     let stream = match (&args.commands, &args.vehicle) {
         (_, Some(v)) => {
-            let scen = scenario::Scenario::load_vehicle(v)?;
+            let scen = scenario::Scenario::load_vehicle(crate::cli_scenarios::resolve(v))?;
             if scen.sample_rate_hz != scenario::DEFAULT_SAMPLE_RATE_HZ {
                 bail!(
                     "--vehicle {}: sampled at {} Hz; `serve` runs 100 Hz ticks, one vehicle sample each; fix: give sample_rate_hz = 100",
@@ -287,7 +287,7 @@ pub fn send(args: &SendArgs) -> Result<()> {
                 );
             }
             ts = 1.0 / args.rate;
-            accel = eval::commands::load(c, ts)?.accel;
+            accel = eval::commands::load(&crate::cli_scenarios::resolve(c), ts)?.accel;
             live::Stream::Commands(&accel)
         }
         (None, None) => bail!("give a command file or --vehicle SCENARIO"),

@@ -1,7 +1,7 @@
 //! `cuetwin study optimum`: the whole-drive offline optimum of scenarios, as a table and as
 //! run folders that replay, render and report like any run.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use cueing::optimum::{assemble, problems, solve_channel};
@@ -151,10 +151,12 @@ pub fn run(args: OptimumArgs) -> Result<()> {
     let files: Vec<PathBuf> = if args.scenarios.is_empty() {
         cueing::study::PAPER_SCENARIOS
             .iter()
-            .map(|s| PathBuf::from(format!("scenarios/{s}.toml")))
+            .map(|s| {
+                crate::cli_scenarios::resolve(&Path::new("scenarios").join(format!("{s}.toml")))
+            })
             .collect()
     } else {
-        args.scenarios.clone()
+        crate::cli_scenarios::resolve_all(&args.scenarios)
     };
     if let Some(d) = args.duration {
         anyhow::ensure!(

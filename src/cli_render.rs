@@ -11,9 +11,45 @@ pub struct RenderArgs {
     pub dir: PathBuf,
     #[command(flatten)]
     pub opts: RenderOpts,
+    /// The mechanism (its visual geometry; default: the recording's own).
+    #[arg(long)]
+    pub urdf: Option<PathBuf>,
 }
 
+/// `--render` of `run` and `replay`: render the finished run, with every option of `render`.
 #[derive(clap::Args, Clone)]
+pub struct RenderAfter {
+    /// Render the finished run too (DIR/review.mp4 unless --video/--frames say otherwise).
+    #[arg(long)]
+    pub render: bool,
+    #[command(flatten)]
+    pub opts: RenderOpts,
+}
+
+impl RenderAfter {
+    /// Refuses render options given without `--render` (they would do nothing).
+    pub fn check(&self) -> Result<()> {
+        if !self.render && self.opts != RenderOpts::default() {
+            bail!("--video, --frames, --camera, --fps, --size, --ghost and --msaa take effect with --render: add --render");
+        }
+        Ok(())
+    }
+
+    /// Renders `out` when asked; `ghost` draws the ideal plant whatever `--ghost` says. A
+    /// failed render is a failed command: none of the run's outputs stay.
+    pub fn apply(&self, out: &Path, urdf: Option<&Path>, ghost: bool) -> Result<()> {
+        if !self.render {
+            return Ok(());
+        }
+        let mut opts = self.opts.clone();
+        opts.ghost |= ghost;
+        render_dir(out, &opts, urdf).inspect_err(|_| {
+            let _ = output::clear_outputs(out, &eval::RUN_OUTPUTS);
+        })
+    }
+}
+
+#[derive(clap::Args, Clone, PartialEq, Eq, Debug)]
 pub struct RenderOpts {
     /// H.264 MP4 video (default DIR/review.mp4 unless only --frames is given).
     #[arg(long)]
@@ -35,9 +71,6 @@ pub struct RenderOpts {
     /// Samples per pixel: 4 (MSAA 4×) or 1 (about twice as fast on lavapipe).
     #[arg(long, default_value_t = 4)]
     pub msaa: u32,
-    /// The mechanism (its visual geometry).
-    #[arg(long)]
-    pub urdf: Option<PathBuf>,
 }
 
 impl Default for RenderOpts {
@@ -50,7 +83,6 @@ impl Default for RenderOpts {
             size: "1280x720".into(),
             ghost: false,
             msaa: 4,
-            urdf: None,
         }
     }
 }
@@ -76,11 +108,11 @@ pub fn parse_size(s: &str) -> Result<(u32, u32)> {
 }
 
 #[cfg(feature = "render")]
-pub fn render_dir(dir: &Path, o: &RenderOpts) -> Result<()> {
+pub fn render_dir(dir: &Path, o: &RenderOpts, urdf: Option<&Path>) -> Result<()> {
     let (w, h) = parse_size(&o.size)?;
     anyhow::ensure!(o.fps > 0 && o.fps <= 240, "--fps {}: give 1…240", o.fps);
     let camera: render::CameraSpec = o.camera.join(" ").parse()?;
-    let mech = crate::cli_mechanism::load_for_run(o.urdf.as_deref(), dir)?;
+    let mech = crate::cli_mechanism::load_for_run(urdf, dir)?;
     let scene = render::Scene::from_mechanism(&mech)?;
     let run = render::review::load_run(dir)?;
     let mut r = render::Renderer::with_samples(w, h, o.msaa)?;
@@ -160,7 +192,7 @@ fn clear_frames(dir: &Path) -> Result<()> {
 }
 
 #[cfg(not(feature = "render"))]
-pub fn render_dir(_dir: &Path, _o: &RenderOpts) -> Result<()> {
+pub fn render_dir(_dir: &Path, _o: &RenderOpts, _urdf: Option<&Path>) -> Result<()> {
     bail!("this cuetwin was built without the `render` feature; fix: build with default features (cargo build --release)")
 }
 

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use scenario::Scenario;
 
-#[derive(clap::Args)]
+#[derive(clap::Args, Clone)]
 pub struct ReplayArgs {
     /// The command file: CSV (`t_s` and per DOF positions, positions and velocities, or
     /// accelerations; see the README) or a recording (`.mcap`) with a `/dofs/command` channel.
@@ -30,9 +30,8 @@ pub struct ReplayArgs {
     /// (by default the run goes on into the end stops and force limits, as the machine would).
     #[arg(long)]
     stop_on_breach: bool,
-    /// Render the finished run too (DIR/review.mp4).
-    #[arg(long)]
-    render: bool,
+    #[command(flatten)]
+    render: crate::cli_render::RenderAfter,
     /// The mechanism of the twin.
     #[arg(long)]
     urdf: Option<PathBuf>,
@@ -48,7 +47,10 @@ enum ReplayPlant {
 /// command file (fidelity then not assessed).
 fn vehicle_scenario(args: &ReplayArgs) -> Result<(Scenario, bool)> {
     match &args.vehicle {
-        Some(p) => Ok((Scenario::load_vehicle(p)?, true)),
+        Some(p) => Ok((
+            Scenario::load_vehicle(crate::cli_scenarios::resolve(p))?,
+            true,
+        )),
         None => {
             let name = args
                 .commands
@@ -141,6 +143,11 @@ pub fn judge_and_write(
 }
 
 pub fn run(args: &ReplayArgs) -> Result<()> {
+    args.render.check()?;
+    let args = &ReplayArgs {
+        commands: crate::cli_scenarios::resolve(&args.commands),
+        ..args.clone()
+    };
     output::clear_outputs(&args.out, &eval::RUN_OUTPUTS)?;
     let (scen, assessed) = vehicle_scenario(args)?;
     let cfg = cueing::CueingConfig::from_table(&scen.cueing)
@@ -194,25 +201,11 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
     print_outcome(args, &commands, &twin_run, &reach, assessed, &ev, &failures);
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     println!("wrote {}", names.join(", "));
-    if args.render {
-        render(
-            &args.out,
-            args.urdf.as_deref(),
-            args.plant == ReplayPlant::Both,
-        )?;
-    }
-    Ok(())
-}
-
-fn render(out: &Path, urdf: Option<&Path>, ghost: bool) -> Result<()> {
-    let opts = crate::cli_render::RenderOpts {
-        urdf: urdf.map(Path::to_path_buf),
-        ghost,
-        ..Default::default()
-    };
-    crate::cli_render::render_dir(out, &opts).inspect_err(|_| {
-        let _ = output::clear_outputs(out, &eval::RUN_OUTPUTS);
-    })
+    args.render.apply(
+        &args.out,
+        args.urdf.as_deref(),
+        args.plant == ReplayPlant::Both,
+    )
 }
 
 fn print_outcome(

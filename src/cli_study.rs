@@ -171,7 +171,7 @@ pub struct BenchArgs {
 }
 
 fn load(dir: &Path, name: &str) -> Result<Scenario> {
-    let path = dir.join(format!("{name}.toml"));
+    let path = crate::cli_scenarios::resolve(&dir.join(format!("{name}.toml")));
     Scenario::load(&path).with_context(|| {
         format!("loading bundled scenario {name}: pass --scenarios DIR if it lives elsewhere")
     })
@@ -382,7 +382,7 @@ pub fn run_bench(args: BenchArgs) -> Result<()> {
     }
     if args.render {
         return crate::cli_render::bench_render(
-            &args.scenario,
+            &crate::cli_scenarios::resolve(&args.scenario),
             args.frames,
             args.urdf.as_deref(),
             args.json,
@@ -609,7 +609,7 @@ fn matrix_rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
 
 /// `DIR/qps.json`, format `cuetwin-qp-sequence/1`: see the README.
 fn export_qps(args: &BenchArgs, dir: &Path) -> Result<()> {
-    let scen = Scenario::load(&args.scenario)?;
+    let scen = Scenario::load(crate::cli_scenarios::resolve(&args.scenario))?;
     let cfg = args.tuning.config_for(&scen)?;
     let trace = args.tuning.trace(&scen)?;
     let (_, log) = cueing::run_logged(&trace, &cfg, 1, &mut |_, _| {})?;

@@ -126,7 +126,7 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
         }
     }
     let mech = crate::cli_mechanism::load(args.urdf.as_deref())?;
-    let all = eval::discover(&args.paths)?;
+    let all = eval::discover(&crate::cli_scenarios::resolve_all(&args.paths))?;
     anyhow::ensure!(
         !all.is_empty(),
         "no scenario found under {:?}; fix: name scenario files or folders holding *.toml",
@@ -160,11 +160,10 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
         for c in results.iter().filter(|c| !c.passed && c.error.is_none()) {
             let dir = args.out.join(&c.folder);
             let opts = crate::cli_render::RenderOpts {
-                urdf: args.urdf.clone(),
                 ghost: true,
                 ..Default::default()
             };
-            crate::cli_render::render_dir(&dir, &opts)?;
+            crate::cli_render::render_dir(&dir, &opts, args.urdf.as_deref())?;
             let r = report::write_report(&dir, &mech)?;
             println!("{}: {}", c.id, r.path.display());
         }

@@ -8,6 +8,7 @@ mod cli_mechanism;
 mod cli_optimum;
 mod cli_render;
 mod cli_replay;
+mod cli_scenarios;
 mod cli_study;
 mod cli_tune;
 mod cli_twin;
@@ -36,7 +37,7 @@ struct Cli {
 enum Command {
     /// Run one scenario in closed loop on the ideal platform, the twin, or both.
     Run {
-        /// Scenario file (TOML).
+        /// Scenario file (TOML), or a bundled scenario's name (`urban`; `cuetwin scenarios`).
         scenario: PathBuf,
         #[command(flatten)]
         tuning: Tuning,
@@ -57,9 +58,14 @@ enum Command {
         /// command_freeze or rail_brake:x|y (repeatable).
         #[arg(long = "fault", value_name = "KIND@TIME")]
         faults: Vec<String>,
-        /// Render the finished run too (DIR/review.mp4, iso camera, 30 fps, 1280x720).
+        #[command(flatten)]
+        render: cli_render::RenderAfter,
+    },
+    /// The bundled scenarios (compiled in): name, duration, description.
+    Scenarios {
+        /// JSON on stdout instead of Markdown.
         #[arg(long)]
-        render: bool,
+        json: bool,
     },
     /// Execute an external MCA's 8-DOF commands (CSV or a recording) on the twin, with the
     /// same servos, monitor, faults, criteria, recording, render and report as `run`.
@@ -300,30 +306,21 @@ fn main() {
             plant,
             faults,
             render,
-        } => cmd_run(
-            &scenario,
-            &tuning,
-            &out,
-            urdf.as_deref(),
-            check_reach,
-            plant,
-            &faults,
-        )
-        .and_then(|_| {
-            if render {
-                let opts = cli_render::RenderOpts {
-                    urdf: urdf.clone(),
-                    ghost: plant == PlantArg::Both,
-                    ..Default::default()
-                };
-                // a run whose render failed is a failed command: none of its outputs stay
-                cli_render::render_dir(&out, &opts).inspect_err(|_| {
-                    let _ = output::clear_outputs(&out, &eval::RUN_OUTPUTS);
-                })
-            } else {
-                Ok(())
-            }
-        }),
+        } => render
+            .check()
+            .and_then(|_| {
+                cmd_run(
+                    &cli_scenarios::resolve(&scenario),
+                    &tuning,
+                    &out,
+                    urdf.as_deref(),
+                    check_reach,
+                    plant,
+                    &faults,
+                )
+            })
+            .and_then(|_| render.apply(&out, urdf.as_deref(), plant == PlantArg::Both)),
+        Command::Scenarios { json } => cli_scenarios::list(json),
         Command::Replay(args) => cli_replay::run(&args),
         Command::Serve(args) => cli_live::serve(&args),
         Command::Send(args) => cli_live::send(&args),
@@ -336,7 +333,9 @@ fn main() {
             Ok(false) => std::process::exit(1),
             Err(e) => Err(e),
         },
-        Command::Render(args) => cli_render::render_dir(&args.dir, &args.opts),
+        Command::Render(args) => {
+            cli_render::render_dir(&args.dir, &args.opts, args.urdf.as_deref())
+        }
         Command::Report { dir, urdf } => cmd_report(&dir, urdf.as_deref()),
         Command::Check(args) => match cli_twin::run_check(args) {
             Ok(true) => Ok(()),

@@ -2,33 +2,15 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Stdio};
+use std::process::Child;
 
 use common::{cuetwin, fails, json, scratch, succeeds};
 
 const COMMANDS: &str = "scenarios/replay/washout_surge_commands.csv";
 
-/// Starts `cuetwin serve ARGS` on a free port; the child and the address it listens on.
+/// Starts `cuetwin serve ARGS` from the repository root on a free port.
 fn serve(args: &[&str]) -> (Child, String) {
-    let mut child = cuetwin()
-        .arg("serve")
-        .args(["--listen", "127.0.0.1:0"])
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.as_mut().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let addr = line
-        .strip_prefix("listening on ")
-        .and_then(|l| l.split_whitespace().next())
-        .unwrap_or_else(|| panic!("no address in {line:?}"))
-        .to_string();
-    (child, addr)
+    common::serve_in(std::path::Path::new(env!("CARGO_MANIFEST_DIR")), args)
 }
 
 fn finished(child: Child) -> String {

@@ -55,7 +55,24 @@ fn scenario_files(path: &Path, out: &mut Vec<PathBuf>) -> Result<(), EvalError> 
         path: path.to_path_buf(),
         problem: e.to_string(),
     };
-    if path.is_dir() {
+    let is_scenario = |p: &Path| {
+        p.extension().is_some_and(|e| e == "toml") && p.file_name().is_some_and(|n| n != SUITE_FILE)
+    };
+    if scenario::bundled::is_bundled(path) {
+        let files = match scenario::bundled::text(path) {
+            Some(_) => vec![path.to_path_buf()],
+            None => scenario::bundled::files_under(path),
+        };
+        if files.is_empty() {
+            return Err(EvalError::Io {
+                path: path.to_path_buf(),
+                problem: "no bundled file or folder of that name (`cuetwin scenarios` lists them)"
+                    .into(),
+            });
+        }
+        out.extend(files.into_iter().filter(|p| is_scenario(p)));
+        Ok(())
+    } else if path.is_dir() {
         let mut entries: Vec<PathBuf> = std::fs::read_dir(path)
             .map_err(io)?
             .map(|e| e.map(|e| e.path()))
@@ -65,9 +82,7 @@ fn scenario_files(path: &Path, out: &mut Vec<PathBuf>) -> Result<(), EvalError> 
         for p in entries {
             if p.is_dir() {
                 scenario_files(&p, out)?;
-            } else if p.extension().is_some_and(|e| e == "toml")
-                && p.file_name().is_some_and(|n| n != SUITE_FILE)
-            {
+            } else if is_scenario(&p) {
                 out.push(p);
             }
         }
@@ -88,8 +103,12 @@ fn suite_for(file: &Path) -> Result<Option<(PathBuf, SuiteFile)>, EvalError> {
     let mut dir = file.parent();
     while let Some(d) = dir {
         let p = d.join(SUITE_FILE);
-        if p.is_file() {
-            let text = std::fs::read_to_string(&p).map_err(|e| EvalError::Io {
+        let exists = match scenario::bundled::is_bundled(&p) {
+            true => scenario::bundled::text(&p).is_some(),
+            false => p.is_file(),
+        };
+        if exists {
+            let text = scenario::bundled::read_to_string(&p).map_err(|e| EvalError::Io {
                 path: p.clone(),
                 problem: e.to_string(),
             })?;

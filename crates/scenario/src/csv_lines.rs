@@ -14,7 +14,7 @@ pub const MAX_LINE_BYTES: usize = 4096;
 /// The data lines of a CSV file.
 pub(crate) struct CsvLines {
     path: PathBuf,
-    reader: BufReader<std::fs::File>,
+    reader: Box<dyn BufRead>,
     bytes: Vec<u8>,
     line_no: usize,
     /// Which column a line-level error names, and how to write a line.
@@ -30,13 +30,18 @@ impl CsvLines {
         column: &'static str,
         layout: &'static str,
     ) -> Result<Self, ScenarioError> {
-        let file = std::fs::File::open(path).map_err(|error| ScenarioError::Io {
+        let io = |error| ScenarioError::Io {
             path: path.to_path_buf(),
             error,
-        })?;
+        };
+        // a bundled file is read from the binary, never from a folder of that name
+        let reader: Box<dyn BufRead> = match crate::bundled::is_bundled(path) {
+            true => Box::new(crate::bundled::read(path).map_err(io)?.as_bytes()),
+            false => Box::new(BufReader::new(std::fs::File::open(path).map_err(io)?)),
+        };
         Ok(Self {
             path: path.to_path_buf(),
-            reader: BufReader::new(file),
+            reader,
             bytes: Vec::new(),
             line_no: 0,
             column,

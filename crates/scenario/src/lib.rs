@@ -13,6 +13,7 @@
 //!
 //! Units: SI throughout (s, m, m/s, m/s², rad/s).
 
+pub mod bundled;
 mod check;
 pub mod commands;
 mod csv_lines;
@@ -323,10 +324,11 @@ impl Scenario {
         ))
     }
 
-    /// Reads and validates a scenario file.
+    /// Reads and validates a scenario file (a path under [`bundled::ROOT`] reads the
+    /// bundled copy).
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|error| ScenarioError::Io {
+        let text = bundled::read_to_string(path).map_err(|error| ScenarioError::Io {
             path: path.to_path_buf(),
             error,
         })?;
