@@ -35,8 +35,8 @@ fn run_folder(dir: &Path) {
             "delay_resolution_s": 0.01,
             "delay_search_s": 0.5
         },
-        "check": {"passed": false, "criteria": {"rmse_fx": 1.0},
-            "failures": [{"criterion": "rmse_fx", "measured": null, "bound": 1.0, "message": "no figure"}]}
+        "check": {"passed": false, "criteria": [{"MaxRmse": [0, 1.0]}],
+            "failures": [{"criterion": "max_rmse_fx", "measured": null, "bound": 1.0, "message": "no figure"}]}
     });
     std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
     let mut r = Recorder::create(&dir.join("run.mcap")).unwrap();
@@ -99,12 +99,12 @@ fn a_sound_folder_gives_a_whole_report_with_n_a_for_missing_or_non_finite_figure
     assert!(html.contains("hand_made") && html.contains("</html>"));
     // the null RMSE, the null measured value, the missing budget-miss counts
     assert!(
-        html.contains("<td>twin vs vehicle</td><td>n/a</td><td>0.5000</td>"),
+        html.contains("<td>twin vs vehicle</td><td>m/s²</td><td>n/a</td><td>0.5000</td>"),
         "fidelity row"
     );
     assert!(
-        html.contains("<td>rmse_fx</td><td>n/a</td><td>1.0000</td>"),
-        "failure row"
+        html.contains("<td>RMSE of the perceived specific force fx (surge) against the vehicle's</td><td>n/a</td><td>≤ 1.0000</td><td>m/s²</td><td class=\"fail\">fail</td><td>no figure</td>"),
+        "criterion row"
     );
     assert!(
         html.contains("(ticks over: n/a, deterministic)"),
@@ -232,4 +232,27 @@ fn malformed_summary_or_events_are_refused_naming_the_file() {
     std::fs::write(&ep, "{}").unwrap();
     let (path, problem, _) = input_error(write_report(dir.path(), &mech()).unwrap_err());
     assert_eq!((path, problem.as_str()), (ep, "not a JSON array of events"));
+}
+
+#[test]
+fn a_case_that_fails_the_criterion_it_must_fail_is_headed_as_a_passing_test_case() {
+    let dir = tempfile::tempdir().unwrap();
+    run_folder(dir.path());
+    let sp = dir.path().join("summary.json");
+    let mut s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sp).unwrap()).unwrap();
+    s["check"]["expect_fail"] = json!("max_rmse_fx");
+    std::fs::write(&sp, s.to_string()).unwrap();
+    write_report(dir.path(), &mech()).unwrap();
+    let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
+    assert!(html.contains(
+        "<h2>Check verdict: <span class=\"pass\">FAIL, as expected: the test case passes</span></h2>"
+    ));
+    assert!(html.contains("<td class=\"pass\">fail (as expected)</td><td>no figure</td>"));
+    // expecting another criterion to fail: a plain FAIL
+    s["check"]["expect_fail"] = json!("collisions");
+    std::fs::write(&sp, s.to_string()).unwrap();
+    write_report(dir.path(), &mech()).unwrap();
+    let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
+    assert!(html.contains("<h2>Check verdict: <span class=\"fail\">FAIL</span></h2>"));
 }
