@@ -188,6 +188,11 @@ fn commands_beyond_the_stroke_become_breach_events_and_the_run_goes_on_or_stops_
     for e in strokes {
         let (worst, limit) = (e["worst"].as_f64().unwrap(), e["limit"].as_f64().unwrap());
         assert!((worst - limit).abs() < 0.05, "{e}");
+        assert_eq!(e["unit"], "m", "{e}");
+    }
+    // every event names the unit of its figures
+    for e in events.as_array().unwrap() {
+        assert!(e["unit"].as_str().is_some_and(|u| !u.is_empty()), "{e}");
     }
     // with the safe stop: braking from the first breach on, at rest at the end
     let stop = dir.join("stop");

@@ -1,13 +1,27 @@
-//! A run as an MCAP recording: link transforms of the plant in the loop (`/tf`, bare link
-//! names; the ideal plant beside the twin as `ideal/<link>`), cues and DOF states as JSON,
-//! monitor events as `foxglove.Log`, and the configuration as metadata and attachments.
+//! A run as an MCAP recording that Foxglove opens with nothing to set up:
+//!
+//! - `/tf` (`foxglove.FrameTransform`): every link of the plant in the loop relative to its URDF
+//!   parent link (the kinematic tree of the URDF joints; the legs' loop closures are no URDF
+//!   joints, so it stays a tree), `parent⁻¹ · child` of the world poses; the root (`world`) gets
+//!   no transform. The ideal plant beside the twin is a tree of its own, `ideal/<link>` in
+//!   `ideal/<parent>`, its root `ideal/world` in `world` at the identity. Every frame is
+//!   published every tick, the static environment included: Foxglove without transform
+//!   preloading drops its transform tree on a seek back and refills it from the messages it
+//!   reads next.
+//! - `/robot_description` (`std_msgs/String` as JSON, `{"data": <URDF XML>}`, once at t = 0):
+//!   what the 3D panel's URDF layer loads (`assets/foxglove/cuetwin.json` shows it twice, the
+//!   twin and, with the frame prefix `ideal/`, the ghost).
+//! - cues (`/cues/*`, `cuetwin.Cue`) and DOF states (`/dofs/*`, `cuetwin.DofState`,
+//!   `cuetwin.DofCommand`) as JSON, monitor events on `/events` as `foxglove.Log`, and the
+//!   configuration as metadata and attachments (`mechanism.urdf`, `cueing_config.json`,
+//!   `scenario.toml`).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 use cueing::{CueingConfig, PlatformState, RunResult};
-use mechanism::{urdf_rs, Mechanism, Pose8};
-use record::{LogLevel, Recorder};
+use mechanism::{Mechanism, Pose8};
+use record::{Isometry3, LogLevel, Recorder};
 use serde_json::{json, Map, Value};
 use twin::{BreachKind, TwinRun};
 
@@ -16,23 +30,53 @@ use crate::EvalError;
 
 use scenario::commands::DOF_NAMES as DOFS;
 
-/// Links whose every joint up to the root is fixed: recorded once, at the start.
-fn static_links(mech: &Mechanism) -> Vec<String> {
-    let parent = |link: &str| mech.robot.joints.iter().find(|j| j.child.link == link);
-    mech.robot
+/// The URDF's kinematic tree: each link's parent link (by its joint) and the root link (the one
+/// no joint has as its child). The loop closures (`<cuetwin:loop_joint>`) are not URDF joints,
+/// so the tree stays a tree.
+fn urdf_tree(mech: &Mechanism) -> (HashMap<String, String>, String) {
+    let parents: HashMap<String, String> = mech
+        .robot
+        .joints
+        .iter()
+        .map(|j| (j.child.link.clone(), j.parent.link.clone()))
+        .collect();
+    let root = mech
+        .robot
         .links
         .iter()
-        .filter(|l| {
-            let mut name = l.name.clone();
-            while let Some(j) = parent(&name) {
-                if j.joint_type != urdf_rs::JointType::Fixed {
-                    return false;
+        .find(|l| !parents.contains_key(&l.name))
+        .map_or_else(|| "world".to_string(), |l| l.name.clone());
+    (parents, root)
+}
+
+/// World poses as `/tf` transforms, each link in its URDF parent (the nearest ancestor among
+/// `poses`; the root for a link the URDF does not know): `(parent, child, parent⁻¹ · child)`,
+/// names prefixed. The root gets no transform: it is the identity.
+fn tree_frames(
+    (parents, root): &(HashMap<String, String>, String),
+    poses: &[(String, Isometry3<f64>)],
+    prefix: &str,
+) -> Vec<(String, String, Isometry3<f64>)> {
+    let world: HashMap<&str, &Isometry3<f64>> =
+        poses.iter().map(|(n, p)| (n.as_str(), p)).collect();
+    poses
+        .iter()
+        .filter(|(n, _)| n != root)
+        .map(|(n, p)| {
+            let mut parent = parents.get(n);
+            while let Some(a) = parent {
+                if a == root || world.contains_key(a.as_str()) {
+                    break;
                 }
-                name = j.parent.link.clone();
+                parent = parents.get(a);
             }
-            true
+            let parent = parent.unwrap_or(root);
+            let rel = match world.get(parent.as_str()) {
+                Some(w) if parent != root => w.inverse() * *p,
+                _ => *p,
+            };
+            (format!("{prefix}{parent}"), format!("{prefix}{n}"), rel)
         })
-        .map(|l| l.name.clone())
         .collect()
 }
 
@@ -90,33 +134,48 @@ pub fn record_run(path: &Path, run: &RunRecording) -> Result<PathBuf, EvalError>
         ],
     );
     let cmd_schema = record::number_fields_schema("cuetwin.DofCommand", &[("", &DOFS)]);
-    let fixed = static_links(mech);
+    let tree = urdf_tree(mech);
     let ts = signals.ts_s;
     let ideal_prefix = if twin.is_some() { "ideal/" } else { "" };
+    // the bundled mechanism is compiled in: its text is there when its file is not (a command
+    // run outside the repository)
+    let urdf = std::fs::read(&mech.path).ok().or_else(|| {
+        (mech.path == Path::new(mechanism::BUNDLED_URDF_PATH))
+            .then(|| mechanism::BUNDLED_URDF.as_bytes().to_vec())
+    });
+    if let Some(text) = urdf.as_deref().and_then(|u| std::str::from_utf8(u).ok()) {
+        r.robot_description(0.0, text)?;
+    }
     for (k, tick) in result.ticks.iter().enumerate() {
         let t = tick.t_s;
-        let first = k == 0;
-        let keep = |name: &str| first || !fixed.iter().any(|f| f == name);
+        // every frame every tick, the static ones too: a player that drops its transforms on a
+        // seek back (Foxglove without transform preloading) gets them again at the next tick
         if let Some(run) = twin {
             if let Some(poses) = run.link_log.get(k) {
-                let frames: Vec<_> = run
+                let world: Vec<_> = run
                     .link_names
                     .iter()
-                    .zip(poses)
-                    .filter(|(n, _)| keep(n))
-                    .map(|(n, p)| (n.clone(), *p))
+                    .cloned()
+                    .zip(poses.iter().copied())
                     .collect();
-                r.frame_transforms(t, "world", &frames)?;
+                r.tree_transforms(t, &tree_frames(&tree, &world, ""))?;
             }
         }
         if let Some(s) = ideal_states.and_then(|s| s.get(k)) {
-            let frames: Vec<_> = mech
-                .link_poses(&Pose8::from_dofs(&s.pos))
-                .into_iter()
-                .filter(|(n, _)| keep(n))
-                .map(|(n, p)| (format!("{ideal_prefix}{n}"), p))
-                .collect();
-            r.frame_transforms(t, "world", &frames)?;
+            let mut frames = tree_frames(
+                &tree,
+                &mech.link_poses(&Pose8::from_dofs(&s.pos)),
+                ideal_prefix,
+            );
+            if !ideal_prefix.is_empty() {
+                // the ghost's tree hangs from the twin's root, so both show in one scene
+                frames.push((
+                    tree.1.clone(),
+                    format!("{ideal_prefix}{}", tree.1),
+                    Isometry3::identity(),
+                ));
+            }
+            r.tree_transforms(t, &frames)?;
             r.json(
                 "/dofs/ideal",
                 "cuetwin.DofState",
@@ -174,11 +233,12 @@ pub fn record_run(path: &Path, run: &RunRecording) -> Result<PathBuf, EvalError>
                 level,
                 "monitor",
                 &format!(
-                    "{} {}: worst {:.6} against limit {:.6}, until {until}",
+                    "{} {}: worst {:.6} {unit} against limit {:.6} {unit}, until {until}",
                     e.kind.name(),
                     e.element,
                     e.worst,
-                    e.limit
+                    e.limit,
+                    unit = e.unit,
                 ),
             )?;
         }
@@ -213,12 +273,6 @@ pub fn record_run(path: &Path, run: &RunRecording) -> Result<PathBuf, EvalError>
     if let Ok(text) = std::fs::read(info.scenario_file) {
         r.attach("scenario.toml", "application/toml", &text)?;
     }
-    // the bundled mechanism is compiled in: its text is there when its file is not (a command
-    // run outside the repository)
-    let urdf = std::fs::read(&mech.path).ok().or_else(|| {
-        (mech.path == Path::new(mechanism::BUNDLED_URDF_PATH))
-            .then(|| mechanism::BUNDLED_URDF.as_bytes().to_vec())
-    });
     if let Some(urdf) = urdf {
         r.attach("mechanism.urdf", "application/xml", &urdf)?;
     }

@@ -670,7 +670,7 @@ fn events(
     if adapter.is_none() {
         adapter = Some(keys.renderer.adapter.to_string());
     }
-    h.push_str("<table><tr><th>kind</th><th>element</th><th>start [s]</th><th>end [s]</th><th>worst</th><th>limit</th><th>key frame</th></tr>");
+    h.push_str("<table><tr><th>kind</th><th>element</th><th>start [s]</th><th>end [s]</th><th>worst</th><th>limit</th><th>unit</th><th>key frame</th></tr>");
     for (i, e) in events.iter().enumerate() {
         #[allow(unused_mut)]
         let mut img = String::new();
@@ -685,8 +685,8 @@ fn events(
         if i == 24 {
             img = "(key frames for the first 24 events)".into();
         }
-        let _ = write!(h, "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{img}</td></tr>",
-            esc(e["kind"].as_str().unwrap_or("")), esc(e["element"].as_str().unwrap_or("")), num(&e["start_s"]), num(&e["end_s"]), num(&e["worst"]), num(&e["limit"]));
+        let _ = write!(h, "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{img}</td></tr>",
+            esc(e["kind"].as_str().unwrap_or("")), esc(e["element"].as_str().unwrap_or("")), num(&e["start_s"]), num(&e["end_s"]), num(&e["worst"]), num(&e["limit"]), esc(e["unit"].as_str().unwrap_or("–")));
     }
     h.push_str("</table>");
     Ok((key_frames, adapter))

@@ -63,10 +63,31 @@ impl BreachKind {
             BreachKind::Collision => "collision",
         }
     }
+
+    /// The SI unit of an event's `worst` and `limit` for `element`: one quantity per event
+    /// (a leg's stroke in actuator coordinates, a DOF's position, a joint's angle, …).
+    pub fn unit(self, element: &str) -> &'static str {
+        let angular = matches!(element, "roll" | "pitch" | "yaw");
+        match self {
+            BreachKind::LegStroke | BreachKind::RailTravel => "m",
+            BreachKind::LegSpeed | BreachKind::RailSpeed => "m/s",
+            BreachKind::LegForce | BreachKind::RailForce | BreachKind::ActuatorFault => "N",
+            BreachKind::UniversalJoint | BreachKind::SphericalJoint => "rad",
+            BreachKind::DofLimit | BreachKind::TrackingError if angular => "rad",
+            BreachKind::DofLimit | BreachKind::TrackingError => "m",
+            // the watchdog: the command's age; the setpoint generator: the largest difference
+            // between the acceleration it took and the one the MCA sent, per DOF
+            BreachKind::CommandStale if element == "watchdog" => "s",
+            BreachKind::CommandStale if angular => "rad/s²",
+            BreachKind::CommandStale => "m/s² or rad/s²",
+            // penetration depth
+            BreachKind::Collision => "m",
+        }
+    }
 }
 
 /// One crossing, from the physics step it began to the one it ended (`end_s` = `None` while
-/// still active at the end of the run). `worst` and `limit` are in the quantity's SI unit.
+/// still active at the end of the run). `worst` and `limit` are the same quantity, in `unit`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Event {
     pub kind: BreachKind,
@@ -75,6 +96,8 @@ pub struct Event {
     pub end_s: Option<f64>,
     pub worst: f64,
     pub limit: f64,
+    /// SI unit of `worst` and `limit` ([`BreachKind::unit`]).
+    pub unit: &'static str,
     /// Collisions: the world point (m) of the deepest contact when it was deepest.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub point_m: Option<[f64; 3]>,
@@ -137,6 +160,7 @@ impl Monitor {
                 end_s: None,
                 worst: value,
                 limit,
+                unit: kind.unit(element),
                 point_m,
             });
             self.last_seen_s.push(t_s);
@@ -189,5 +213,25 @@ impl Monitor {
             .filter(|e| e.kind == kind)
             .map(|e| e.start_s)
             .reduce(f64::min)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_event_states_worst_and_limit_in_the_unit_of_its_element() {
+        let mut m = Monitor::default();
+        m.begin_step();
+        m.flag(0.0, BreachKind::DofLimit, "pitch", 0.4, 0.35);
+        m.flag(0.0, BreachKind::DofLimit, "x", 0.6, 0.5);
+        m.flag(0.0, BreachKind::LegSpeed, "leg_1_actuator", 0.8, 0.7);
+        m.flag(0.0, BreachKind::CommandStale, "watchdog", 0.2, 0.1);
+        let units: Vec<_> = m.open.iter().map(|e| e.unit).collect();
+        assert_eq!(units, ["rad", "m", "m/s", "s"]);
+        for k in BreachKind::ALL {
+            assert!(!k.unit("x").is_empty(), "{k:?}");
+        }
     }
 }
