@@ -1,5 +1,13 @@
 //! The wgpu renderer: shadow pass from the key light, MSAA 4× main pass (opaque, ground grid,
-//! translucent ghost), resolve to sRGB, read back.
+//! the far walls of cut-away links, the ghost's silhouette, the near walls of cut-away links as
+//! glass), resolve to sRGB, read back.
+//!
+//! The ghost is one flat colour, blended once per sample (a stencil bit marks the samples it
+//! has tinted), so overlapping ghost faces never stack. It is depth-tested against the opaque
+//! scene after being pushed [`GHOST_PUSH_M`] back along the view ray: where it lies within that
+//! of the twin's surface (the plants a few millimetres apart: nearly coplanar faces) the twin
+//! wins every sample, and the ghost shows there in its fainter "behind" tone rather than in
+//! depth-fighting stripes.
 
 use std::collections::HashMap;
 
@@ -11,7 +19,10 @@ use crate::scene::{mesh, Shape};
 use crate::RenderError;
 
 const COLOR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
-const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth24PlusStencil8;
+const SHADOW_DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// How far the ghost is pushed back along the view ray before its depth test, m.
+pub const GHOST_PUSH_M: f32 = 0.02;
 const SHADOW_SIZE: u32 = 2048;
 const SHAPES: [Shape; 3] = [Shape::Box, Shape::Cylinder, Shape::Sphere];
 
@@ -60,8 +71,12 @@ impl Instance {
 #[derive(Debug, Clone, Default)]
 pub struct DrawList {
     pub opaque: Vec<(Shape, Instance)>,
-    /// Drawn translucent after the opaque pass (no depth writes).
+    /// The ideal plant: a flat silhouette of its colour, drawn after the opaque scene (no depth
+    /// writes), alpha as given in front of the scene and a third of it behind.
     pub ghost: Vec<(Shape, Instance)>,
+    /// Cut-away links: far walls opaque, near walls as glass of [`crate::GLASS_ALPHA`]; they
+    /// cast no shadow.
+    pub cutaway: Vec<(Shape, Instance)>,
     /// Ground grid height, m; `None` draws no ground.
     pub ground_z_m: Option<f64>,
 }
@@ -74,6 +89,8 @@ struct Globals {
     light_dir: [f32; 4],
     eye: [f32; 4],
     ground: [f32; 4],
+    // x: how far the ghost is pushed back (m); y: the glass alpha
+    params: [f32; 4],
 }
 
 struct GpuMesh {
@@ -96,7 +113,10 @@ pub struct Renderer {
     pub samples: u32,
     meshes: HashMap<Shape, GpuMesh>,
     opaque: wgpu::RenderPipeline,
-    ghost: wgpu::RenderPipeline,
+    inside: wgpu::RenderPipeline,
+    glass: wgpu::RenderPipeline,
+    ghost_front: wgpu::RenderPipeline,
+    ghost_behind: wgpu::RenderPipeline,
     ground: wgpu::RenderPipeline,
     shadow: wgpu::RenderPipeline,
     globals: wgpu::Buffer,
@@ -278,7 +298,7 @@ impl Renderer {
             "shadow",
             SHADOW_SIZE,
             SHADOW_SIZE,
-            DEPTH,
+            SHADOW_DEPTH,
             1,
             att | wgpu::TextureUsages::TEXTURE_BINDING,
         );
@@ -380,12 +400,30 @@ impl Renderer {
             stencil: Default::default(),
             bias: Default::default(),
         };
+        // the ghost: tints a sample only where the stencil is still clear, and marks it
+        let once = wgpu::StencilFaceState {
+            compare: wgpu::CompareFunction::NotEqual,
+            fail_op: wgpu::StencilOperation::Keep,
+            depth_fail_op: wgpu::StencilOperation::Keep,
+            pass_op: wgpu::StencilOperation::Replace,
+        };
+        let ghost_state = |compare| wgpu::DepthStencilState {
+            depth_compare: Some(compare),
+            stencil: wgpu::StencilState {
+                front: once,
+                back: once,
+                read_mask: 0xff,
+                write_mask: 0xff,
+            },
+            ..depth_state(false)
+        };
         let pipeline = |label: &str,
                         vs: &str,
                         fs: &str,
                         with_buffers: bool,
                         blend: Option<wgpu::BlendState>,
-                        write: bool| {
+                        depth: wgpu::DepthStencilState,
+                        cull: Option<wgpu::Face>| {
             let targets = [Some(wgpu::ColorTargetState {
                 format: COLOR,
                 blend,
@@ -401,10 +439,10 @@ impl Renderer {
                     buffers: if with_buffers { &buffers } else { &[] },
                 },
                 primitive: wgpu::PrimitiveState {
-                    cull_mode: None,
+                    cull_mode: cull,
                     ..Default::default()
                 },
-                depth_stencil: Some(depth_state(write)),
+                depth_stencil: Some(depth),
                 multisample: wgpu::MultisampleState {
                     count: samples,
                     ..Default::default()
@@ -419,16 +457,63 @@ impl Renderer {
                 cache: None,
             })
         };
-        let opaque = pipeline("opaque", "vs_main", "fs_main", true, None, true);
-        let ghost = pipeline(
-            "ghost",
+        let alpha = Some(wgpu::BlendState::ALPHA_BLENDING);
+        let opaque = pipeline(
+            "opaque",
             "vs_main",
             "fs_main",
             true,
-            Some(wgpu::BlendState::ALPHA_BLENDING),
-            false,
+            None,
+            depth_state(true),
+            None,
         );
-        let ground = pipeline("ground", "vs_ground", "fs_ground", false, None, true);
+        // the unit meshes wind counter-clockwise seen from outside: culling front faces
+        // leaves a cut-away link's far walls, culling back faces its near walls
+        let inside = pipeline(
+            "inside",
+            "vs_inside",
+            "fs_main",
+            true,
+            None,
+            depth_state(true),
+            Some(wgpu::Face::Front),
+        );
+        let glass = pipeline(
+            "glass",
+            "vs_main",
+            "fs_glass",
+            true,
+            alpha,
+            depth_state(false),
+            Some(wgpu::Face::Back),
+        );
+        let ghost_front = pipeline(
+            "ghost in front",
+            "vs_ghost",
+            "fs_ghost_front",
+            true,
+            alpha,
+            ghost_state(wgpu::CompareFunction::Less),
+            None,
+        );
+        let ghost_behind = pipeline(
+            "ghost behind",
+            "vs_ghost",
+            "fs_ghost_behind",
+            true,
+            alpha,
+            ghost_state(wgpu::CompareFunction::Always),
+            None,
+        );
+        let ground = pipeline(
+            "ground",
+            "vs_ground",
+            "fs_ground",
+            false,
+            None,
+            depth_state(true),
+            None,
+        );
         let shadow = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("shadow"),
             layout: Some(&shadow_pl),
@@ -448,6 +533,7 @@ impl Renderer {
                     slope_scale: 2.0,
                     clamp: 0.0,
                 },
+                format: SHADOW_DEPTH,
                 ..depth_state(true)
             }),
             multisample: Default::default(),
@@ -469,7 +555,10 @@ impl Renderer {
             samples,
             meshes,
             opaque,
-            ghost,
+            inside,
+            glass,
+            ghost_front,
+            ghost_behind,
             ground,
             shadow,
             globals,
@@ -558,6 +647,7 @@ impl Renderer {
                 1.0,
             ],
             ground: [draw.ground_z_m.unwrap_or(0.0) as f32, 1.0, 0.0, 0.0],
+            params: [GHOST_PUSH_M, crate::GLASS_ALPHA, 0.0, 0.0],
         };
         g.view_proj.copy_from_slice(vp.cast::<f32>().as_slice());
         g.light_vp
@@ -566,6 +656,7 @@ impl Renderer {
             .write_buffer(&self.globals, 0, bytemuck::bytes_of(&g));
         let opaque = self.instances(&draw.opaque);
         let ghost = self.instances(&draw.ghost);
+        let cutaway = self.instances(&draw.cutaway);
         let mut enc = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -617,7 +708,10 @@ impl Renderer {
                         load: wgpu::LoadOp::Clear(1.0),
                         store: wgpu::StoreOp::Discard,
                     }),
-                    stencil_ops: None,
+                    stencil_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
                 }),
                 timestamp_writes: None,
                 occlusion_query_set: None,
@@ -629,7 +723,13 @@ impl Renderer {
                 pass.set_pipeline(&self.ground);
                 pass.draw(0..6, 0..1);
             }
-            draw_instances(&mut pass, &self.meshes, &self.ghost, &ghost);
+            draw_instances(&mut pass, &self.meshes, &self.inside, &cutaway);
+            // in front of the scene first, so that where the ghost is hidden only the samples
+            // left unmarked take the fainter tone
+            pass.set_stencil_reference(1);
+            draw_instances(&mut pass, &self.meshes, &self.ghost_front, &ghost);
+            draw_instances(&mut pass, &self.meshes, &self.ghost_behind, &ghost);
+            draw_instances(&mut pass, &self.meshes, &self.glass, &cutaway);
         }
         enc.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {

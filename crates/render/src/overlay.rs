@@ -1,5 +1,6 @@
-//! Overlays drawn on the read-back frame: text (8×8 bitmap font, scaled) and the inset strip
-//! chart of perceived cues with a cursor.
+//! Overlays drawn on the read-back frame: text (8×8 bitmap font, drawn at any whole glyph size
+//! by nearest sampling) and the inset strip chart of perceived cues with a cursor. Sizes are
+//! the caller's: the review scales them with the frame (see `review::overlay_layout`).
 
 use font8x8::UnicodeFonts;
 
@@ -11,23 +12,37 @@ fn blend(img: &mut Frame, x: i64, y: i64, c: [u8; 4]) {
     }
     let p = img.get_pixel_mut(x as u32, y as u32);
     let a = c[3] as u32;
-    for k in 0..3 {
-        p.0[k] = ((c[k] as u32 * a + p.0[k] as u32 * (255 - a)) / 255) as u8;
+    for (d, s) in p.0.iter_mut().zip(c).take(3) {
+        *d = ((s as u32 * a + *d as u32 * (255 - a)) / 255) as u8;
     }
     p.0[3] = 255;
 }
 
 /// A filled rectangle, alpha-blended.
 pub fn rect(img: &mut Frame, x: i64, y: i64, w: i64, h: i64, c: [u8; 4]) {
-    for j in y..y + h {
-        for i in x..x + w {
+    let (x0, y0) = (x.max(0), y.max(0));
+    let (x1, y1) = (
+        (x + w).min(img.width() as i64),
+        (y + h).min(img.height() as i64),
+    );
+    for j in y0..y1 {
+        for i in x0..x1 {
             blend(img, i, j, c);
         }
     }
 }
 
-/// Text at (x, y) (top left), `scale` pixels per font pixel; returns the width drawn.
-pub fn text(img: &mut Frame, x: i64, y: i64, s: &str, scale: i64, c: [u8; 4]) -> i64 {
+/// The width of `s` in glyphs of `px` pixels.
+pub fn text_width(s: &str, px: i64) -> i64 {
+    s.chars().count() as i64 * px
+}
+
+/// Text at (x, y) (top left) in glyphs `px` pixels square (8: the font's own size); returns the
+/// width drawn.
+pub fn text(img: &mut Frame, x: i64, y: i64, s: &str, px: i64, c: [u8; 4]) -> i64 {
+    if px <= 0 {
+        return 0;
+    }
     let mut cx = x;
     for ch in s.chars() {
         let glyph = font8x8::BASIC_FONTS
@@ -35,32 +50,27 @@ pub fn text(img: &mut Frame, x: i64, y: i64, s: &str, scale: i64, c: [u8; 4]) ->
             .or_else(|| font8x8::LATIN_FONTS.get(ch))
             .or_else(|| font8x8::GREEK_FONTS.get(ch))
             .unwrap_or([0; 8]);
-        for (row, bits) in glyph.iter().enumerate() {
-            for col in 0..8 {
-                if bits & (1 << col) != 0 {
-                    rect(
-                        img,
-                        cx + col * scale,
-                        y + row as i64 * scale,
-                        scale,
-                        scale,
-                        c,
-                    );
+        for j in 0..px {
+            let bits = glyph[(j * 8 / px) as usize];
+            for i in 0..px {
+                if bits & (1 << (i * 8 / px)) != 0 {
+                    blend(img, cx + i, y + j, c);
                 }
             }
         }
-        cx += 8 * scale;
+        cx += px;
     }
     cx - x
 }
 
-fn line(img: &mut Frame, (x0, y0): (f64, f64), (x1, y1): (f64, f64), c: [u8; 4]) {
+fn line(img: &mut Frame, (x0, y0): (f64, f64), (x1, y1): (f64, f64), thick: i64, c: [u8; 4]) {
     let n = ((x1 - x0).abs().max((y1 - y0).abs()).ceil() as usize).max(1);
     for k in 0..=n {
         let t = k as f64 / n as f64;
         let (x, y) = (x0 + (x1 - x0) * t, y0 + (y1 - y0) * t);
-        blend(img, x.round() as i64, y.round() as i64, c);
-        blend(img, x.round() as i64, y.round() as i64 + 1, c);
+        for d in 0..thick.max(1) {
+            blend(img, x.round() as i64, y.round() as i64 + d, c);
+        }
     }
 }
 
@@ -71,14 +81,37 @@ pub struct Trace<'a> {
     pub color: [u8; 4],
 }
 
-/// A strip chart in the box (x, y, w, h): every trace over its whole length, a shared symmetric
-/// scale, a zero line and a cursor at sample `cursor`.
+/// Sizes inside a strip chart, pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChartStyle {
+    /// Glyph size of the title line; 0 draws none.
+    pub label_px: i64,
+    /// Trace thickness.
+    pub line_px: i64,
+    /// Padding inside the box.
+    pub pad: i64,
+}
+
+impl Default for ChartStyle {
+    /// The 1280×720 sizes.
+    fn default() -> Self {
+        Self {
+            label_px: 8,
+            line_px: 2,
+            pad: 6,
+        }
+    }
+}
+
+/// A strip chart in the box (x, y, w, h), nothing drawn outside it: every trace over its whole
+/// length, a shared symmetric scale, a zero line and a cursor at sample `cursor`.
 pub fn strip_chart(
     img: &mut Frame,
     (x, y, w, h): (i64, i64, i64, i64),
     title: &str,
     traces: &[Trace],
     cursor: usize,
+    style: ChartStyle,
 ) {
     rect(img, x, y, w, h, [10, 12, 16, 170]);
     let n = traces.iter().map(|t| t.values.len()).max().unwrap_or(0);
@@ -87,8 +120,19 @@ pub fn strip_chart(
         .flat_map(|t| t.values.iter())
         .fold(0.0f64, |a, v| a.max(v.abs()))
         .max(0.1);
-    let label_h = 14;
-    let (px, py, pw, ph) = (x + 6, y + label_h + 4, w - 12, h - label_h - 10);
+    let pad = style.pad.max(1);
+    let label_h = if style.label_px > 0 {
+        style.label_px + pad
+    } else {
+        0
+    };
+    let thick = style.line_px.max(1);
+    let (px, py, pw, ph) = (
+        x + pad,
+        y + pad + label_h,
+        (w - 2 * pad).max(1),
+        (h - 2 * pad - label_h - thick).max(1),
+    );
     let to_xy = |k: usize, v: f64| {
         (
             px as f64 + k as f64 / (n.max(2) - 1) as f64 * pw as f64,
@@ -99,6 +143,7 @@ pub fn strip_chart(
         img,
         (px as f64, py as f64 + ph as f64 / 2.0),
         ((px + pw) as f64, py as f64 + ph as f64 / 2.0),
+        1,
         [120, 120, 120, 200],
     );
     for t in traces {
@@ -107,7 +152,7 @@ pub fn strip_chart(
         for k in (0..t.values.len()).step_by(step) {
             let p = to_xy(k, t.values[k]);
             if let Some(q) = prev {
-                line(img, q, p, t.color);
+                line(img, q, p, thick, t.color);
             }
             prev = Some(p);
         }
@@ -117,18 +162,19 @@ pub fn strip_chart(
         img,
         (cx, py as f64),
         (cx, (py + ph) as f64),
+        1,
         [255, 255, 255, 230],
     );
-    let mut lx = x + 6;
-    lx += text(
-        img,
-        lx,
-        y + 3,
-        &format!("{title} ±{peak:.1}  "),
-        1,
-        [230, 230, 230, 255],
-    );
-    for t in traces {
-        lx += text(img, lx, y + 3, &format!("{} ", t.label), 1, t.color);
+    if style.label_px > 0 {
+        // the title line, cut at the box's right edge
+        let mut lx = x + pad;
+        let room = |lx: i64| ((x + w - pad - lx) / style.label_px).max(0) as usize;
+        let head = format!("{title} ±{peak:.1}  ");
+        let cut: String = head.chars().take(room(lx)).collect();
+        lx += text(img, lx, y + pad, &cut, style.label_px, [230, 230, 230, 255]);
+        for t in traces {
+            let cut: String = format!("{} ", t.label).chars().take(room(lx)).collect();
+            lx += text(img, lx, y + pad, &cut, style.label_px, t.color);
+        }
     }
 }

@@ -1,14 +1,24 @@
 //! Review frames of a recorded run: the machine at a time, links in contact red, links at a
-//! limit amber, the ideal plant's ghost, a HUD and a strip chart; PNG frames and MP4 video.
+//! limit magenta, the ideal plant's silhouette, a HUD and strip charts; PNG frames and MP4
+//! video.
+//!
+//! Overlays scale with the frame's height (1 at 720 px: 16 px title glyphs, charts a seventh of
+//! the height) and are laid out around the machine: the title bar (and the active events) along
+//! the top edge, the strip charts in the widest free band beside, above or below the machine's
+//! projected bounding box over the whole run ([`machine_box`]; for the follow camera, the
+//! platform and what rides on it). Text is left out below 8 px glyphs' worth of frame (frames
+//! under 180 px high), chart titles in charts under 40 px high.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Point3};
 
-use crate::overlay::{rect, strip_chart, text, Trace};
+use crate::overlay::{rect, strip_chart, text, text_width, ChartStyle, Trace};
 use crate::video::VideoWriter;
-use crate::{draw_list, CameraSpec, Frame, RenderError, Renderer, Scene, CONTACT_RED, LIMIT_AMBER};
+use crate::{
+    draw_list, srgb8, CameraSpec, Frame, RenderError, Renderer, Scene, CONTACT_RED, LIMIT_MAGENTA,
+};
 
 /// A monitor event as the renderer needs it.
 #[derive(Debug, Clone, PartialEq)]
@@ -98,7 +108,7 @@ impl RunView {
             .filter(|e| e.active(t_s) && e.kind != "collision")
         {
             for l in e.links() {
-                h.insert(l, LIMIT_AMBER);
+                h.insert(l, LIMIT_MAGENTA);
             }
         }
         for e in self
@@ -112,6 +122,302 @@ impl RunView {
         }
         h
     }
+}
+
+/// A pixel rectangle: left, top, width, height.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rect {
+    pub x: i64,
+    pub y: i64,
+    pub w: i64,
+    pub h: i64,
+}
+
+impl Rect {
+    pub fn right(&self) -> i64 {
+        self.x + self.w
+    }
+    pub fn bottom(&self) -> i64 {
+        self.y + self.h
+    }
+    /// True when the two share a pixel.
+    pub fn intersects(&self, o: &Rect) -> bool {
+        self.x < o.right() && o.x < self.right() && self.y < o.bottom() && o.y < self.bottom()
+    }
+    pub fn area(&self) -> i64 {
+        self.w.max(0) * self.h.max(0)
+    }
+}
+
+/// Where the overlays of a frame go, pixels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OverlayLayout {
+    /// Overlay scale: frame height / 720.
+    pub scale: f64,
+    /// Glyph size of the title bar and event line; 0: no text.
+    pub text_px: i64,
+    /// The title bar (title and, on a second line, the active events), if there is text.
+    pub title: Option<Rect>,
+    /// One box per strip chart.
+    pub charts: Vec<Rect>,
+    pub chart_style: ChartStyle,
+    /// False when no band beside the machine held the charts (they then sit bottom right,
+    /// over it).
+    pub charts_clear: bool,
+}
+
+/// Links that belong to the room, not the machine.
+fn is_room(link: &str) -> bool {
+    link == "floor" || link.starts_with("wall")
+}
+
+/// Links the follow camera keeps in view: the platform, what rides on it, and the legs.
+fn rides_platform(link: &str) -> bool {
+    matches!(
+        link,
+        "platform" | "cabin" | "seat" | "head" | "hexapod_base"
+    ) || link.starts_with("leg")
+}
+
+/// The machine's bounding box in a `w × h` frame of `spec`'s camera over the whole run (every
+/// visual's corners at up to 256 ticks spread over it, the first and last included), clipped to
+/// the frame; the room (floor, walls) is not the machine. For [`CameraSpec::Follow`], whose
+/// camera moves with the head, the platform and what rides on it, relative to the head.
+/// `None` when nothing of it is in front of the camera.
+pub fn machine_box(
+    scene: &Scene,
+    run: &RunView,
+    spec: &CameraSpec,
+    w: u32,
+    h: u32,
+) -> Option<Rect> {
+    let n = run.poses.len();
+    if n == 0 {
+        return None;
+    }
+    let follow = matches!(spec, CameraSpec::Follow);
+    let head_of = |p: &HashMap<String, Isometry3<f64>>| {
+        p.get("head")
+            .map(|q| Point3::from(q.translation.vector))
+            .unwrap_or(Point3::new(0.0, 0.0, 1.5))
+    };
+    let reference = head_of(&run.poses[0]);
+    let camera = spec.camera(reference);
+    let vp = camera.projection(w as f64 / h as f64) * camera.view();
+    let samples = n.min(256);
+    let (mut x0, mut y0, mut x1, mut y1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for j in 0..samples {
+        let k = if samples == 1 {
+            0
+        } else {
+            j * (n - 1) / (samples - 1)
+        };
+        let poses = &run.poses[k];
+        let shift = if follow {
+            reference - head_of(poses)
+        } else {
+            nalgebra::Vector3::zeros()
+        };
+        for v in &scene.visuals {
+            if is_room(&v.link) || (follow && !rides_platform(&v.link)) {
+                continue;
+            }
+            let Some(p) = poses.get(&v.link) else {
+                continue;
+            };
+            let m = p.to_homogeneous() * v.local;
+            for c in 0..8 {
+                let corner = nalgebra::Vector4::new(
+                    if c & 1 == 0 { -0.5 } else { 0.5 },
+                    if c & 2 == 0 { -0.5 } else { 0.5 },
+                    if c & 4 == 0 { -0.5 } else { 0.5 },
+                    1.0,
+                );
+                let q = m * corner + shift.push(0.0);
+                // as Camera::project, with the view and projection multiplied once
+                let clip = vp * q;
+                let projected = (clip.w > 0.0).then(|| {
+                    let (x, y) = (clip.x / clip.w, clip.y / clip.w);
+                    ((x + 1.0) * 0.5 * w as f64, (1.0 - y) * 0.5 * h as f64)
+                });
+                if let Some((px, py)) = projected {
+                    x0 = x0.min(px);
+                    y0 = y0.min(py);
+                    x1 = x1.max(px);
+                    y1 = y1.max(py);
+                }
+            }
+        }
+    }
+    if x0 > x1 {
+        return None;
+    }
+    let (x0, y0) = (x0.floor().max(0.0) as i64, y0.floor().max(0.0) as i64);
+    let (x1, y1) = (
+        x1.ceil().min(w as f64) as i64,
+        y1.ceil().min(h as f64) as i64,
+    );
+    Some(Rect {
+        x: x0,
+        y: y0,
+        w: (x1 - x0).max(0),
+        h: (y1 - y0).max(0),
+    })
+}
+
+/// The glyph size of overlay text in a frame `h` pixels high: 16 px at 720, not under 8 px, and
+/// none under 180 px.
+pub fn text_px(h: u32) -> i64 {
+    if h < 180 {
+        0
+    } else {
+        ((16.0 * h as f64 / 720.0).round() as i64).max(8)
+    }
+}
+
+/// The overlays of a `w × h` frame: a title bar of `title_chars` glyphs (a second line when
+/// `events` is true), `charts` strip charts placed outside `keep_clear` (the machine's box).
+pub fn overlay_layout(
+    w: u32,
+    h: u32,
+    title_chars: usize,
+    events: bool,
+    charts: usize,
+    keep_clear: Option<Rect>,
+) -> OverlayLayout {
+    let (wf, hf) = (w as f64, h as f64);
+    let scale = hf / 720.0;
+    let (w, h) = (w as i64, h as i64);
+    let m = ((8.0 * scale).round() as i64).max(1);
+    let px = text_px(h as u32);
+    let title = (px > 0).then(|| {
+        let lines = if events { 2 } else { 1 };
+        Rect {
+            x: 0,
+            y: 0,
+            w: (title_chars as i64 * px + 2 * m).min(w),
+            h: lines * (px + m / 2) + m / 2,
+        }
+    });
+    let top = title.map_or(0, |t| t.bottom());
+    // the size a chart would like: 30 % of the width, a seventh of the height
+    let (want_w, want_h) = ((0.3 * wf).round() as i64, (hf / 7.0).round() as i64);
+    let chart_style = ChartStyle {
+        label_px: if want_h >= 40 {
+            ((8.0 * scale).round() as i64).max(8)
+        } else {
+            0
+        },
+        line_px: if h >= 360 { 2 } else { 1 },
+        pad: ((6.0 * scale).round() as i64).max(1),
+    };
+    let n = charts as i64;
+    let mut out = OverlayLayout {
+        scale,
+        text_px: px,
+        title,
+        charts: Vec::new(),
+        chart_style,
+        charts_clear: true,
+    };
+    if n == 0 {
+        return out;
+    }
+    // free bands around the machine: (x, y, w, h, stacked vertically)
+    let kc = keep_clear.unwrap_or(Rect {
+        x: w,
+        y: h,
+        w: 0,
+        h: 0,
+    });
+    let bands = [
+        (
+            kc.right() + m,
+            top + m,
+            w - m - (kc.right() + m),
+            h - m - (top + m),
+            true,
+        ),
+        (m, top + m, kc.x - m - m, h - m - (top + m), true),
+        (
+            m,
+            kc.bottom() + m,
+            w - 2 * m,
+            h - m - (kc.bottom() + m),
+            false,
+        ),
+        (m, top + m, w - 2 * m, kc.y - m - (top + m), false),
+    ];
+    let mut best: Option<(f64, Vec<Rect>)> = None;
+    for (bx, by, bw, bh, stacked) in bands {
+        if bw <= 0 || bh <= 0 {
+            continue;
+        }
+        let (cw, ch) = if stacked {
+            (bw.min(want_w), ((bh - (n - 1) * m) / n).min(want_h))
+        } else {
+            (((bw - (n - 1) * m) / n).min(want_w), bh.min(want_h))
+        };
+        // not squatter than 2:1; under a third of its size it is no use
+        let ch = ch.min(cw / 2);
+        if cw * 3 < want_w || ch * 3 < want_h {
+            continue;
+        }
+        let score = (cw as f64 / want_w as f64).min(1.0) * (ch as f64 / want_h as f64).min(1.0);
+        // charts hug the band's far corner: bottom right beside, right above or below
+        let rects: Vec<Rect> = (0..n)
+            .map(|i| {
+                if stacked {
+                    let x = if bx > kc.x { bx + bw - cw } else { bx };
+                    Rect {
+                        x,
+                        y: by + bh - (n - i) * (ch + m) + m,
+                        w: cw,
+                        h: ch,
+                    }
+                } else {
+                    let y = if by >= kc.bottom() { by + bh - ch } else { by };
+                    Rect {
+                        x: bx + bw - (n - i) * (cw + m) + m,
+                        y,
+                        w: cw,
+                        h: ch,
+                    }
+                }
+            })
+            .collect();
+        if best.as_ref().is_none_or(|(s, _)| score > *s + 1e-9) {
+            best = Some((score, rects));
+        }
+    }
+    out.charts = match best {
+        Some((_, r)) => r,
+        None => {
+            out.charts_clear = false;
+            let (cw, ch) = (want_w, want_h);
+            (0..n)
+                .map(|i| Rect {
+                    x: w - cw - m,
+                    y: h - (n - i) * (ch + m),
+                    w: cw,
+                    h: ch,
+                })
+                .collect()
+        }
+    };
+    out
+}
+
+fn title_of(run: &RunView, t_s: f64) -> String {
+    format!(
+        "t = {t_s:6.2} s   {}   {} / {}",
+        run.scenario, run.strategy, run.plant
+    )
 }
 
 /// One review frame at `t_s`.
@@ -145,58 +451,63 @@ pub fn frame_at(
     );
     let mut img = r.render(&camera, &d)?;
     if o.hud {
-        hud(&mut img, run, t_s, k);
+        let keep_clear = machine_box(scene, run, &o.camera, r.width, r.height);
+        hud(&mut img, run, t_s, k, keep_clear);
     }
     Ok(img)
 }
 
-fn hud(img: &mut Frame, run: &RunView, t_s: f64, k: usize) {
-    let (w, h) = (img.width() as i64, img.height() as i64);
-    let s = if w >= 1000 { 2 } else { 1 };
-    rect(img, 0, 0, w, 12 * s + 8, [10, 12, 16, 160]);
-    text(
-        img,
-        8,
-        6,
-        &format!(
-            "t = {t_s:6.2} s   {}   {} / {}",
-            run.scenario, run.strategy, run.plant
-        ),
-        s,
-        [240, 240, 240, 255],
-    );
+fn hud(img: &mut Frame, run: &RunView, t_s: f64, k: usize, keep_clear: Option<Rect>) {
+    let (w, h) = (img.width(), img.height());
+    let title = title_of(run, t_s);
     let active: Vec<&EventSpan> = run.events.iter().filter(|e| e.active(t_s)).collect();
-    for (i, e) in active.iter().take(6).enumerate() {
-        let c = if e.kind == "collision" {
-            [255, 70, 60, 255]
-        } else {
-            [255, 170, 40, 255]
-        };
-        text(
-            img,
-            8,
-            12 * s + 16 + i as i64 * (10 * s),
-            &format!("{} {}", e.kind, e.element),
-            s,
-            c,
-        );
-    }
-    let n = run.charts.len() as i64;
-    if n > 0 {
-        let cw = (w / 3).max(200);
-        let ch = (h / 7).max(60);
-        for (i, (title, traces)) in run.charts.iter().enumerate() {
-            let tr: Vec<Trace> = traces
-                .iter()
-                .map(|(l, v, c)| Trace {
-                    label: l,
-                    values: v,
-                    color: *c,
-                })
-                .collect();
-            let y = h - (n - i as i64) * (ch + 6) - 4;
-            strip_chart(img, (w - cw - 8, y, cw, ch), title, &tr, k);
+    // the layout is the same on every frame of a run (events or not), so nothing jumps
+    let any_events = !run.events.is_empty();
+    let l = overlay_layout(
+        w,
+        h,
+        title.chars().count(),
+        any_events,
+        run.charts.len(),
+        keep_clear,
+    );
+    if let Some(bar) = l.title {
+        let px = l.text_px;
+        let m = ((8.0 * l.scale).round() as i64).max(1);
+        rect(img, bar.x, bar.y, bar.w, bar.h, [10, 12, 16, 160]);
+        let room = ((bar.w - 2 * m) / px).max(0) as usize;
+        let cut: String = title.chars().take(room).collect();
+        text(img, m, m / 2, &cut, px, [240, 240, 240, 255]);
+        // the active events on the second line, as many as fit, then how many more
+        let mut x = m;
+        let y = px + m;
+        for (i, e) in active.iter().enumerate() {
+            let c = srgb8(if e.kind == "collision" {
+                CONTACT_RED
+            } else {
+                LIMIT_MAGENTA
+            });
+            let s = format!("{} {}  ", e.kind, e.element);
+            let more = format!("+{}", active.len() - i);
+            if x + text_width(&s, px) + text_width(&more, px) > bar.right() - m
+                && i + 1 < active.len()
+            {
+                text(img, x, y, &more, px, [240, 240, 240, 255]);
+                break;
+            }
+            x += text(img, x, y, &s, px, c);
         }
+    }
+    for (b, (title, traces)) in l.charts.iter().zip(&run.charts) {
+        let tr: Vec<Trace> = traces
+            .iter()
+            .map(|(l, v, c)| Trace {
+                label: l,
+                values: v,
+                color: *c,
+            })
+            .collect();
+        strip_chart(img, (b.x, b.y, b.w, b.h), title, &tr, k, l.chart_style);
     }
 }
 

@@ -46,7 +46,8 @@ fn srgb_to_linear(c: f64) -> f32 {
 impl Scene {
     /// The URDF's `<visual>` elements: boxes, cylinders and spheres (colours from the named
     /// `<material>`s, sRGB as URDF tools write them). Meshes are refused with an error naming the
-    /// link: the bundled mechanism has none, and silently skipping one would hide a part.
+    /// link: the bundled mechanism has none, and silently skipping one would hide a part. A
+    /// `head` link without visuals gets a marker of its frame ([`head_marker`]).
     pub fn from_mechanism(m: &Mechanism) -> Result<Self, RenderError> {
         let named: std::collections::HashMap<&str, [f64; 4]> = m
             .robot
@@ -111,11 +112,34 @@ impl Scene {
                 });
             }
         }
+        if let Some(head) = m.robot.links.iter().find(|l| l.name == "head") {
+            if head.visual.is_empty() {
+                visuals.extend(head_marker("head"));
+            }
+        }
         Ok(Self {
             visuals,
             ground_z_m,
         })
     }
+}
+
+/// A marker of `link`'s frame in [`crate::HEAD_MARK`] paint: a 5 cm ball at its origin, a
+/// 30 cm bar along x (forward), 15 cm bars along y and z.
+pub fn head_marker(link: &str) -> Vec<Visual> {
+    let bar = |shape, at: [f64; 3], size: [f64; 3]| Visual {
+        link: link.to_string(),
+        shape,
+        local: Matrix4::new_translation(&Vector3::from(at))
+            * Matrix4::new_nonuniform_scaling(&Vector3::from(size)),
+        color: crate::HEAD_MARK,
+    };
+    vec![
+        bar(Shape::Sphere, [0.0; 3], [0.05; 3]),
+        bar(Shape::Box, [0.15, 0.0, 0.0], [0.3, 0.03, 0.03]),
+        bar(Shape::Box, [0.0, 0.075, 0.0], [0.03, 0.15, 0.03]),
+        bar(Shape::Box, [0.0, 0.0, 0.075], [0.03, 0.03, 0.15]),
+    ]
 }
 
 /// Model and normal matrices of a visual at a link pose.

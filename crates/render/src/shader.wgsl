@@ -6,6 +6,8 @@ struct Globals {
     eye: vec4<f32>,
     // x: ground height (m); y: 1 to draw the grid
     ground: vec4<f32>,
+    // x: how far the ghost is pushed back along the view ray (m); y: glass alpha
+    params: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> g: Globals;
@@ -39,6 +41,10 @@ fn world_of(v: VIn) -> vec4<f32> {
 
 @vertex
 fn vs_main(v: VIn) -> VOut {
+    return main_out(v);
+}
+
+fn main_out(v: VIn) -> VOut {
     let world = world_of(v);
     let nm = mat3x3<f32>(v.n0.xyz, v.n1.xyz, v.n2.xyz);
     var o: VOut;
@@ -47,6 +53,41 @@ fn vs_main(v: VIn) -> VOut {
     o.nrm = normalize(nm * v.nrm);
     o.color = v.color;
     return o;
+}
+
+// The ghost: pushed back along the view ray (its image unchanged), so that near-coplanar
+// faces of the twin win the depth test on every sample instead of fighting it.
+@vertex
+fn vs_ghost(v: VIn) -> VOut {
+    let world = world_of(v).xyz;
+    let pushed = world + normalize(world - g.eye.xyz) * g.params.x;
+    var o: VOut;
+    o.clip = g.view_proj * vec4<f32>(pushed, 1.0);
+    o.world = world;
+    o.nrm = vec3<f32>(0.0, 0.0, 1.0);
+    o.color = v.color;
+    return o;
+}
+
+// A cut-away link's far walls, pushed 5 mm back along the view ray: a wall flush with another
+// part (the cabin's floor on the platform) loses to it instead of fighting it.
+@vertex
+fn vs_inside(v: VIn) -> VOut {
+    var o = main_out(v);
+    let pushed = o.world + normalize(o.world - g.eye.xyz) * 0.005;
+    o.clip = g.view_proj * vec4<f32>(pushed, 1.0);
+    return o;
+}
+
+// One flat colour: a silhouette, no shading, no shadow lookups.
+@fragment
+fn fs_ghost_front(i: VOut) -> @location(0) vec4<f32> {
+    return i.color;
+}
+
+@fragment
+fn fs_ghost_behind(i: VOut) -> @location(0) vec4<f32> {
+    return vec4<f32>(i.color.rgb, i.color.a / 3.0);
 }
 
 @vertex
@@ -83,6 +124,18 @@ fn shade(world: vec3<f32>, n_in: vec3<f32>, base: vec3<f32>) -> vec3<f32> {
 @fragment
 fn fs_main(i: VOut) -> @location(0) vec4<f32> {
     return vec4<f32>(shade(i.world, normalize(i.nrm), i.color.rgb), i.color.a);
+}
+
+// A cut-away link's near walls: glass, shaded but unshadowed.
+@fragment
+fn fs_glass(i: VOut) -> @location(0) vec4<f32> {
+    let n = normalize(i.nrm);
+    let l = normalize(-g.light_dir.xyz);
+    let v = normalize(g.eye.xyz - i.world);
+    let h = normalize(l + v);
+    let diff = max(dot(n, l), 0.0);
+    let spec = pow(max(dot(n, h), 0.0), 48.0) * 0.3;
+    return vec4<f32>(i.color.rgb * (0.35 + 0.7 * diff) + vec3<f32>(spec), g.params.y);
 }
 
 struct GOut {

@@ -78,8 +78,7 @@ fn a_box_silhouette_matches_its_analytic_projection() {
             Shape::Box,
             Instance::new(&model.cast(), &normal.cast(), [0.8, 0.3, 0.1, 1.0]),
         )],
-        ghost: vec![],
-        ground_z_m: None,
+        ..Default::default()
     };
     let img = r.render(&camera, &d).unwrap();
     let pixels = img.pixels().filter(|p| !is_background(p)).count() as f64;
@@ -308,4 +307,338 @@ fn every_camera_preset_sees_the_cabin_and_follow_tracks_it() {
     let (a, b) = (follow.camera(head), follow.camera(moved));
     assert!(((b.eye - a.eye) - (moved - head)).norm() < 1e-12 && b.target == moved);
     assert!("spin".parse::<render::CameraSpec>().is_err());
+}
+
+fn box_instance(pose: &Isometry3<f64>, size: Vector3<f64>, color: [f32; 4]) -> (Shape, Instance) {
+    let model = pose.to_homogeneous() * Matrix4::new_nonuniform_scaling(&size);
+    let normal = model
+        .fixed_view::<3, 3>(0, 0)
+        .try_inverse()
+        .unwrap()
+        .transpose();
+    (
+        Shape::Box,
+        Instance::new(&model.cast(), &normal.cast(), color),
+    )
+}
+
+/// Signed per-channel difference of two frames at a pixel.
+fn diff_at(a: &render::Frame, b: &render::Frame, x: u32, y: u32) -> [i32; 3] {
+    let (p, q) = (a.get_pixel(x, y).0, b.get_pixel(x, y).0);
+    std::array::from_fn(|k| p[k] as i32 - q[k] as i32)
+}
+
+#[test]
+fn a_ghost_millimetres_off_its_twin_tints_it_evenly_without_stripes() {
+    // The ideal plant a millimetre or two and a tenth of a degree off the twin (the tracking
+    // error of a real run): nearly coplanar faces that cross each other. Inside the twin's faces, the ghost's tint must be one
+    // smooth wash, not stripes: the tint jumps between neighbouring pixels only along a line
+    // (where the ghost passes through the twin), never on most rows over and over.
+    let (w, h) = (480, 360);
+    let mut r = Renderer::new(w, h).unwrap();
+    let camera = Camera {
+        eye: Point3::new(5.0, -4.0, 3.5),
+        target: Point3::new(0.0, 0.0, 1.0),
+        fov_deg: 28.0,
+    };
+    let size = Vector3::new(2.0, 1.6, 1.3);
+    let twin = Isometry3::translation(0.0, 0.0, 1.0);
+    let ideal = Isometry3::from_parts(
+        Translation3::new(0.0015, -0.001, 0.9995),
+        UnitQuaternion::from_euler_angles(0.0015, -0.001, 0.002),
+    );
+    let plain = DrawList {
+        opaque: vec![box_instance(&twin, size, [0.6, 0.6, 0.62, 1.0])],
+        ..Default::default()
+    };
+    let ghosted = DrawList {
+        ghost: vec![box_instance(&ideal, size, render::GHOST)],
+        ..plain.clone()
+    };
+    let a = r.render(&camera, &plain).unwrap();
+    let b = r.render(&camera, &ghosted).unwrap();
+    a.save(std::env::temp_dir().join("cuetwin-render-ghost-plain.png"))
+        .unwrap();
+    b.save(std::env::temp_dir().join("cuetwin-render-ghost.png"))
+        .unwrap();
+    // pixels inside a face of the twin: a 5×5 neighbourhood of the plain frame that is all
+    // machine and smooth (no face edge)
+    let smooth = |x: u32, y: u32| {
+        let c = a.get_pixel(x, y).0;
+        (-2i32..=2).all(|dy| {
+            (-2i32..=2).all(|dx| {
+                let p = a.get_pixel((x as i32 + dx) as u32, (y as i32 + dy) as u32);
+                !is_background(p) && (0..3).all(|k| (p.0[k] as i32 - c[k] as i32).abs() <= 3)
+            })
+        })
+    };
+    let (mut inside, mut tinted, mut jumps, mut rows_with_jumps) = (0usize, 0usize, 0usize, 0usize);
+    for y in 2..h - 2 {
+        let mut row_jumps = 0;
+        for x in 2..w - 3 {
+            if !(smooth(x, y) && smooth(x + 1, y)) {
+                continue;
+            }
+            inside += 1;
+            let (d0, d1) = (diff_at(&b, &a, x, y), diff_at(&b, &a, x + 1, y));
+            if d0.iter().map(|v| v.abs()).sum::<i32>() > 12 {
+                tinted += 1;
+            }
+            if (0..3).map(|k| (d0[k] - d1[k]).abs()).sum::<i32>() > 12 {
+                row_jumps += 1;
+            }
+        }
+        jumps += row_jumps;
+        rows_with_jumps += (row_jumps > 2) as usize;
+    }
+    eprintln!("{inside} face pixels, {tinted} tinted, {jumps} jumps, {rows_with_jumps} rows with more than 2");
+    assert!(
+        inside > 20_000,
+        "the twin fills the view: {inside} face pixels"
+    );
+    assert!(
+        tinted as f64 > 0.95 * inside as f64,
+        "the ghost tints the twin where they overlap: {tinted} of {inside}"
+    );
+    assert!(
+        rows_with_jumps <= 3 && (jumps as f64) < 0.01 * inside as f64,
+        "striped ghost: {jumps} tint jumps in {inside} face pixels, {rows_with_jumps} rows with more than 2"
+    );
+}
+
+#[test]
+fn every_highlight_colour_is_far_from_every_paint_of_the_scene_and_from_each_other() {
+    let scene = Scene::from_mechanism(&mech()).unwrap();
+    // the URDF's materials and the renderer's own paint (head marker, ground grid)
+    let mut paint: Vec<[f32; 4]> = scene.visuals.iter().map(|v| v.color).collect();
+    paint.extend([[0.32, 0.33, 0.35, 1.0], [0.08, 0.08, 0.09, 1.0]]);
+    let stop = scene
+        .visuals
+        .iter()
+        .find(|v| v.link == "x_stop_front")
+        .expect("the end stops are painted")
+        .color;
+    let highlights = [
+        ("contact", render::CONTACT_RED),
+        ("limit", render::LIMIT_MAGENTA),
+        ("ghost", render::GHOST),
+    ];
+    for (name, h) in highlights {
+        let (nearest, de) = paint
+            .iter()
+            .map(|p| (*p, render::delta_e(h, *p)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        eprintln!(
+            "{name}: nearest paint {nearest:?} at ΔE {de:.1}; the end stops' orange at ΔE {:.1}",
+            render::delta_e(h, stop)
+        );
+        assert!(
+            de >= render::MIN_DELTA_E,
+            "{name} {h:?} is ΔE {de:.1} from the scene's {nearest:?}"
+        );
+        for (other, o) in highlights {
+            if other != name {
+                assert!(
+                    render::delta_e(h, o) >= render::MIN_DELTA_E,
+                    "{name} vs {other}"
+                );
+            }
+        }
+    }
+}
+
+/// Every visual's box corners at the workspace's corners (rails at both ends, the hexapod
+/// heaved up and down), as a run the layout can read.
+fn workspace_run(m: &Mechanism) -> render::review::RunView {
+    let mut poses = Vec::new();
+    for rx in [-2.6, 2.6] {
+        for ry in [-2.6, 2.6] {
+            for z in [-0.15, 0.0, 0.2] {
+                let mut p = Pose8 {
+                    rail_x: rx,
+                    rail_y: ry,
+                    ..Default::default()
+                };
+                p.hexapod.z = z;
+                poses.push(m.link_poses(&p).into_iter().collect());
+            }
+        }
+    }
+    render::review::RunView {
+        scenario: "slalom".into(),
+        strategy: "braking".into(),
+        plant: "twin".into(),
+        times_s: (0..poses.len()).map(|k| k as f64).collect(),
+        poses,
+        events: vec![render::review::EventSpan {
+            kind: "limit".into(),
+            element: "leg3_stroke".into(),
+            start_s: 0.0,
+            end_s: None,
+        }],
+        charts: ["perceived f_x [m/s2]", "perceived f_y [m/s2]"]
+            .iter()
+            .map(|t| {
+                (
+                    t.to_string(),
+                    vec![(
+                        "twin".to_string(),
+                        vec![0.0, 1.0, -1.0],
+                        [255, 150, 40, 255],
+                    )],
+                )
+            })
+            .collect(),
+        ..Default::default()
+    }
+}
+
+#[test]
+fn overlays_keep_off_the_rails_and_platform_in_every_camera_preset() {
+    // Independently of the layout's own bounding box: every corner of the rails, carriages,
+    // platform, legs and cabin at the workspace's corners, projected by each preset (for
+    // follow, the platform and what rides on it, which it keeps in view), must fall outside
+    // the title bar and every strip chart.
+    let m = mech();
+    let scene = Scene::from_mechanism(&m).unwrap();
+    let run = workspace_run(&m);
+    let head0 = Point3::from(run.poses[0]["head"].translation.vector);
+    for (w, h) in [(1280u32, 720u32), (640, 360), (320, 180)] {
+        for (name, spec) in [
+            ("iso", render::CameraSpec::Iso),
+            ("side", render::CameraSpec::Side),
+            ("front", render::CameraSpec::Front),
+            ("top", render::CameraSpec::Top),
+            ("follow", render::CameraSpec::Follow),
+        ] {
+            let keep = render::review::machine_box(&scene, &run, &spec, w, h);
+            let title = "t =   0.00 s   slalom   braking / twin".chars().count();
+            let l = render::review::overlay_layout(w, h, title, true, run.charts.len(), keep);
+            assert!(
+                l.charts_clear,
+                "{name} {w}x{h}: no room beside the machine {keep:?}, {l:?}"
+            );
+            assert_eq!(l.charts.len(), 2);
+            let mut boxes: Vec<render::review::Rect> = l.charts.clone();
+            boxes.extend(l.title);
+            for b in &boxes {
+                assert!(
+                    b.x >= 0 && b.y >= 0 && b.right() <= w as i64 && b.bottom() <= h as i64,
+                    "{name} {w}x{h}: {b:?} leaves the frame"
+                );
+            }
+            let mut hits = 0;
+            for poses in &run.poses {
+                let head = Point3::from(poses["head"].translation.vector);
+                let follow = matches!(spec, render::CameraSpec::Follow);
+                let cam = spec.camera(if follow { head } else { head0 });
+                for v in &scene.visuals {
+                    let machine = if follow {
+                        ["platform", "cabin", "seat", "head"].contains(&v.link.as_str())
+                            || v.link.starts_with("leg")
+                    } else {
+                        v.link.starts_with("x_")
+                            || v.link.starts_with("y_")
+                            || v.link.starts_with("rail")
+                            || ["platform", "cabin", "seat", "hexapod_base"]
+                                .contains(&v.link.as_str())
+                            || v.link.starts_with("leg")
+                    };
+                    if !machine {
+                        continue;
+                    }
+                    let mm = poses[&v.link].to_homogeneous() * v.local;
+                    for c in 0..8 {
+                        let q = mm
+                            * nalgebra::Vector4::new(
+                                (c & 1) as f64 - 0.5,
+                                ((c >> 1) & 1) as f64 - 0.5,
+                                ((c >> 2) & 1) as f64 - 0.5,
+                                1.0,
+                            );
+                        let Some((x, y)) = cam.project(Point3::new(q.x, q.y, q.z), w, h) else {
+                            continue;
+                        };
+                        for b in &boxes {
+                            if (b.x as f64..b.right() as f64).contains(&x)
+                                && (b.y as f64..b.bottom() as f64).contains(&y)
+                            {
+                                hits += 1;
+                                eprintln!(
+                                    "{name} {w}x{h}: {} corner at ({x:.0}, {y:.0}) under {b:?}",
+                                    v.link
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+            assert_eq!(hits, 0, "{name} {w}x{h}: machine corners under overlays");
+        }
+    }
+}
+
+#[test]
+fn overlays_cover_under_a_tenth_of_a_160x90_frame() {
+    let m = mech();
+    let scene = Scene::from_mechanism(&m).unwrap();
+    let run = workspace_run(&m);
+    let (w, h) = (160, 90);
+    let mut r = Renderer::new(w, h).unwrap();
+    let with = |hud| render::review::ReviewOptions {
+        camera: render::CameraSpec::Iso,
+        ghost: false,
+        hud,
+    };
+    let plain = render::review::frame_at(&mut r, &scene, &run, 0.0, &with(false)).unwrap();
+    let hud = render::review::frame_at(&mut r, &scene, &run, 0.0, &with(true)).unwrap();
+    hud.save(std::env::temp_dir().join("cuetwin-render-160x90.png"))
+        .unwrap();
+    let covered = plain
+        .pixels()
+        .zip(hud.pixels())
+        .filter(|(a, b)| a != b)
+        .count();
+    let frac = covered as f64 / (w * h) as f64;
+    eprintln!("overlays cover {covered} of {} pixels", w * h);
+    assert!(covered > 0, "the charts are drawn");
+    assert!(
+        frac < 0.10,
+        "overlays cover {:.1} % of the frame",
+        100.0 * frac
+    );
+}
+
+#[test]
+fn the_seat_and_head_marker_show_through_the_cut_away_cabin() {
+    // The seat is black and the head marker green, inside a light, closed cabin box: seen
+    // from the iso preset, the pixels where they project must be theirs, not the cabin's.
+    let m = mech();
+    let scene = Scene::from_mechanism(&m).unwrap();
+    let poses: HashMap<_, _> = m.link_poses(&Pose8::default()).into_iter().collect();
+    let head = Point3::from(poses["head"].translation.vector);
+    let cam = render::CameraSpec::Iso.camera(head);
+    let (w, h) = (640, 360);
+    let mut r = Renderer::new(w, h).unwrap();
+    let d = render::draw_list(&scene, &poses, &HashMap::new(), None, true, Some(&cam));
+    let img = r.render(&cam, &d).unwrap();
+    img.save(std::env::temp_dir().join("cuetwin-render-cabin.png"))
+        .unwrap();
+    let at = |p: Point3<f64>| {
+        let (x, y) = cam.project(p, w, h).unwrap();
+        img.get_pixel(x.round() as u32, y.round() as u32).0
+    };
+    let seat = Point3::from(poses["seat"].translation.vector);
+    let s = at(seat);
+    assert!(
+        s[0] < 110 && s[1] < 110 && s[2] < 120,
+        "the seat's pixel {s:?} is not dark: the cabin hides it"
+    );
+    // the marker's x bar, 15 cm ahead of the head
+    let g = at(poses["head"] * Point3::new(0.15, 0.0, 0.0));
+    assert!(
+        g[1] as i32 > g[0] as i32 + 30 && g[1] as i32 > g[2] as i32 + 30,
+        "the head marker's pixel {g:?} is not green"
+    );
 }
