@@ -681,48 +681,56 @@ fn bench_twin(args: &BenchArgs) -> Result<()> {
             pb.set_position(k as u64)
         })?;
         pb.finish_and_clear();
+        let simulated_s = trace.len() as f64 * trace.ts_s;
+        let parts = rep.time_physics_s + rep.time_servo_s + rep.time_monitor_s;
+        let solver = twin::TwinConfig::default();
         rows.push(serde_json::json!({
             "scenario": name,
-            "simulated_s": trace.len() as f64 * trace.ts_s,
+            "simulated_s": simulated_s,
             "wall_s": rep.wall_s,
             "realtime_factor": rep.realtime_factor,
             "physics_s": rep.time_physics_s,
             "servo_s": rep.time_servo_s,
             "monitor_s": rep.time_monitor_s,
             "mpc_solve_s": rep.time_mpc_solve_s,
-            "physics_step_s": crate::cli_twin::physics_dt_s(),
+            "rest_s": (rep.wall_s - parts - rep.time_mpc_solve_s).max(0.0),
+            "physics_us_per_step": 1e6 * rep.time_physics_s * solver.physics_dt_s / simulated_s,
+            "physics_step_s": solver.physics_dt_s,
+            "solver_substeps": solver.solver_iterations,
+            "pgs_iterations": solver.pgs_iterations,
+            "stabilization_iterations": solver.stabilization_iterations,
         }));
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
     }
+    let solver = twin::TwinConfig::default();
     println!(
-        "Twin in the loop, physics step {} ms, strategy {}\n",
-        crate::cli_twin::physics_dt_s() * 1e3,
+        "Twin in the loop, physics step {} ms ({} substeps × {} velocity and {} position sweeps), strategy {}\n",
+        solver.physics_dt_s * 1e3,
+        solver.solver_iterations,
+        solver.pgs_iterations,
+        solver.stabilization_iterations,
         cfg.strategy.name()
     );
-    println!("| scenario | simulated [s] | wall [s] | real-time factor | Rapier step | servos | monitor | MPC solves | rest |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("| scenario | simulated [s] | wall [s] | real-time factor | Rapier step | µs per step | servos | monitor | MPC solves | rest |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         let wall = r["wall_s"].as_f64().unwrap_or(1.0);
         let share = |k: &str| 100.0 * r[k].as_f64().unwrap_or(0.0) / wall;
-        let rest = 100.0
-            - share("physics_s")
-            - share("servo_s")
-            - share("monitor_s")
-            - share("mpc_solve_s");
         println!(
-            "| {} | {:.1} | {:.2} | {:.1}× | {:.0} % | {:.0} % | {:.0} % | {:.1} % | {:.0} % |",
+            "| {} | {:.1} | {:.2} | {:.1}× | {:.0} % | {:.1} | {:.0} % | {:.0} % | {:.1} % | {:.0} % |",
             r["scenario"].as_str().unwrap_or(""),
             r["simulated_s"].as_f64().unwrap_or(0.0),
             wall,
             r["realtime_factor"].as_f64().unwrap_or(0.0),
             share("physics_s"),
+            r["physics_us_per_step"].as_f64().unwrap_or(0.0),
             share("servo_s"),
             share("monitor_s"),
             share("mpc_solve_s"),
-            rest
+            share("rest_s")
         );
     }
     Ok(())

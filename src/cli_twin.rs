@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use eval::{CaseResult, Shard, SuiteResult};
 use rayon::prelude::*;
-use twin::{Fault, TwinConfig, TwinRun};
+use twin::{Fault, TwinRun};
 
 pub fn parse_fault(text: &str) -> Result<(Fault, f64)> {
     twin::parse_fault(text).map_err(|e| anyhow::anyhow!("--{e}"))
@@ -34,10 +34,6 @@ pub fn leg_columns() -> Vec<String> {
 
 pub fn leg_rows(run: &TwinRun) -> Vec<Vec<f64>> {
     run.leg_log.iter().map(|r| r.to_vec()).collect()
-}
-
-pub fn physics_dt_s() -> f64 {
-    TwinConfig::default().physics_dt_s
 }
 
 /// `cuetwin check`: the safety suite on both plants, in parallel.

@@ -5,9 +5,14 @@
 //!
 //! One rigid body per moving link group (links joined by fixed joints are merged), with the
 //! URDF's mass and inertia: the X carriage, the Y carriage with the hexapod base, per leg the
-//! U-joint cross, the lower and the upper leg, and the platform with cabin, seat and head. Joints
-//! are Rapier impulse joints: prismatic rails, two revolutes per universal joint, a prismatic
-//! actuator per leg, and the six loop-closing spherical joints at the platform. Gravity is on.
+//! lower leg (carrying its U-joint cross) and the upper leg, and the platform with cabin, seat
+//! and head. Joints are Rapier impulse joints: prismatic rails, one two-axis universal joint per
+//! leg (centre and spin locked), a prismatic actuator per leg, and the six loop-closing spherical
+//! joints at the platform. Gravity is on. A 1 kg cross as a body of its own between the base and
+//! a 24 kg leg made each closed chain ill-conditioned: with it, eight substeps per step left
+//! 67 µm of static sag and 5.6 µm of loop-closure gap; without it one substep leaves 0.5 µm and
+//! 1.7 µm. Reported cross and leg frames are the exact Hooke-joint ones for the simulated leg
+//! axis.
 //!
 //! # Servos
 //!

@@ -21,8 +21,13 @@ pub struct ServoGains {
 pub struct TwinConfig {
     /// Physics step, s (default 1 ms: ten substeps per 10 ms cueing tick).
     pub physics_dt_s: f64,
-    /// Rapier solver iterations per step.
+    /// Rapier substeps per step (Rapier's `num_solver_iterations`: each rebuilds every joint
+    /// constraint from the current poses, solves velocities and integrates positions).
     pub solver_iterations: usize,
+    /// Projected Gauss-Seidel sweeps of the velocity solve in each substep.
+    pub pgs_iterations: usize,
+    /// Sweeps of the position-error (stabilisation) solve in each substep.
+    pub stabilization_iterations: usize,
     pub leg_servo: ServoGains,
     pub rail_servo: ServoGains,
     /// Tracking-error thresholds of the monitor: hexapod translations m, rotations rad, rails m
@@ -62,9 +67,14 @@ impl Default for TwinConfig {
     fn default() -> Self {
         Self {
             physics_dt_s: 1e-3,
-            // the fewest that hold the 0.1 mm static hold: 6 left 0.12 mm of sag under the
-            // cabin's weight, 4 left 0.27 mm (closed loops then ran clean at 18× real time)
-            solver_iterations: 8,
+            // the cheapest measured that keeps the closed loops' accuracy (urban, highway,
+            // slalom; substeps × velocity × position sweeps): 1 × 4 × 4 tracks to 3.1/3.2/5.1 mm
+            // with twin-vs-ideal f̂x RMSE 0.031/0.023/0.033 m/s², as 8 × 1 × 1 does (3.2/3.3/5.2,
+            // 0.030/0.023/0.031) at a fifth of the physics time; 2 × 1 × 2 let urban's f̂x
+            // RMSE rise to 0.051, 1 × 2 × 2 sagged 0.6 mm in the static hold
+            solver_iterations: 1,
+            pgs_iterations: 4,
+            stabilization_iterations: 4,
             // ≈ 45 Hz on ~250 kg per leg, ζ ≈ 0.85. At 6e6 N/m (≈ 25 Hz) the MPC's measured-
             // state feedback through the servo lag went unstable at urban's first braking.
             leg_servo: ServoGains {
@@ -117,6 +127,8 @@ pub struct TwinMeasurement {
 }
 
 struct Servo {
+    /// `rail_x`, `rail_y`, `leg{n}_actuator`: the element its events name.
+    name: String,
     joint: ImpulseJointHandle,
     /// NaN while the drive is stalled (its force cap forced to zero by a fault), else 0.
     commanded_force_n: f64,
@@ -137,7 +149,6 @@ pub struct Twin {
     rail_x: RigidBodyHandle,
     base: RigidBodyHandle,
     platform: RigidBodyHandle,
-    uppers: Vec<RigidBodyHandle>,
     rail_x_origin: Vector3<f64>,
     base_origin: Vector3<f64>,
     servos: Vec<Servo>,
@@ -146,8 +157,10 @@ pub struct Twin {
     pub timing: TwinTiming,
     /// Link name of each collider (indexed by its user data).
     collider_links: Vec<String>,
-    /// Every URDF link: the body it rides on and its origin in that body's frame.
+    /// Every URDF link but the legs': the body it rides on and its origin in that body's frame.
     links: Vec<(String, RigidBodyHandle, Vector3<f64>)>,
+    /// Each leg's lower body (cross and lower leg) and upper body.
+    legs: Vec<[RigidBodyHandle; 2]>,
     faults: Vec<(Fault, f64)>,
     /// Set by the setpoint generator while it holds a command other than the MCA's (the
     /// largest difference, m/s² or rad/s²).
@@ -234,7 +247,13 @@ impl Twin {
         let mut world = PhysicsWorld::new();
         world.gravity = Vec3::new(0.0, 0.0, -G_MPS2 as f32);
         world.integration_parameters.dt = config.physics_dt_s as f32;
-        world.integration_parameters.num_solver_iterations = config.solver_iterations;
+        world.integration_parameters.num_solver_iterations = config.solver_iterations.max(1);
+        world.integration_parameters.num_internal_pgs_iterations = config.pgs_iterations.max(1);
+        world
+            .integration_parameters
+            .num_internal_stabilization_iterations = config.stabilization_iterations.max(1);
+        // nothing in the machine moves fast enough to tunnel through a collider in 1 ms
+        world.integration_parameters.max_ccd_substeps = 0;
         let ground = world.bodies.insert(RigidBodyBuilder::fixed().build());
 
         // World poses at neutral, from the joint origins.
@@ -303,6 +322,7 @@ impl Twin {
         );
         let mut servos = vec![
             Servo {
+                name: "rail_x".into(),
                 commanded_force_n: 0.0,
                 joint: jx,
                 target_m: 0.0,
@@ -314,6 +334,7 @@ impl Twin {
                 upper: m.rail_x.upper_m,
             },
             Servo {
+                name: "rail_y".into(),
                 commanded_force_n: 0.0,
                 joint: jy,
                 target_m: 0.0,
@@ -327,22 +348,19 @@ impl Twin {
         ];
 
         let neutral = m.inverse(&Pose6::default());
-        let to_y = Rotation3::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
         let to_z = Rotation3::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2);
-        let mut uppers = Vec::new();
-        let mut leg_bodies: Vec<[RigidBodyHandle; 3]> = Vec::new();
+        let mut leg_bodies: Vec<[RigidBodyHandle; 2]> = Vec::new();
         for (i, leg) in m.legs.iter().enumerate() {
             let n = i + 1;
             let frame = leg.ujoint_frame;
             let at = base_origin + leg.base_point_m;
             let q0 = neutral.actuator_m[i];
-            let cross = world.bodies.insert(dynamic(
-                pose(&at, &frame),
-                link_mass(&m, &format!("leg{n}_cross"))?,
-            ));
+            // the cross rides on the lower leg: its 1 kg turns with the lower leg about the
+            // U-joint's first axis and the centre, and a body less in each of six closed
+            // chains is fewer constraints per substep and a better-conditioned solve
             let lower = world.bodies.insert(dynamic(
                 pose(&at, &frame),
-                link_mass(&m, &format!("leg{n}_lower"))?,
+                link_mass(&m, &format!("leg{n}_cross"))? + link_mass(&m, &format!("leg{n}_lower"))?,
             ));
             let upper_at = at + frame * Vector3::new(0.0, 0.0, q0);
             let upper = world.bodies.insert(dynamic(
@@ -350,22 +368,20 @@ impl Twin {
                 link_mass(&m, &format!("leg{n}_upper"))?,
             ));
             let [(ax_lo, ax_hi), (ay_lo, ay_hi)] = leg.ujoint_limits_rad;
-            // revolute about the U-frame's x (joint X axis = frame x)
-            let ux = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+            // U-joint: the centre and the spin about the leg axis locked, tilt about the
+            // U-frame's x and y free. Rapier locks the spin's quaternion component, so the
+            // lower leg may spin by up to ½·θx·θy against a Hooke joint's cross: nothing the
+            // leg carries depends on it (the rod's tip is a spherical joint) and the reported
+            // link frames are the exact Hooke ones (`hooke_frames`).
+            let mask = JointAxesMask::LIN_AXES | JointAxesMask::ANG_Z;
+            let ujoint = GenericJointBuilder::new(mask)
                 .local_frame1(pose(&leg.base_point_m, &frame))
                 .local_frame2(Pose::identity())
                 .limits(JointAxis::AngX, [ax_lo as f32, ax_hi as f32])
+                .limits(JointAxis::AngY, [ay_lo as f32, ay_hi as f32])
                 .contacts_enabled(false)
                 .build();
-            world.impulse_joints.insert(base, cross, ux, true);
-            // revolute about the cross's y
-            let uy = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
-                .local_frame1(pose(&Vector3::zeros(), &to_y))
-                .local_frame2(pose(&Vector3::zeros(), &to_y))
-                .limits(JointAxis::AngX, [ay_lo as f32, ay_hi as f32])
-                .contacts_enabled(false)
-                .build();
-            world.impulse_joints.insert(cross, lower, uy, true);
+            world.impulse_joints.insert(base, lower, ujoint, true);
             // actuator along the leg (joint X = leg z); joint coordinate = q
             let (s_lo, s_hi) = leg.stroke_m;
             let act = GenericJointBuilder::new(JointAxesMask::LOCKED_PRISMATIC_AXES)
@@ -378,6 +394,7 @@ impl Twin {
                 .build();
             let ja = world.impulse_joints.insert(lower, upper, act, true);
             servos.push(Servo {
+                name: format!("{}_actuator", leg.name),
                 commanded_force_n: 0.0,
                 joint: ja,
                 target_m: q0,
@@ -400,8 +417,7 @@ impl Twin {
                 .contacts_enabled(false)
                 .build();
             world.impulse_joints.insert(upper, platform, sph, true);
-            uppers.push(upper);
-            leg_bodies.push([cross, lower, upper]);
+            leg_bodies.push([lower, upper]);
         }
         // Colliders from the URDF's collision geometry, on the body each link belongs to.
         let (cab_o, _) = joint_origin(&m, "cabin_mount")?;
@@ -430,13 +446,18 @@ impl Twin {
             let o = &j.origin.xyz;
             placement.push((j.child.link.clone(), body, Vector3::new(o[0], o[1], o[2])));
         }
-        for (i, handles) in leg_bodies.iter().enumerate() {
-            for (part, h) in ["cross", "lower", "upper"].iter().zip(handles) {
+        for (i, [lower, upper]) in leg_bodies.iter().enumerate() {
+            for (part, h) in [("cross", lower), ("lower", lower), ("upper", upper)] {
                 placement.push((format!("leg{}_{part}", i + 1), *h, Vector3::zeros()));
             }
         }
         let (head_o, _) = joint_origin(&m, "head_mount")?;
-        let mut links = placement.clone();
+        // the legs' links are reported through `leg_link_poses`
+        let mut links: Vec<_> = placement
+            .iter()
+            .filter(|(name, ..)| !name.starts_with("leg"))
+            .cloned()
+            .collect();
         links.push(("head".into(), platform, head_o));
         links.push(("world".into(), ground, Vector3::zeros()));
         let mut collider_links = Vec::new();
@@ -487,7 +508,6 @@ impl Twin {
             rail_x,
             base,
             platform,
-            uppers,
             rail_x_origin,
             base_origin,
             servos,
@@ -496,6 +516,7 @@ impl Twin {
             timing: TwinTiming::default(),
             collider_links,
             links,
+            legs: leg_bodies,
             faults: Vec::new(),
             stale_command: None,
             head_velocity: Vector3::zeros(),
@@ -507,21 +528,42 @@ impl Twin {
     /// World pose of every URDF link, from the bodies as simulated (leg links included, so a
     /// recording shows the legs as they bend and stretch).
     pub fn link_poses(&self) -> Vec<(String, nalgebra::Isometry3<f64>)> {
-        self.links
+        let iso = |t: Vector3<f64>, r: &Rotation3<f64>| {
+            nalgebra::Isometry3::from_parts(t.into(), UnitQuaternion::from_rotation_matrix(r))
+        };
+        let mut poses: Vec<_> = self
+            .links
             .iter()
             .map(|(name, body, offset)| {
                 let b = &self.world.bodies[*body];
                 let r = nrot(b.rotation());
-                let t = nv(b.translation()) + r * offset;
-                (
-                    name.clone(),
-                    nalgebra::Isometry3::from_parts(
-                        t.into(),
-                        UnitQuaternion::from_rotation_matrix(&r),
-                    ),
-                )
+                (name.clone(), iso(nv(b.translation()) + r * offset, &r))
             })
-            .collect()
+            .collect();
+        for (i, [lower, upper]) in self.legs.iter().enumerate() {
+            let (cross_r, lower_r) = self.hooke_frames(i);
+            let at = nv(self.world.bodies[*lower].translation());
+            let tip = nv(self.world.bodies[*upper].translation());
+            let n = i + 1;
+            poses.push((format!("leg{n}_cross"), iso(at, &cross_r)));
+            poses.push((format!("leg{n}_lower"), iso(at, &lower_r)));
+            poses.push((format!("leg{n}_upper"), iso(tip, &lower_r)));
+        }
+        poses
+    }
+
+    /// World orientations of leg `i`'s cross and lower leg as a Hooke joint has them for the
+    /// simulated leg axis: the cross turned about the U-frame's x, the leg about the cross's y.
+    fn hooke_frames(&self, i: usize) -> (Rotation3<f64>, Rotation3<f64>) {
+        let base = nrot(self.world.bodies[self.base].rotation());
+        let u_frame = base * self.mechanism.legs[i].ujoint_frame;
+        let lower = nrot(self.world.bodies[self.legs[i][0]].rotation());
+        let axis = u_frame.inverse() * (lower * Vector3::z());
+        let about_x = (-axis.y).atan2(axis.z);
+        let about_y = axis.x.clamp(-1.0, 1.0).asin();
+        let cross = u_frame * Rotation3::from_axis_angle(&Vector3::x_axis(), about_x);
+        let leg = cross * Rotation3::from_axis_angle(&Vector3::y_axis(), about_y);
+        (cross, leg)
     }
 
     pub fn time_s(&self) -> f64 {
@@ -667,7 +709,7 @@ impl Twin {
             {
                 checks.push((
                     BreachKind::TrackingError,
-                    format!("{}_actuator", self.mechanism.legs[i].name),
+                    s.name.clone(),
                     err,
                     self.config.tracking_limit_m.min(2e-3),
                 ));
@@ -678,20 +720,15 @@ impl Twin {
             let q = self.joint_position(s);
             let force = self.axis_force_n(s.joint, dt);
             let speed = m.rates_joint(k, &self.mechanism);
-            let (name, stroke, speed_kind, force_kind) = if k < 2 {
+            let name = &s.name;
+            let (stroke, speed_kind, force_kind) = if k < 2 {
                 (
-                    if k == 0 {
-                        "rail_x".to_string()
-                    } else {
-                        "rail_y".to_string()
-                    },
                     BreachKind::RailTravel,
                     BreachKind::RailSpeed,
                     BreachKind::RailForce,
                 )
             } else {
                 (
-                    format!("{}_actuator", self.mechanism.legs[k - 2].name),
                     BreachKind::LegStroke,
                     BreachKind::LegSpeed,
                     BreachKind::LegForce,
@@ -957,7 +994,7 @@ impl Twin {
         }
         // loop gap: distance between the rod tip and the platform point of every leg
         let mut gap: f64 = 0.0;
-        for (lp, upper) in self.mechanism.loops.iter().zip(&self.uppers) {
+        for (lp, [_, upper]) in self.mechanism.loops.iter().zip(&self.legs) {
             let tip = bodies[*upper]
                 .position()
                 .transform_point(v(&lp.parent_xyz_m));
