@@ -25,8 +25,7 @@ pub fn resolve(arg: &Path) -> PathBuf {
         return arg.to_path_buf();
     }
     let inside = Path::new(bundled::ROOT).join(parts.as_path());
-    let known = bundled::text(&inside).is_some() || !bundled::files_under(&inside).is_empty();
-    if known {
+    if bundled::is_file(&inside) || bundled::is_dir(&inside) {
         inside
     } else {
         arg.to_path_buf()

@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use scenario::bundled;
 use serde::{Deserialize, Serialize};
 
 use crate::check::{Criteria, Failure, Outcome};
@@ -58,21 +59,14 @@ fn scenario_files(path: &Path, out: &mut Vec<PathBuf>) -> Result<(), EvalError> 
     let is_scenario = |p: &Path| {
         p.extension().is_some_and(|e| e == "toml") && p.file_name().is_some_and(|n| n != SUITE_FILE)
     };
-    if scenario::bundled::is_bundled(path) {
-        let files = match scenario::bundled::text(path) {
-            Some(_) => vec![path.to_path_buf()],
-            None => scenario::bundled::files_under(path),
-        };
-        if files.is_empty() {
-            return Err(EvalError::Io {
-                path: path.to_path_buf(),
-                problem: "no bundled file or folder of that name (`cuetwin scenarios` lists them)"
-                    .into(),
-            });
-        }
-        out.extend(files.into_iter().filter(|p| is_scenario(p)));
+    if bundled::is_dir(path) && bundled::is_bundled(path) {
+        out.extend(
+            bundled::files_under(path)
+                .into_iter()
+                .filter(|p| is_scenario(p)),
+        );
         Ok(())
-    } else if path.is_dir() {
+    } else if bundled::is_dir(path) {
         let mut entries: Vec<PathBuf> = std::fs::read_dir(path)
             .map_err(io)?
             .map(|e| e.map(|e| e.path()))
@@ -87,13 +81,17 @@ fn scenario_files(path: &Path, out: &mut Vec<PathBuf>) -> Result<(), EvalError> 
             }
         }
         Ok(())
-    } else if path.is_file() {
+    } else if bundled::is_file(path) {
         out.push(path.to_path_buf());
         Ok(())
     } else {
         Err(EvalError::Io {
             path: path.to_path_buf(),
-            problem: "no such file or folder".into(),
+            problem: match bundled::is_bundled(path) {
+                true => "no bundled file or folder of that name (`cuetwin scenarios` lists them)",
+                false => "no such file or folder",
+            }
+            .into(),
         })
     }
 }
@@ -103,12 +101,8 @@ fn suite_for(file: &Path) -> Result<Option<(PathBuf, SuiteFile)>, EvalError> {
     let mut dir = file.parent();
     while let Some(d) = dir {
         let p = d.join(SUITE_FILE);
-        let exists = match scenario::bundled::is_bundled(&p) {
-            true => scenario::bundled::text(&p).is_some(),
-            false => p.is_file(),
-        };
-        if exists {
-            let text = scenario::bundled::read_to_string(&p).map_err(|e| EvalError::Io {
+        if bundled::is_file(&p) {
+            let text = bundled::read_to_string(&p).map_err(|e| EvalError::Io {
                 path: p.clone(),
                 problem: e.to_string(),
             })?;

@@ -158,21 +158,8 @@ pub(crate) fn line_plot(
     if limits.is_some() {
         legend.push(("limit".into(), Swatch::Dashed(LIMIT_RED)));
     }
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let (top, body) = root.split_vertically(TITLE_ROW);
-        title_row(&top, title, &legend)?;
-        let mut c = ChartBuilder::on(&body)
-            .margin_left(4)
-            .margin_right(RIGHT_MARGIN)
-            .margin_top(4)
-            .margin_bottom(4)
-            .x_label_area_size(X_LABEL_AREA)
-            .y_label_area_size(Y_LABEL_AREA)
-            .build_cartesian_2d(x0..x1, lo..hi)
-            .map_err(plot_err)?;
+    svg_plot(title, &legend, |chart| {
+        let mut c = chart.build_cartesian_2d(x0..x1, lo..hi).map_err(plot_err)?;
         let x_fmt = |v: &f64| tick_text(*v, x1 - x0);
         let y_fmt = |v: &f64| tick_text(*v, hi - lo);
         c.configure_mesh()
@@ -204,6 +191,32 @@ pub(crate) fn line_plot(
                     .map_err(plot_err)?;
             }
         }
+        Ok(())
+    })
+}
+
+/// An SVG page: white, the title row with its legend, and `draw` given the chart area below it
+/// with the margins and label areas every plot shares.
+fn svg_plot(
+    title: &str,
+    legend: &[(String, Swatch)],
+    draw: impl FnOnce(&mut ChartBuilder<'_, '_, SVGBackend<'_>>) -> Result<(), ReportError>,
+) -> Result<String, ReportError> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let (top, body) = root.split_vertically(TITLE_ROW);
+        title_row(&top, title, legend)?;
+        let mut chart = ChartBuilder::on(&body);
+        chart
+            .margin_left(4)
+            .margin_right(RIGHT_MARGIN)
+            .margin_top(4)
+            .margin_bottom(4)
+            .x_label_area_size(X_LABEL_AREA)
+            .y_label_area_size(Y_LABEL_AREA);
+        draw(&mut chart)?;
     }
     Ok(svg)
 }
@@ -228,19 +241,8 @@ pub(crate) fn histogram(
         .map(|b| (format!("budget {b} ms"), Swatch::Solid(LIMIT_RED)))
         .into_iter()
         .collect();
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let (head, body) = root.split_vertically(TITLE_ROW);
-        title_row(&head, title, &legend)?;
-        let mut c = ChartBuilder::on(&body)
-            .margin_left(4)
-            .margin_right(RIGHT_MARGIN)
-            .margin_top(4)
-            .margin_bottom(4)
-            .x_label_area_size(X_LABEL_AREA)
-            .y_label_area_size(Y_LABEL_AREA)
+    svg_plot(title, &legend, |chart| {
+        let mut c = chart
             .build_cartesian_2d((1e-3f64..100f64).log_scale(), 0f64..top * 1.1)
             .map_err(plot_err)?;
         let y_fmt = |v: &f64| tick_text(*v, top * 1.1);
@@ -266,8 +268,8 @@ pub(crate) fn histogram(
             ))
             .map_err(plot_err)?;
         }
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
 
 #[cfg(test)]

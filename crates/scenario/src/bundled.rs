@@ -96,6 +96,23 @@ pub fn scenario_path(name: &str) -> Option<PathBuf> {
         .then(|| Path::new(ROOT).join(format!("{name}.toml")))
 }
 
+/// Whether `path` is a file: a bundled one under [`ROOT`], else one on disk.
+pub fn is_file(path: &Path) -> bool {
+    match is_bundled(path) {
+        true => text(path).is_some(),
+        false => path.is_file(),
+    }
+}
+
+/// Whether `path` is a folder: the bundled folder or one in it (holding some bundled file),
+/// else one on disk.
+pub fn is_dir(path: &Path) -> bool {
+    match is_bundled(path) {
+        true => text(path).is_none() && !files_under(path).is_empty(),
+        false => path.is_dir(),
+    }
+}
+
 /// The text of the bundled file at `path`, or `NotFound` naming the fix.
 pub fn read(path: &Path) -> std::io::Result<&'static str> {
     text(path).ok_or_else(|| {
@@ -168,5 +185,19 @@ mod tests {
         assert_eq!(files_under(&Path::new(ROOT).join("faults")).len(), 4);
         let err = read_to_string(Path::new("<bundled>/nope.toml")).unwrap_err();
         assert_eq!(err.kind(), std::io::ErrorKind::NotFound);
+    }
+
+    #[test]
+    fn files_and_folders_are_told_apart_in_the_bundle_and_on_disk_alike() {
+        let faults = Path::new(ROOT).join("faults");
+        assert!(is_dir(Path::new(ROOT)) && is_dir(&faults));
+        assert!(!is_file(&faults) && !is_dir(&faults.join("leg_stall.toml")));
+        assert!(is_file(&faults.join("leg_stall.toml")));
+        assert!(!is_file(&faults.join("nope.toml")) && !is_dir(&faults.join("nope")));
+        // paths outside the bundle are looked up on disk
+        let disk = Path::new(env!("CARGO_MANIFEST_DIR"));
+        assert!(is_dir(disk) && !is_file(disk));
+        assert!(is_file(&disk.join("Cargo.toml")) && !is_dir(&disk.join("Cargo.toml")));
+        assert!(!is_file(&disk.join("faults")) && !is_dir(&disk.join("faults")));
     }
 }
