@@ -10,8 +10,8 @@
 //! leg (centre and spin locked), a prismatic actuator per leg, and the six loop-closing spherical
 //! joints at the platform. Gravity is on. A 1 kg cross as a body of its own between the base and
 //! a 24 kg leg made each closed chain ill-conditioned: with it, eight substeps per step left
-//! 67 µm of static sag and 5.6 µm of loop-closure gap; without it one substep leaves 0.5 µm and
-//! 1.7 µm. Reported cross and leg frames are the exact Hooke-joint ones for the simulated leg
+//! 67 µm of static sag and 5.6 µm of loop-closure gap; without it two substeps leave 0.3 µm
+//! and 0.9 µm. Reported cross and leg frames are the exact Hooke-joint ones for the simulated leg
 //! axis.
 //!
 //! # Servos

@@ -67,12 +67,15 @@ impl Default for TwinConfig {
     fn default() -> Self {
         Self {
             physics_dt_s: 1e-3,
-            // the cheapest measured that keeps the closed loops' accuracy (urban, highway,
-            // slalom; substeps × velocity × position sweeps): 1 × 4 × 4 tracks to 3.1/3.2/5.1 mm
-            // with twin-vs-ideal f̂x RMSE 0.031/0.023/0.033 m/s², as 8 × 1 × 1 does (3.2/3.3/5.2,
-            // 0.030/0.023/0.031) at a fifth of the physics time; 2 × 1 × 2 let urban's f̂x
-            // RMSE rise to 0.051, 1 × 2 × 2 sagged 0.6 mm in the static hold
-            solver_iterations: 1,
+            // the cheapest measured that keeps the closed loops' accuracy and stability
+            // (substeps × velocity × position sweeps): 2 × 4 × 4 tracks urban, highway,
+            // slalom to 3.2/3.3/5.1 mm with twin-vs-ideal f̂x RMSE 0.030/0.022/0.030 m/s², as
+            // 8 × 1 × 1 does (3.2/3.3/5.2, 0.030/0.023/0.031) at a third of the physics time.
+            // One substep (1 × 4 × 4 to 1 × 8 × 8) was faster and as accurate, but a loop
+            // closed on the raw measured velocity went unstable (urban, braking law: 5 610
+            // infeasible QPs, 0 with two substeps) and slalom's invariant set lost 130–170
+            // QPs; 2 × 2 × 2 likewise; 2 × 1 × 2 let urban's f̂x RMSE rise to 0.051.
+            solver_iterations: 2,
             pgs_iterations: 4,
             stabilization_iterations: 4,
             // ≈ 45 Hz on ~250 kg per leg, ζ ≈ 0.85. At 6e6 N/m (≈ 25 Hz) the MPC's measured-
