@@ -30,7 +30,7 @@ impl RenderAfter {
     /// Refuses render options given without `--render` (they would do nothing).
     pub fn check(&self) -> Result<()> {
         if !self.render && self.opts != RenderOpts::default() {
-            bail!("--video, --frames, --camera, --fps, --size, --ghost and --msaa take effect with --render: add --render");
+            bail!("--video, --frames, --camera, --fps, --size, --ghost, --aa and --msaa take effect with --render: add --render");
         }
         Ok(())
     }
@@ -68,9 +68,33 @@ pub struct RenderOpts {
     /// Draw the ideal plant's pose as a translucent ghost over the twin.
     #[arg(long)]
     pub ghost: bool,
-    /// Samples per pixel: 4 (MSAA 4×) or 1 (about twice as fast on lavapipe).
-    #[arg(long, default_value_t = 4)]
-    pub msaa: u32,
+    /// Anti-aliasing: msaa4 (the default), fxaa (an edge filter on the 1× frame: about 1.5×
+    /// as fast on lavapipe, edges a little rougher) or off.
+    #[arg(long, value_parser = ["fxaa", "msaa4", "off"])]
+    pub aa: Option<String>,
+    /// Samples per pixel: 4 (the same as --aa msaa4) or 1 (--aa off).
+    #[arg(long)]
+    pub msaa: Option<u32>,
+}
+
+/// The review video's anti-aliasing unless --aa or --msaa says otherwise: the cheapest mode
+/// whose edge error against a supersampled reference is no worse than MSAA 4×'s
+/// (`bench --render` measures them). FXAA's is about a fifth worse, so MSAA 4× it stays.
+pub const DEFAULT_AA: &str = "msaa4";
+
+impl RenderOpts {
+    /// The anti-aliasing asked for: `--aa`, or `--msaa 4|1`, or [`DEFAULT_AA`].
+    #[cfg_attr(not(feature = "render"), allow(dead_code))]
+    pub fn aa_name(&self) -> Result<&str> {
+        match (&self.aa, self.msaa) {
+            (Some(_), Some(_)) => bail!("--aa and --msaa both given: give one (--msaa 4 is --aa msaa4, --msaa 1 is --aa off)"),
+            (Some(a), None) => Ok(a.as_str()),
+            (None, Some(4)) => Ok("msaa4"),
+            (None, Some(1)) => Ok("off"),
+            (None, Some(n)) => bail!("--msaa {n}: use 4 (MSAA 4×) or 1 (off), or --aa fxaa|msaa4|off"),
+            (None, None) => Ok(DEFAULT_AA),
+        }
+    }
 }
 
 impl Default for RenderOpts {
@@ -82,7 +106,8 @@ impl Default for RenderOpts {
             fps: 30,
             size: "1280x720".into(),
             ghost: false,
-            msaa: 4,
+            aa: None,
+            msaa: None,
         }
     }
 }
@@ -115,7 +140,8 @@ pub fn render_dir(dir: &Path, o: &RenderOpts, urdf: Option<&Path>) -> Result<()>
     let mech = crate::cli_mechanism::load_for_run(urdf, dir)?;
     let scene = render::Scene::from_mechanism(&mech)?;
     let run = render::review::load_run(dir)?;
-    let mut r = render::Renderer::with_samples(w, h, o.msaa)?;
+    let aa: render::Aa = o.aa_name()?.parse()?;
+    let mut r = render::Renderer::with_aa(w, h, aa)?;
     eprintln!("adapter: {}", r.adapter);
     let video = match (&o.video, &o.frames) {
         (Some(v), _) => Some(v.clone()),
@@ -157,11 +183,11 @@ pub fn render_dir(dir: &Path, o: &RenderOpts, urdf: Option<&Path>) -> Result<()>
         format!("{}\n", r.adapter).as_bytes(),
     )?;
     println!(
-        "rendered {} frames at {w}x{h} on {} ({:.1} fps render, {:.1} fps with encoding){}{}",
+        "rendered {} frames at {w}x{h} on {}, anti-aliasing {aa} ({:.1} fps render, {:.1} fps with encoding){}{}",
         stats.frames,
         r.adapter,
         stats.frames as f64 / stats.render_s.max(1e-9),
-        stats.frames as f64 / (stats.render_s + stats.encode_s).max(1e-9),
+        stats.frames as f64 / stats.wall_s.max(1e-9),
         stats
             .video
             .map(|v| format!(", video {}", v.display()))
@@ -196,103 +222,170 @@ pub fn render_dir(_dir: &Path, _o: &RenderOpts, _urdf: Option<&Path>) -> Result<
     bail!("this cuetwin was built without the `render` feature; fix: build with default features (cargo build --release)")
 }
 
-/// `bench --render`: render + encode frames per second of a recorded run.
+/// `bench --render`: render + encode frames per second of a recorded run, and each
+/// anti-aliasing mode's edge error.
 #[cfg(feature = "render")]
 pub fn bench_render(scenario: &Path, frames: usize, urdf: Option<&Path>, json: bool) -> Result<()> {
-    let mut rows = Vec::new();
-    let mut dir_done = None;
-    for samples in [4, 1] {
-        let (adapter, stats) = bench_render_once(scenario, frames, urdf, samples, &mut dir_done)?;
-        rows.push((samples, adapter, stats));
-    }
-    if let Some(d) = dir_done {
-        let _ = std::fs::remove_dir_all(d);
-    }
+    let dir = std::env::temp_dir().join(format!("cuetwin-bench-render-{}", std::process::id()));
+    let rows = bench_rows(scenario, frames, urdf, &dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    let rows = rows?;
     if json {
-        let v: Vec<_> = rows
-            .iter()
-            .map(|(s, a, st)| serde_json::json!({"samples": s, "adapter": a, "width": 1280, "height": 720, "frames": st.frames,
-                "render_s": st.render_s, "encode_s": st.encode_s,
-                "fps_render": st.frames as f64 / st.render_s.max(1e-9),
-                "fps_render_and_encode": st.frames as f64 / (st.render_s + st.encode_s).max(1e-9)}))
-            .collect();
+        let v: Vec<_> = rows.iter().map(BenchRow::json).collect();
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     println!(
-        "Render + encode at 1280x720, {} frames (ghost, HUD, strip charts) on {}\n",
-        rows[0].2.frames, rows[0].1
+        "Render + encode at {BENCH_W}x{BENCH_H}, {} frames (ghost, HUD, strip charts) on {}; encoding runs beside rendering",
+        rows[0].stats.frames, rows[0].adapter
     );
-    println!("| samples | render + overlays + readback [ms/frame] | H.264 + MP4 [ms/frame] | fps, render + encode |\n|---|---|---|---|");
-    for (s, _, st) in &rows {
-        let n = st.frames as f64;
+    println!(
+        "aa_error: mean |frame − reference| per RGB channel, 0–255 sRGB, over {} frames without overlays; reference {}×{} supersampled, MSAA 4×\n",
+        AA_ERROR_FRAMES,
+        render::aa::REFERENCE_SCALE,
+        render::aa::REFERENCE_SCALE
+    );
+    println!("| aa | render + overlays + readback [ms/frame] | H.264 + MP4 [ms/frame] | fps | aa_error |\n|---|---|---|---|---|");
+    for row in &rows {
         println!(
-            "| {s} | {:.1} | {:.1} | {:.1} |",
-            1e3 * st.render_s / n,
-            1e3 * st.encode_s / n,
-            n / (st.render_s + st.encode_s).max(1e-9)
+            "| {} | {:.1} | {:.1} | {:.1} | {:.3} |",
+            row.aa,
+            row.render_ms(),
+            row.encode_ms(),
+            row.fps(),
+            row.aa_error
         );
     }
     Ok(())
 }
 
 #[cfg(feature = "render")]
-fn bench_render_once(
+const BENCH_W: u32 = 1280;
+#[cfg(feature = "render")]
+const BENCH_H: u32 = 720;
+/// Frames of the bench run (spread over it) that the AA error is averaged over.
+#[cfg(feature = "render")]
+const AA_ERROR_FRAMES: usize = 3;
+
+#[cfg(feature = "render")]
+struct BenchRow {
+    aa: render::Aa,
+    adapter: String,
+    stats: render::review::RenderStats,
+    aa_error: f64,
+}
+
+#[cfg(feature = "render")]
+impl BenchRow {
+    fn render_ms(&self) -> f64 {
+        1e3 * self.stats.render_s / self.stats.frames.max(1) as f64
+    }
+    fn encode_ms(&self) -> f64 {
+        1e3 * self.stats.encode_s / self.stats.frames.max(1) as f64
+    }
+    fn fps(&self) -> f64 {
+        self.stats.frames as f64 / self.stats.wall_s.max(1e-9)
+    }
+    fn json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "aa": self.aa.name(), "samples": self.aa.samples(), "fps": self.fps(), "render_ms": self.render_ms(),
+            "encode_ms": self.encode_ms(), "aa_error": self.aa_error,
+            "frames": self.stats.frames, "width": BENCH_W, "height": BENCH_H,
+            "wall_s": self.stats.wall_s, "adapter": self.adapter,
+        })
+    }
+}
+
+/// One row per anti-aliasing mode, cheapest first, on one recorded run in `dir`.
+#[cfg(feature = "render")]
+fn bench_rows(
     scenario: &Path,
     frames: usize,
     urdf: Option<&Path>,
-    samples: u32,
-    recorded: &mut Option<PathBuf>,
-) -> Result<(String, render::review::RenderStats)> {
-    let dir = std::env::temp_dir().join(format!("cuetwin-bench-render-{}", std::process::id()));
+    dir: &Path,
+) -> Result<Vec<BenchRow>> {
     let mech = crate::cli_mechanism::load(urdf)?;
-    if recorded.is_none() {
-        let scen = scenario::Scenario::load(scenario)?;
-        let cfg = cueing::CueingConfig::from_table(&scen.cueing)?;
-        let trace = scen.vehicle.window(frames as f64 / 30.0 + 0.1);
-        let (result, run) = twin::run_closed_loop(&trace, &cfg, &mech, &[], true, &mut |_, _| {})?;
-        std::fs::create_dir_all(&dir)?;
-        std::fs::write(
-            dir.join("summary.json"),
-            serde_json::json!({"scenario": scen.name, "plant": "twin", "summary": {"strategy": cfg.strategy.name()}}).to_string(),
-        )?;
-        let (signals, ideal) = eval::signals(&result, Some(&run), &cfg)?;
-        eval::recording::record_run(
-            &dir.join("run.mcap"),
-            &eval::recording::RunRecording {
-                scenario: &scen.name,
-                scenario_file: &scen.path,
-                plant: "twin",
-                cfg: &cfg,
-                result: &result,
-                twin: Some(&run),
-                signals: &signals,
-                ideal_states: ideal.as_deref(),
-                mech: &mech,
-                documents: &[],
-            },
-        )?;
-        *recorded = Some(dir.clone());
-    }
-    let view = render::review::load_run(&dir)?;
+    record_bench_run(scenario, frames, &mech, dir)?;
+    let view = render::review::load_run(dir)?;
     let scene = render::Scene::from_mechanism(&mech)?;
-    let mut r = render::Renderer::with_samples(1280, 720, samples)?;
     let o = render::review::ReviewOptions {
         camera: render::CameraSpec::Iso,
         ghost: true,
         hud: true,
     };
-    let stats = render::review::render_run(
-        &mut r,
-        &scene,
-        &view,
-        &o,
-        30,
-        Some(&dir.join("bench.mp4")),
-        None,
-        &mut |_, _| {},
+    let plain = render::review::ReviewOptions { hud: false, ..o };
+    let times: Vec<f64> = (1..=AA_ERROR_FRAMES)
+        .map(|j| view.duration_s() * j as f64 / (AA_ERROR_FRAMES + 1) as f64)
+        .collect();
+    let references = times
+        .iter()
+        .map(|&t| {
+            let (camera, d, _) = render::review::frame_scene(&scene, &view, t, &plain);
+            render::aa::reference_frame(BENCH_W, BENCH_H, &camera, &d)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut rows = Vec::new();
+    for aa in render::Aa::ALL {
+        let mut r = render::Renderer::with_aa(BENCH_W, BENCH_H, aa)?;
+        let mut aa_error = 0.0;
+        for (t, reference) in times.iter().zip(&references) {
+            let f = render::review::frame_at(&mut r, &scene, &view, *t, &plain)?;
+            aa_error += render::aa::aa_error(&f, reference)? / times.len() as f64;
+        }
+        let stats = render::review::render_run(
+            &mut r,
+            &scene,
+            &view,
+            &o,
+            30,
+            Some(&dir.join("bench.mp4")),
+            None,
+            &mut |_, _| {},
+        )?;
+        rows.push(BenchRow {
+            aa,
+            adapter: r.adapter.to_string(),
+            stats,
+            aa_error,
+        });
+    }
+    Ok(rows)
+}
+
+/// A twin run of `frames` frames' worth of `scenario`, recorded into `dir` as `run` writes it.
+#[cfg(feature = "render")]
+fn record_bench_run(
+    scenario: &Path,
+    frames: usize,
+    mech: &mechanism::Mechanism,
+    dir: &Path,
+) -> Result<()> {
+    let scen = scenario::Scenario::load(scenario)?;
+    let cfg = cueing::CueingConfig::from_table(&scen.cueing)?;
+    let trace = scen.vehicle.window(frames as f64 / 30.0 + 0.1);
+    let (result, run) = twin::run_closed_loop(&trace, &cfg, mech, &[], true, &mut |_, _| {})?;
+    std::fs::create_dir_all(dir)?;
+    std::fs::write(
+        dir.join("summary.json"),
+        serde_json::json!({"scenario": scen.name, "plant": "twin", "summary": {"strategy": cfg.strategy.name()}}).to_string(),
     )?;
-    Ok((r.adapter.to_string(), stats))
+    let (signals, ideal) = eval::signals(&result, Some(&run), &cfg)?;
+    eval::recording::record_run(
+        &dir.join("run.mcap"),
+        &eval::recording::RunRecording {
+            scenario: &scen.name,
+            scenario_file: &scen.path,
+            plant: "twin",
+            cfg: &cfg,
+            result: &result,
+            twin: Some(&run),
+            signals: &signals,
+            ideal_states: ideal.as_deref(),
+            mech,
+            documents: &[],
+        },
+    )?;
+    Ok(())
 }
 
 #[cfg(not(feature = "render"))]

@@ -1,6 +1,13 @@
-//! The wgpu renderer: shadow pass from the key light, MSAA 4× main pass (opaque, ground grid,
-//! the far walls of cut-away links, the ghost's silhouette, the near walls of cut-away links as
-//! glass), resolve to sRGB, read back.
+//! The wgpu renderer: shadow pass from the key light, main pass (opaque, ground grid, the far
+//! walls of cut-away links, the ghost's silhouette, the near walls of cut-away links as glass)
+//! with MSAA 4× resolved to sRGB, or 1×, read back; FXAA filters the read-back 1× frame
+//! ([`Aa`]).
+//!
+//! The room ([`DrawList::fixed`]) does not move: its shadow map is drawn once and kept while
+//! the room stays the same; each frame copies it and draws only the moving parts on top. Two
+//! read-back buffers let a frame be submitted before the one before it is collected
+//! ([`Renderer::submit`], [`Renderer::collect`]), so the copy-out of one frame overlaps the
+//! rendering of the next.
 //!
 //! The ghost is one flat colour, blended once per sample (a stencil bit marks the samples it
 //! has tinted), so overlapping ghost faces never stack. It is depth-tested against the opaque
@@ -14,6 +21,7 @@ use std::collections::HashMap;
 use bytemuck::{Pod, Zeroable};
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector3};
 
+use crate::aa::{Aa, FxaaScratch};
 use crate::camera::Camera;
 use crate::scene::{mesh, Shape};
 use crate::RenderError;
@@ -77,6 +85,9 @@ pub struct DrawList {
     /// Cut-away links: far walls opaque, near walls as glass of [`crate::GLASS_ALPHA`]; they
     /// cast no shadow.
     pub cutaway: Vec<(Shape, Instance)>,
+    /// Opaque geometry that does not move (the room): drawn as `opaque`, but its shadow map is
+    /// drawn once and reused while this list stays the same.
+    pub fixed: Vec<(Shape, Instance)>,
     /// Ground grid height, m; `None` draws no ground.
     pub ground_z_m: Option<f64>,
 }
@@ -111,6 +122,10 @@ pub struct Renderer {
     pub height: u32,
     /// Samples per pixel: 4 (MSAA 4×, the default) or 1.
     pub samples: u32,
+    pub aa: Aa,
+    /// Width of the ground grid's lines, pixels (1; a supersampled reference scales it).
+    pub grid_line_px: f32,
+    fxaa: FxaaScratch,
     meshes: HashMap<Shape, GpuMesh>,
     opaque: wgpu::RenderPipeline,
     inside: wgpu::RenderPipeline,
@@ -123,12 +138,29 @@ pub struct Renderer {
     bind: wgpu::BindGroup,
     shadow_bind: wgpu::BindGroup,
     shadow_view: wgpu::TextureView,
+    shadow_tex: wgpu::Texture,
+    fixed_shadow: wgpu::Texture,
+    fixed_shadow_view: wgpu::TextureView,
+    /// What the cached fixed shadow map was drawn from; `None`: not drawn yet.
+    fixed_key: Option<Vec<u8>>,
     msaa_view: wgpu::TextureView,
     depth_view: wgpu::TextureView,
     resolve: wgpu::Texture,
     resolve_view: wgpu::TextureView,
-    readback: wgpu::Buffer,
+    readback: [wgpu::Buffer; 2],
+    in_flight: [Option<MapWait>; 2],
+    next_slot: usize,
     padded_row: u32,
+}
+
+type MapWait = std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>;
+
+/// A submitted frame, to be collected with [`Renderer::collect`].
+#[must_use = "a submitted frame holds a read-back buffer until it is collected"]
+#[derive(Debug)]
+pub struct Pending {
+    slot: usize,
+    index: wgpu::SubmissionIndex,
 }
 
 type InstanceRanges = Option<(wgpu::Buffer, Vec<(Shape, u32, u32)>)>;
@@ -177,17 +209,23 @@ impl Renderer {
     /// A renderer with MSAA 4× on the first adapter found: Vulkan first (lavapipe on CPU
     /// machines), GL as the fallback.
     pub fn new(width: u32, height: u32) -> Result<Self, RenderError> {
-        Self::with_samples(width, height, 4)
+        Self::with_aa(width, height, Aa::Msaa4)
     }
 
-    /// `samples` per pixel, 4 or 1 (measured on 2 lavapipe cores at 1280×720: MSAA 4× costs
-    /// 33 ms of a 57 ms frame).
+    /// `samples` per pixel, 4 (MSAA 4×) or 1 (no anti-aliasing).
     pub fn with_samples(width: u32, height: u32, samples: u32) -> Result<Self, RenderError> {
-        if samples != 1 && samples != 4 {
-            return Err(RenderError::Size(format!(
+        match samples {
+            4 => Self::with_aa(width, height, Aa::Msaa4),
+            1 => Self::with_aa(width, height, Aa::Off),
+            _ => Err(RenderError::Size(format!(
                 "{samples} samples: fix: use 4 (MSAA 4×) or 1"
-            )));
+            ))),
         }
+    }
+
+    /// A renderer with anti-aliasing `aa` (measured on 2 lavapipe cores at 1280×720: MSAA 4×
+    /// costs about half of each frame, FXAA a few per cent).
+    pub fn with_aa(width: u32, height: u32, aa: Aa) -> Result<Self, RenderError> {
         if width == 0 || height == 0 || width > 8192 || height > 8192 {
             return Err(RenderError::Size(format!(
                 "{width}x{height}: fix: give a size between 1x1 and 8192x8192, e.g. 1280x720"
@@ -205,19 +243,15 @@ impl Renderer {
                 compatible_surface: None,
                 ..Default::default()
             })) {
-                Ok(adapter) => return Self::on(adapter, width, height, samples),
+                Ok(adapter) => return Self::on(adapter, width, height, aa),
                 Err(e) => last_err = format!("{backends:?}: {e}"),
             }
         }
         Err(RenderError::NoAdapter(last_err))
     }
 
-    fn on(
-        adapter: wgpu::Adapter,
-        width: u32,
-        height: u32,
-        samples: u32,
-    ) -> Result<Self, RenderError> {
+    fn on(adapter: wgpu::Adapter, width: u32, height: u32, aa: Aa) -> Result<Self, RenderError> {
+        let samples = aa.samples();
         let info = adapter.get_info();
         let adapter_summary = AdapterSummary {
             name: info.name.clone(),
@@ -300,9 +334,17 @@ impl Renderer {
             SHADOW_SIZE,
             SHADOW_DEPTH,
             1,
-            att | wgpu::TextureUsages::TEXTURE_BINDING,
+            att | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
         );
         let shadow_view = shadow_tex.create_view(&Default::default());
+        let fixed_shadow = tex(
+            "fixed shadow",
+            SHADOW_SIZE,
+            SHADOW_SIZE,
+            SHADOW_DEPTH,
+            1,
+            att | wgpu::TextureUsages::COPY_SRC,
+        );
         let msaa = tex("msaa", width, height, COLOR, samples, att);
         let depth = tex("depth", width, height, DEPTH, samples, att);
         let resolve = tex(
@@ -542,17 +584,23 @@ impl Renderer {
             cache: None,
         });
         let padded_row = (width * 4).div_ceil(256) * 256;
-        let readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: padded_row as u64 * height as u64,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
+        let readback = std::array::from_fn(|_| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: padded_row as u64 * height as u64,
+                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                mapped_at_creation: false,
+            })
         });
+        let resolve_view = resolve.create_view(&Default::default());
         Ok(Self {
             adapter: adapter_summary,
             width,
             height,
             samples,
+            aa,
+            grid_line_px: 1.0,
+            fxaa: FxaaScratch::default(),
             meshes,
             opaque,
             inside,
@@ -565,11 +613,17 @@ impl Renderer {
             bind,
             shadow_bind,
             shadow_view,
+            shadow_tex,
+            fixed_shadow_view: fixed_shadow.create_view(&Default::default()),
+            fixed_shadow,
+            fixed_key: None,
             msaa_view: msaa.create_view(&Default::default()),
             depth_view: depth.create_view(&Default::default()),
-            resolve_view: resolve.create_view(&Default::default()),
+            resolve_view,
             resolve,
             readback,
+            in_flight: [None, None],
+            next_slot: 0,
             padded_row,
             device,
             queue,
@@ -603,34 +657,86 @@ impl Renderer {
 
     /// Renders one frame and reads it back.
     pub fn render(&mut self, camera: &Camera, draw: &DrawList) -> Result<Frame, RenderError> {
+        let mut frame = Frame::new(self.width, self.height);
+        let pending = self.submit(camera, draw)?;
+        self.collect(pending, &mut frame)?;
+        Ok(frame)
+    }
+
+    /// Submits one frame and starts its read-back; at most two are in flight, so the second
+    /// renders while the first is collected.
+    pub fn submit(&mut self, camera: &Camera, draw: &DrawList) -> Result<Pending, RenderError> {
+        let slot = self.next_slot;
+        if self.in_flight[slot].is_some() {
+            return Err(RenderError::Gpu(
+                "two frames in flight: collect one before submitting another".into(),
+            ));
+        }
+        let g = self.globals_for(camera, draw);
+        self.queue
+            .write_buffer(&self.globals, 0, bytemuck::bytes_of(&g));
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        self.encode_shadow(&mut enc, draw);
+        self.encode_main(&mut enc, draw);
+        self.encode_copy_out(&mut enc, slot);
+        let index = self.queue.submit([enc.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        self.readback[slot]
+            .slice(..)
+            .map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
+        self.in_flight[slot] = Some(rx);
+        self.next_slot = 1 - slot;
+        Ok(Pending { slot, index })
+    }
+
+    /// Waits for a submitted frame and copies it into `into` (resized if it is not this
+    /// renderer's size; otherwise its buffer is reused).
+    pub fn collect(&mut self, p: Pending, into: &mut Frame) -> Result<(), RenderError> {
+        let gpu = |e: String| RenderError::Gpu(e);
+        let rx = self.in_flight[p.slot]
+            .take()
+            .ok_or_else(|| gpu("frame collected twice".into()))?;
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(p.index),
+                timeout: None,
+            })
+            .map_err(|e| gpu(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| gpu(e.to_string()))?
+            .map_err(|e| gpu(e.to_string()))?;
+        let (w, h) = (self.width, self.height);
+        if into.dimensions() != (w, h) {
+            *into = Frame::new(w, h);
+        }
+        let buf = &self.readback[p.slot];
+        {
+            let data = buf
+                .slice(..)
+                .get_mapped_range()
+                .map_err(|e| gpu(e.to_string()))?;
+            let row = (w * 4) as usize;
+            let out: &mut [u8] = into;
+            for (dst, src) in out
+                .chunks_exact_mut(row)
+                .zip(data.chunks(self.padded_row as usize))
+            {
+                dst.copy_from_slice(&src[..row]);
+            }
+        }
+        buf.unmap();
+        if self.aa == Aa::Fxaa {
+            crate::aa::fxaa(into, &mut self.fxaa);
+        }
+        Ok(())
+    }
+
+    fn globals_for(&self, camera: &Camera, draw: &DrawList) -> Globals {
         let (w, h) = (self.width, self.height);
         let vp = camera.projection(w as f64 / h as f64) * camera.view();
-        // key light from the front left, above; an orthographic frustum around the machine
-        let light_dir = Vector3::new(-0.45, 0.35, -1.0).normalize();
-        let centre = Point3::new(0.0, 0.0, 1.0);
-        let light_eye = centre - light_dir * 15.0;
-        let light_view = Isometry3::look_at_rh(&light_eye, &centre, &Vector3::x()).to_homogeneous();
-        let r = 9.0;
-        let (n, f) = (0.1, 40.0);
-        let ortho = Matrix4::new(
-            1.0 / r,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            1.0 / r,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            -1.0 / (f - n),
-            -n / (f - n),
-            0.0,
-            0.0,
-            0.0,
-            1.0,
-        );
-        let light_vp = ortho * light_view;
+        let (light_dir, light_vp) = key_light();
         let mut g = Globals {
             view_proj: [0.0; 16],
             light_vp: [0.0; 16],
@@ -646,91 +752,141 @@ impl Renderer {
                 camera.eye.z as f32,
                 1.0,
             ],
-            ground: [draw.ground_z_m.unwrap_or(0.0) as f32, 1.0, 0.0, 0.0],
+            ground: [
+                draw.ground_z_m.unwrap_or(0.0) as f32,
+                1.0,
+                self.grid_line_px,
+                0.0,
+            ],
             params: [GHOST_PUSH_M, crate::GLASS_ALPHA, 0.0, 0.0],
         };
         g.view_proj.copy_from_slice(vp.cast::<f32>().as_slice());
         g.light_vp
             .copy_from_slice(light_vp.cast::<f32>().as_slice());
-        self.queue
-            .write_buffer(&self.globals, 0, bytemuck::bytes_of(&g));
+        g
+    }
+
+    /// The moving parts' shadows over the room's: the room's map is redrawn only when the
+    /// room's instances change, then copied under the moving parts each frame.
+    fn encode_shadow(&mut self, enc: &mut wgpu::CommandEncoder, draw: &DrawList) {
+        let moving = self.instances(&draw.opaque);
+        if draw.fixed.is_empty() {
+            self.shadow_pass(enc, &self.shadow_view, wgpu::LoadOp::Clear(1.0), &moving);
+            return;
+        }
+        let key = fixed_key(&draw.fixed);
+        if self.fixed_key.as_ref() != Some(&key) {
+            let fixed = self.instances(&draw.fixed);
+            let view = &self.fixed_shadow_view;
+            self.shadow_pass(enc, view, wgpu::LoadOp::Clear(1.0), &fixed);
+            self.fixed_key = Some(key);
+        }
+        let whole = |texture| wgpu::TexelCopyTextureInfo {
+            texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        };
+        enc.copy_texture_to_texture(
+            whole(&self.fixed_shadow),
+            whole(&self.shadow_tex),
+            wgpu::Extent3d {
+                width: SHADOW_SIZE,
+                height: SHADOW_SIZE,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.shadow_pass(enc, &self.shadow_view, wgpu::LoadOp::Load, &moving);
+    }
+
+    fn shadow_pass(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        load: wgpu::LoadOp<f32>,
+        inst: &InstanceRanges,
+    ) {
+        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("shadow"),
+            color_attachments: &[],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view,
+                depth_ops: Some(wgpu::Operations {
+                    load,
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, &self.shadow_bind, &[]);
+        draw_instances(&mut pass, &self.meshes, &self.shadow, inst);
+    }
+
+    fn encode_main(&self, enc: &mut wgpu::CommandEncoder, draw: &DrawList) {
         let opaque = self.instances(&draw.opaque);
+        let fixed = self.instances(&draw.fixed);
         let ghost = self.instances(&draw.ghost);
         let cutaway = self.instances(&draw.cutaway);
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        {
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("shadow"),
-                color_attachments: &[],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.shadow_view,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Store,
+        let msaa = self.samples > 1;
+        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("main"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: if msaa {
+                    &self.msaa_view
+                } else {
+                    &self.resolve_view
+                },
+                depth_slice: None,
+                resolve_target: msaa.then_some(&self.resolve_view),
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color {
+                        r: 0.55,
+                        g: 0.62,
+                        b: 0.70,
+                        a: 1.0,
                     }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_bind_group(0, &self.shadow_bind, &[]);
-            draw_instances(&mut pass, &self.meshes, &self.shadow, &opaque);
-        }
-        {
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("main"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: if self.samples > 1 {
-                        &self.msaa_view
+                    store: if msaa {
+                        wgpu::StoreOp::Discard
                     } else {
-                        &self.resolve_view
+                        wgpu::StoreOp::Store
                     },
-                    depth_slice: None,
-                    resolve_target: (self.samples > 1).then_some(&self.resolve_view),
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color {
-                            r: 0.55,
-                            g: 0.62,
-                            b: 0.70,
-                            a: 1.0,
-                        }),
-                        store: if self.samples > 1 {
-                            wgpu::StoreOp::Discard
-                        } else {
-                            wgpu::StoreOp::Store
-                        },
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.depth_view,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
-                    stencil_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.depth_view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Discard,
                 }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_bind_group(0, &self.bind, &[]);
-            draw_instances(&mut pass, &self.meshes, &self.opaque, &opaque);
-            if draw.ground_z_m.is_some() {
-                pass.set_pipeline(&self.ground);
-                pass.draw(0..6, 0..1);
-            }
-            draw_instances(&mut pass, &self.meshes, &self.inside, &cutaway);
-            // in front of the scene first, so that where the ghost is hidden only the samples
-            // left unmarked take the fainter tone
-            pass.set_stencil_reference(1);
-            draw_instances(&mut pass, &self.meshes, &self.ghost_front, &ghost);
-            draw_instances(&mut pass, &self.meshes, &self.ghost_behind, &ghost);
-            draw_instances(&mut pass, &self.meshes, &self.glass, &cutaway);
+                stencil_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, &self.bind, &[]);
+        draw_instances(&mut pass, &self.meshes, &self.opaque, &opaque);
+        draw_instances(&mut pass, &self.meshes, &self.opaque, &fixed);
+        if draw.ground_z_m.is_some() {
+            pass.set_pipeline(&self.ground);
+            pass.draw(0..6, 0..1);
         }
+        draw_instances(&mut pass, &self.meshes, &self.inside, &cutaway);
+        // in front of the scene first, so that where the ghost is hidden only the samples
+        // left unmarked take the fainter tone
+        pass.set_stencil_reference(1);
+        draw_instances(&mut pass, &self.meshes, &self.ghost_front, &ghost);
+        draw_instances(&mut pass, &self.meshes, &self.ghost_behind, &ghost);
+        draw_instances(&mut pass, &self.meshes, &self.glass, &cutaway);
+    }
+
+    fn encode_copy_out(&self, enc: &mut wgpu::CommandEncoder, slot: usize) {
         enc.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
                 texture: &self.resolve,
@@ -739,42 +895,47 @@ impl Renderer {
                 aspect: wgpu::TextureAspect::All,
             },
             wgpu::TexelCopyBufferInfo {
-                buffer: &self.readback,
+                buffer: &self.readback[slot],
                 layout: wgpu::TexelCopyBufferLayout {
                     offset: 0,
                     bytes_per_row: Some(self.padded_row),
-                    rows_per_image: Some(h),
+                    rows_per_image: Some(self.height),
                 },
             },
             wgpu::Extent3d {
-                width: w,
-                height: h,
+                width: self.width,
+                height: self.height,
                 depth_or_array_layers: 1,
             },
         );
-        self.queue.submit([enc.finish()]);
-        let slice = self.readback.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| RenderError::Gpu(e.to_string()))?;
-        rx.recv()
-            .map_err(|e| RenderError::Gpu(e.to_string()))?
-            .map_err(|e| RenderError::Gpu(e.to_string()))?;
-        let mut pixels = Vec::with_capacity((w * h * 4) as usize);
-        {
-            let data = slice
-                .get_mapped_range()
-                .map_err(|e| RenderError::Gpu(e.to_string()))?;
-            for row in 0..h as usize {
-                let start = row * self.padded_row as usize;
-                pixels.extend_from_slice(&data[start..start + (w * 4) as usize]);
-            }
-        }
-        self.readback.unmap();
-        Frame::from_raw(w, h, pixels).ok_or_else(|| RenderError::Gpu("readback size".into()))
     }
+}
+
+/// The key light's direction (front left, above) and its view-projection: an orthographic
+/// frustum around the machine. World-fixed, so the room's shadow map stays valid.
+fn key_light() -> (Vector3<f64>, Matrix4<f64>) {
+    let light_dir = Vector3::new(-0.45, 0.35, -1.0).normalize();
+    let centre = Point3::new(0.0, 0.0, 1.0);
+    let light_eye = centre - light_dir * 15.0;
+    let light_view = Isometry3::look_at_rh(&light_eye, &centre, &Vector3::x()).to_homogeneous();
+    let r = 9.0;
+    let (n, f) = (0.1, 40.0);
+    #[rustfmt::skip]
+    let ortho = Matrix4::new(
+        1.0 / r, 0.0, 0.0, 0.0,
+        0.0, 1.0 / r, 0.0, 0.0,
+        0.0, 0.0, -1.0 / (f - n), -n / (f - n),
+        0.0, 0.0, 0.0, 1.0,
+    );
+    (light_dir, ortho * light_view)
+}
+
+/// What a fixed shadow map is drawn from: the shapes and instances, byte for byte.
+fn fixed_key(list: &[(Shape, Instance)]) -> Vec<u8> {
+    let mut key = Vec::with_capacity(list.len() * (1 + std::mem::size_of::<Instance>()));
+    for (shape, inst) in list {
+        key.push(*shape as u8);
+        key.extend_from_slice(bytemuck::bytes_of(inst));
+    }
+    key
 }

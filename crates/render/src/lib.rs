@@ -1,6 +1,6 @@
 //! Headless rendering of the mechanism: the URDF's visual geometry posed per frame, Blinn-Phong
-//! shading with a shadowed key light and ambient, MSAA 4×, a ground grid with metre lines, sRGB
-//! output; review overlays (links in contact red, at a limit magenta, a translucent silhouette of
+//! shading with a shadowed key light and ambient, anti-aliasing (MSAA 4×, or FXAA on the 1×
+//! frame: [`aa`]), a ground grid with metre lines, sRGB output; review overlays (links in contact red, at a limit magenta, a translucent silhouette of
 //! the ideal plant, a HUD, inset strip charts laid out beside the machine, all scaled with the
 //! frame); PNG frames and H.264 MP4 video.
 //!
@@ -25,6 +25,7 @@
 //! glass ([`GLASS_ALPHA`]), so the seat and the head frame inside stay visible; it casts no
 //! shadow.
 
+pub mod aa;
 pub mod camera;
 pub mod gpu;
 pub mod overlay;
@@ -32,8 +33,9 @@ pub mod review;
 pub mod scene;
 pub mod video;
 
+pub use aa::Aa;
 pub use camera::{Camera, CameraSpec};
-pub use gpu::{AdapterSummary, DrawList, Frame, Instance, Renderer};
+pub use gpu::{AdapterSummary, DrawList, Frame, Instance, Pending, Renderer};
 pub use scene::{Scene, Shape, Visual};
 
 use std::collections::HashMap;
@@ -48,6 +50,8 @@ pub enum RenderError {
     Gpu(String),
     #[error("render size {0}")]
     Size(String),
+    #[error("anti-aliasing {0}")]
+    Aa(String),
     #[error("camera {0}")]
     Camera(String),
     #[error("scene: {0}")]
@@ -126,6 +130,11 @@ pub fn srgb8(c: [f32; 4]) -> [u8; 4] {
     ]
 }
 
+/// Links that belong to the room, not the machine: they never move.
+pub(crate) fn is_room(link: &str) -> bool {
+    link == "floor" || link.starts_with("wall")
+}
+
 /// True when `local` (a unit box scaled into a thin slab: one side under 5 % of the others) at
 /// `pose` lies between `camera`'s eye and target: a wall the camera looks through.
 fn blocks_view(pose: &Isometry3<f64>, local: &nalgebra::Matrix4<f64>, camera: &Camera) -> bool {
@@ -152,7 +161,7 @@ fn blocks_view(pose: &Isometry3<f64>, local: &nalgebra::Matrix4<f64>, camera: &C
 /// The draw list of a scene at link poses; `highlight` recolours links, `ghost` adds the
 /// silhouette of the ideal plant (links more than 5 mm or 0.5° off the twin); with `camera`,
 /// thin slabs between its eye and its target (walls) are left out; [`CUTAWAY_LINKS`] go to the
-/// cut-away list.
+/// cut-away list, the room (floor, walls) to the fixed list.
 pub fn draw_list(
     scene: &Scene,
     poses: &HashMap<String, Isometry3<f64>>,
@@ -177,6 +186,8 @@ pub fn draw_list(
             let color = highlight.get(&v.link).copied().unwrap_or(v.color);
             let list = if CUTAWAY_LINKS.contains(&v.link.as_str()) {
                 &mut d.cutaway
+            } else if is_room(&v.link) {
+                &mut d.fixed
             } else {
                 &mut d.opaque
             };

@@ -14,10 +14,12 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Point3};
 
+use crate::gpu::{DrawList, Pending};
 use crate::overlay::{rect, strip_chart, text, text_width, ChartStyle, Trace};
 use crate::video::VideoWriter;
 use crate::{
-    draw_list, srgb8, CameraSpec, Frame, RenderError, Renderer, Scene, CONTACT_RED, LIMIT_MAGENTA,
+    draw_list, is_room, srgb8, CameraSpec, Frame, RenderError, Renderer, Scene, CONTACT_RED,
+    LIMIT_MAGENTA,
 };
 
 /// A monitor event as the renderer needs it.
@@ -164,11 +166,6 @@ pub struct OverlayLayout {
     /// False when no band beside the machine held the charts (they then sit bottom right,
     /// over it).
     pub charts_clear: bool,
-}
-
-/// Links that belong to the room, not the machine.
-fn is_room(link: &str) -> bool {
-    link == "floor" || link.starts_with("wall")
 }
 
 /// Links the follow camera keeps in view: the platform, what rides on it, and the legs.
@@ -428,6 +425,22 @@ pub fn frame_at(
     t_s: f64,
     o: &ReviewOptions,
 ) -> Result<Frame, RenderError> {
+    let (camera, d, k) = frame_scene(scene, run, t_s, o);
+    let mut img = r.render(&camera, &d)?;
+    if o.hud {
+        let keep_clear = machine_box(scene, run, &o.camera, r.width, r.height);
+        hud(&mut img, run, t_s, k, keep_clear);
+    }
+    Ok(img)
+}
+
+/// What the frame at `t_s` draws (before the HUD): its camera, its draw list, its tick.
+pub fn frame_scene(
+    scene: &Scene,
+    run: &RunView,
+    t_s: f64,
+    o: &ReviewOptions,
+) -> (crate::Camera, DrawList, usize) {
     let k = run.tick_at(t_s);
     let empty = HashMap::new();
     let poses = run.poses.get(k).unwrap_or(&empty);
@@ -449,12 +462,7 @@ pub fn frame_at(
         true,
         Some(&camera),
     );
-    let mut img = r.render(&camera, &d)?;
-    if o.hud {
-        let keep_clear = machine_box(scene, run, &o.camera, r.width, r.height);
-        hud(&mut img, run, t_s, k, keep_clear);
-    }
-    Ok(img)
+    (camera, d, k)
 }
 
 fn hud(img: &mut Frame, run: &RunView, t_s: f64, k: usize, keep_clear: Option<Rect>) {
@@ -517,11 +525,20 @@ pub struct RenderStats {
     pub frames: usize,
     pub video: Option<PathBuf>,
     pub frames_dir: Option<PathBuf>,
+    /// Time the rendering thread spent submitting, reading back and drawing overlays.
     pub render_s: f64,
+    /// Time the encoding thread spent on H.264, MP4 and PNG frames (beside the rendering).
     pub encode_s: f64,
+    /// Wall-clock time of the whole render.
+    pub wall_s: f64,
 }
 
-/// Renders the whole run at `fps` into a video and/or numbered PNG frames.
+/// Frame buffers in circulation: one filling, one queued, one encoding.
+const FRAME_BUFFERS: usize = 3;
+
+/// Renders the whole run at `fps` into a video and/or numbered PNG frames. Frame k is encoded
+/// on a thread of its own while frame k + 1 renders, and frame k + 1 is submitted before frame
+/// k is read back; the frames are the same, byte for byte, as [`frame_at`]'s one at a time.
 #[allow(clippy::too_many_arguments)]
 pub fn render_run(
     r: &mut Renderer,
@@ -533,8 +550,9 @@ pub fn render_run(
     frames_dir: Option<&Path>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<RenderStats, RenderError> {
+    let start = std::time::Instant::now();
     let n = (run.duration_s() * fps as f64).round() as usize;
-    let mut writer = match video {
+    let writer = match video {
         Some(p) => Some(VideoWriter::create(p, r.width, r.height, fps)?),
         None => None,
     };
@@ -544,33 +562,37 @@ pub fn render_run(
             problem: e.to_string(),
         })?;
     }
-    let (mut render_s, mut encode_s) = (0.0, 0.0);
-    for i in 0..n {
-        let t = i as f64 / fps as f64;
-        let t0 = std::time::Instant::now();
-        let img = frame_at(r, scene, run, t, o)?;
-        let t1 = std::time::Instant::now();
-        if let Some(w) = writer.as_mut() {
-            w.push(&img)?;
-        }
-        if let Some(d) = frames_dir {
-            // complete or absent: the PNG goes to .part and is renamed once encoded
-            let p = d.join(format!("frame_{i:05}.png"));
-            let mut png = Vec::new();
-            img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-                .map_err(|e| RenderError::Io {
-                    path: p.clone(),
-                    problem: e.to_string(),
-                })?;
-            output::write_atomic(&p, &png).map_err(|e| RenderError::Io {
-                path: p.clone(),
-                problem: e.to_string(),
-            })?;
-        }
-        render_s += (t1 - t0).as_secs_f64();
-        encode_s += t1.elapsed().as_secs_f64();
-        progress(i + 1, n);
+    // the same for every frame: the machine's box over the whole run
+    let keep_clear = if o.hud {
+        machine_box(scene, run, &o.camera, r.width, r.height)
+    } else {
+        None
+    };
+    let (full_tx, full_rx) = std::sync::mpsc::sync_channel::<(usize, Frame)>(1);
+    let (free_tx, free_rx) = std::sync::mpsc::channel::<Frame>();
+    for _ in 0..FRAME_BUFFERS {
+        let _ = free_tx.send(Frame::new(r.width, r.height));
     }
+    let (rendered, encoded) = std::thread::scope(|s| {
+        let sink = s.spawn(move || encode_frames(full_rx, free_tx, writer, frames_dir));
+        let job = FrameJob {
+            scene,
+            run,
+            o,
+            fps,
+            n,
+            keep_clear,
+        };
+        let rendered = render_frames(r, &job, &full_tx, &free_rx, progress);
+        drop(full_tx);
+        let encoded = sink
+            .join()
+            .unwrap_or_else(|_| Err(RenderError::Gpu("the encoding thread panicked".into())));
+        (rendered, encoded)
+    });
+    // the encoder's error first: a render that stopped because the encoder did says less
+    let (writer, encode_s) = encoded?;
+    let render_s = rendered?;
     let video = match writer {
         Some(w) => Some(w.finish()?),
         None => None,
@@ -581,7 +603,138 @@ pub fn render_run(
         frames_dir: frames_dir.map(Path::to_path_buf),
         render_s,
         encode_s,
+        wall_s: start.elapsed().as_secs_f64(),
     })
+}
+
+/// What every frame of a review render shares.
+struct FrameJob<'a> {
+    scene: &'a Scene,
+    run: &'a RunView,
+    o: &'a ReviewOptions,
+    fps: u32,
+    n: usize,
+    keep_clear: Option<Rect>,
+}
+
+impl FrameJob<'_> {
+    fn t_s(&self, i: usize) -> f64 {
+        i as f64 / self.fps as f64
+    }
+
+    fn submit(&self, r: &mut Renderer, i: usize) -> Result<Pending, RenderError> {
+        let (camera, d, _) = frame_scene(self.scene, self.run, self.t_s(i), self.o);
+        r.submit(&camera, &d)
+    }
+
+    fn finish(
+        &self,
+        r: &mut Renderer,
+        i: usize,
+        p: Pending,
+        img: &mut Frame,
+    ) -> Result<(), RenderError> {
+        r.collect(p, img)?;
+        if self.o.hud {
+            let t = self.t_s(i);
+            hud(img, self.run, t, self.run.tick_at(t), self.keep_clear);
+        }
+        Ok(())
+    }
+}
+
+/// The rendering side: submits frame i + 1, then reads back frame i into a free buffer, draws
+/// its overlays and hands it on. Returns the time spent (waits for a free buffer left out).
+fn render_frames(
+    r: &mut Renderer,
+    job: &FrameJob,
+    full: &std::sync::mpsc::SyncSender<(usize, Frame)>,
+    free: &std::sync::mpsc::Receiver<Frame>,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<f64, RenderError> {
+    let stopped = || RenderError::Gpu("the encoding thread stopped".into());
+    let mut busy_s = 0.0;
+    let mut pending: Option<(usize, Pending)> = None;
+    for i in 0..=job.n {
+        let t0 = std::time::Instant::now();
+        let next = if i < job.n {
+            match job.submit(r, i) {
+                Ok(p) => Some((i, p)),
+                Err(e) => return Err(drain(r, pending, e)),
+            }
+        } else {
+            None
+        };
+        busy_s += t0.elapsed().as_secs_f64();
+        if let Some((j, p)) = pending.take() {
+            let Ok(mut img) = free.recv() else {
+                return Err(drain(r, next, stopped()));
+            };
+            let t1 = std::time::Instant::now();
+            if let Err(e) = job.finish(r, j, p, &mut img) {
+                return Err(drain(r, next, e));
+            }
+            busy_s += t1.elapsed().as_secs_f64();
+            if full.send((j, img)).is_err() {
+                return Err(drain(r, next, stopped()));
+            }
+            progress(j + 1, job.n);
+        }
+        pending = next;
+    }
+    Ok(busy_s)
+}
+
+/// Collects a frame left in flight by an error, so the renderer stays usable; returns the
+/// error.
+fn drain(r: &mut Renderer, pending: Option<(usize, Pending)>, e: RenderError) -> RenderError {
+    if let Some((_, p)) = pending {
+        let _ = r.collect(p, &mut Frame::new(0, 0));
+    }
+    e
+}
+
+/// The encoding side: every frame into the video and/or a PNG, its buffer back to the
+/// renderer. Returns the writer (to finish) and the time spent.
+fn encode_frames(
+    full: std::sync::mpsc::Receiver<(usize, Frame)>,
+    free: std::sync::mpsc::Sender<Frame>,
+    mut writer: Option<VideoWriter>,
+    frames_dir: Option<&Path>,
+) -> Result<(Option<VideoWriter>, f64), RenderError> {
+    let mut busy_s = 0.0;
+    let mut png = Vec::new();
+    for (i, img) in full {
+        let t0 = std::time::Instant::now();
+        if let Some(w) = writer.as_mut() {
+            w.push(&img)?;
+        }
+        if let Some(d) = frames_dir {
+            write_png(d, i, &img, &mut png)?;
+        }
+        busy_s += t0.elapsed().as_secs_f64();
+        // the renderer may have stopped: then nobody needs the buffer back
+        let _ = free.send(img);
+    }
+    Ok((writer, busy_s))
+}
+
+/// `d/frame_NNNNN.png`, complete or absent: the PNG goes to .part and is renamed once encoded.
+fn write_png(d: &Path, i: usize, img: &Frame, png: &mut Vec<u8>) -> Result<(), RenderError> {
+    let p = d.join(format!("frame_{i:05}.png"));
+    let io = |e: String| RenderError::Io {
+        path: p.clone(),
+        problem: e,
+    };
+    png.clear();
+    img.write_to(
+        &mut std::io::Cursor::new(&mut *png),
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| io(e.to_string()))?;
+    output::write_atomic(&p, png)
+        .map(|_| ())
+        .map_err(|e| io(e.to_string()))
 }
 
 /// Reads a run folder: `run.mcap` (poses, cues), `events.json` (twin runs) and `summary.json`.

@@ -4,7 +4,7 @@ struct Globals {
     // direction the key light travels, world frame
     light_dir: vec4<f32>,
     eye: vec4<f32>,
-    // x: ground height (m); y: 1 to draw the grid
+    // x: ground height (m); y: 1 to draw the grid; z: grid line width, pixels
     ground: vec4<f32>,
     // x: how far the ghost is pushed back along the view ray (m); y: glass alpha
     params: vec4<f32>,
@@ -160,7 +160,7 @@ fn vs_ground(@builtin(vertex_index) k: u32) -> GOut {
 @fragment
 fn fs_ground(i: GOut) -> @location(0) vec4<f32> {
     let c = i.world.xy;
-    let w = max(fwidth(c), vec2<f32>(1e-4, 1e-4));
+    let w = max(fwidth(c) * g.ground.z, vec2<f32>(1e-4, 1e-4));
     let d = abs(fract(c - 0.5) - 0.5) / w;
     let line = 1.0 - min(min(d.x, d.y), 1.0);
     let base = mix(vec3<f32>(0.32, 0.33, 0.35), vec3<f32>(0.08, 0.08, 0.09), line * g.ground.y);

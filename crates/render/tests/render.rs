@@ -216,24 +216,10 @@ fn a_rendered_video_has_duration_times_fps_frames_and_decodes() {
     let m = mech();
     let scene = Scene::from_mechanism(&m).unwrap();
     let (fps, seconds) = (10u32, 1.5f64);
-    let times: Vec<f64> = (0..=(seconds / 0.01).round() as usize)
-        .map(|k| k as f64 * 0.01)
-        .collect();
-    let poses = times
-        .iter()
-        .map(|t| {
-            let mut p = Pose8::default();
-            p.hexapod.z = 0.1 * (2.0 * std::f64::consts::PI * t).sin();
-            p.rail_x = 0.5 * t;
-            m.link_poses(&p).into_iter().collect()
-        })
-        .collect();
-    let run = render::review::RunView {
-        scenario: "test".into(),
-        times_s: times,
-        poses,
-        ..Default::default()
-    };
+    let run = moving_run(&m, seconds, |t, p| {
+        p.hexapod.z = 0.1 * (2.0 * std::f64::consts::PI * t).sin();
+        p.rail_x = 0.5 * t;
+    });
     let dir = std::env::temp_dir().join(format!("cuetwin-render-video-{}", std::process::id()));
     let video = dir.join("review.mp4");
     let mut r = Renderer::new(320, 240).unwrap();
@@ -641,4 +627,226 @@ fn the_seat_and_head_marker_show_through_the_cut_away_cabin() {
         g[1] as i32 > g[0] as i32 + 30 && g[1] as i32 > g[2] as i32 + 30,
         "the head marker's pixel {g:?} is not green"
     );
+}
+
+/// A tilted box over a floor slab under the key light: long slanted edges, a cast shadow.
+fn edge_scene() -> (Camera, DrawList) {
+    let camera = Camera {
+        eye: Point3::new(6.0, -5.0, 4.0),
+        target: Point3::new(0.0, 0.0, 0.8),
+        fov_deg: 30.0,
+    };
+    let tilted = Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, 1.0),
+        UnitQuaternion::from_euler_angles(0.3, 0.2, 0.5),
+    );
+    let floor = Isometry3::translation(0.0, 0.0, -0.05);
+    let d = DrawList {
+        opaque: vec![box_instance(
+            &tilted,
+            Vector3::new(1.6, 1.0, 0.8),
+            [0.8, 0.3, 0.1, 1.0],
+        )],
+        fixed: vec![box_instance(
+            &floor,
+            Vector3::new(8.0, 8.0, 0.1),
+            [0.5, 0.5, 0.52, 1.0],
+        )],
+        ..Default::default()
+    };
+    (camera, d)
+}
+
+#[test]
+fn aa_error_is_the_mean_absolute_channel_difference_on_the_0_255_scale() {
+    let a = render::Frame::from_pixel(4, 2, image::Rgba([10, 20, 30, 255]));
+    let mut b = a.clone();
+    // one pixel off by 30 in red and 6 in blue, alpha ignored: 36 over 8 pixels × 3 channels
+    b.put_pixel(1, 1, image::Rgba([40, 20, 24, 0]));
+    assert_eq!(render::aa::aa_error(&a, &a).unwrap(), 0.0);
+    assert!((render::aa::aa_error(&a, &b).unwrap() - 36.0 / 24.0).abs() < 1e-12);
+    assert!(render::aa::aa_error(&a, &render::Frame::new(2, 2)).is_err());
+}
+
+#[test]
+fn fxaa_brings_edges_closer_to_the_supersampled_reference_than_no_aa_and_leaves_flat_pixels() {
+    let (w, h) = (320, 240);
+    let (camera, d) = edge_scene();
+    let reference = render::aa::reference_frame(w, h, &camera, &d).unwrap();
+    let off = Renderer::with_aa(w, h, render::Aa::Off)
+        .unwrap()
+        .render(&camera, &d)
+        .unwrap();
+    let fxaa = Renderer::with_aa(w, h, render::Aa::Fxaa)
+        .unwrap()
+        .render(&camera, &d)
+        .unwrap();
+    let e_off = render::aa::aa_error(&off, &reference).unwrap();
+    let e_fxaa = render::aa::aa_error(&fxaa, &reference).unwrap();
+    assert!(
+        e_fxaa < 0.85 * e_off,
+        "fxaa {e_fxaa:.3} against off {e_off:.3}"
+    );
+    // away from edges (a pixel and its 4 neighbours alike in the unfiltered frame) the filter
+    // changes nothing
+    let same = |x: u32, y: u32| {
+        [(0i64, 0i64), (1, 0), (-1, 0), (0, 1), (0, -1)]
+            .iter()
+            .all(|(dx, dy)| {
+                off.get_pixel((x as i64 + dx) as u32, (y as i64 + dy) as u32) == off.get_pixel(x, y)
+            })
+    };
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            if same(x, y) {
+                assert_eq!(fxaa.get_pixel(x, y), off.get_pixel(x, y), "({x}, {y})");
+            }
+        }
+    }
+}
+
+#[test]
+fn fxaa_and_msaa_frames_render_bit_identically_twice() {
+    let (camera, d) = edge_scene();
+    for aa in render::Aa::ALL {
+        let a = Renderer::with_aa(160, 120, aa)
+            .unwrap()
+            .render(&camera, &d)
+            .unwrap();
+        let b = Renderer::with_aa(160, 120, aa)
+            .unwrap()
+            .render(&camera, &d)
+            .unwrap();
+        assert!(a.as_raw() == b.as_raw(), "{aa}");
+    }
+}
+
+#[test]
+fn a_cached_room_shadow_map_gives_the_image_of_redrawing_it_every_frame() {
+    let (w, h) = (320, 240);
+    let (camera, fixed) = edge_scene();
+    // the same geometry with the floor redrawn into the shadow map each frame
+    let redrawn = DrawList {
+        opaque: [fixed.opaque.clone(), fixed.fixed.clone()].concat(),
+        fixed: Vec::new(),
+        ..Default::default()
+    };
+    let mut r = Renderer::new(w, h).unwrap();
+    let first = r.render(&camera, &fixed).unwrap();
+    let cached = r.render(&camera, &fixed).unwrap();
+    let reference = Renderer::new(w, h)
+        .unwrap()
+        .render(&camera, &redrawn)
+        .unwrap();
+    assert!(first.as_raw() == reference.as_raw() && cached.as_raw() == reference.as_raw());
+    // the box does cast a shadow on the floor: without it the floor is lit everywhere
+    let floor_only = DrawList {
+        opaque: Vec::new(),
+        ..fixed.clone()
+    };
+    let bare = Renderer::new(w, h)
+        .unwrap()
+        .render(&camera, &floor_only)
+        .unwrap();
+    let darker = bare
+        .pixels()
+        .zip(reference.pixels())
+        .filter(|(a, b)| b.0[1] + 20 < a.0[1])
+        .count();
+    assert!(darker > 200, "{darker} pixels shadowed");
+    // a changed room is redrawn, not taken from the cache
+    let mut moved = fixed.clone();
+    let lower = Isometry3::translation(0.0, 0.0, -0.35);
+    moved.fixed = vec![box_instance(
+        &lower,
+        Vector3::new(8.0, 8.0, 0.1),
+        [0.5, 0.5, 0.52, 1.0],
+    )];
+    let after = r.render(&camera, &moved).unwrap();
+    let fresh = Renderer::new(w, h)
+        .unwrap()
+        .render(&camera, &moved)
+        .unwrap();
+    assert!(after.as_raw() == fresh.as_raw() && after.as_raw() != cached.as_raw());
+}
+
+#[test]
+fn the_pipelined_review_render_writes_the_frames_that_frame_at_renders_one_at_a_time() {
+    let m = mech();
+    let scene = Scene::from_mechanism(&m).unwrap();
+    let run = render::review::RunView {
+        charts: vec![(
+            "z".into(),
+            vec![(
+                "z".into(),
+                (0..=60).map(|k| (k as f64 * 0.1).sin()).collect(),
+                [255, 150, 40, 255],
+            )],
+        )],
+        ..moving_run(&m, 0.6, |t, p| {
+            p.hexapod.z = 0.15 * (6.0 * t).sin();
+            p.rail_y = 0.4 * t;
+        })
+    };
+    let dir = std::env::temp_dir().join(format!("cuetwin-render-pipelined-{}", std::process::id()));
+    let o = render::review::ReviewOptions {
+        camera: render::CameraSpec::Iso,
+        ghost: false,
+        hud: true,
+    };
+    for aa in [render::Aa::Fxaa, render::Aa::Off] {
+        let mut r = Renderer::with_aa(320, 180, aa).unwrap();
+        let stats = render::review::render_run(
+            &mut r,
+            &scene,
+            &run,
+            &o,
+            20,
+            Some(&dir.join("v.mp4")),
+            Some(&dir),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        assert_eq!(stats.frames, 12);
+        let mut one_at_a_time = Renderer::with_aa(320, 180, aa).unwrap();
+        for i in 0..stats.frames {
+            let want =
+                render::review::frame_at(&mut one_at_a_time, &scene, &run, i as f64 / 20.0, &o)
+                    .unwrap();
+            let got = image::open(dir.join(format!("frame_{i:05}.png")))
+                .unwrap()
+                .to_rgba8();
+            assert!(got.as_raw() == want.as_raw(), "{aa}: frame {i}");
+        }
+        assert_eq!(
+            render::video::decode(&dir.join("v.mp4")).unwrap().frames,
+            12
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A run of `seconds` at 100 Hz whose poses `motion` sets from neutral at each time.
+fn moving_run(
+    m: &Mechanism,
+    seconds: f64,
+    motion: impl Fn(f64, &mut Pose8),
+) -> render::review::RunView {
+    let times: Vec<f64> = (0..=(seconds / 0.01).round() as usize)
+        .map(|k| k as f64 * 0.01)
+        .collect();
+    let poses = times
+        .iter()
+        .map(|&t| {
+            let mut p = Pose8::default();
+            motion(t, &mut p);
+            m.link_poses(&p).into_iter().collect()
+        })
+        .collect();
+    render::review::RunView {
+        scenario: "test".into(),
+        times_s: times,
+        poses,
+        ..Default::default()
+    }
 }
