@@ -52,7 +52,7 @@ const INVOCATIONS: &[(&str, &[&str])] = &[
         "run faults/leg_stall --plant both --duration 1 --render --camera top --size 160x90 --fps 5 --msaa 1 --out rendered",
     ]),
     ("cuetwin render DIR", &[
-        "render twin --video side.mp4 --frames frames --camera side --fps 5 --size 160x90 --ghost --msaa 1",
+        "render twin --video side.mp4 --frames frames --camera side --fps 5 --size 160x90 --ghost --aa fxaa",
     ]),
     ("cuetwin report DIR", &["report twin"]),
     ("cuetwin inspect DIR/run.mcap", &["inspect twin/run.mcap"]),
