@@ -19,7 +19,7 @@ pub struct ServoGains {
 /// Twin settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TwinConfig {
-    /// Physics step, s (default 1 ms: ten substeps per 10 ms cueing tick).
+    /// Physics step, s (default 1 ms: ten physics steps per 10 ms cueing tick).
     pub physics_dt_s: f64,
     /// Rapier substeps per step (Rapier's `num_solver_iterations`: each rebuilds every joint
     /// constraint from the current poses, solves velocities and integrates positions).
