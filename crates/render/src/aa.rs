@@ -85,7 +85,7 @@ fn to_linear(v: u8) -> f32 {
 
 /// A `k × k` box filter in linear light (alpha averaged as it is).
 pub fn downsample(img: &Frame, k: u32) -> Frame {
-    let lut: Vec<f32> = (0..=255u8).map(to_linear).collect();
+    let lut = linear_lut();
     let (w, h) = (img.width() / k, img.height() / k);
     let n = (k * k) as f32;
     Frame::from_fn(w, h, |x, y| {

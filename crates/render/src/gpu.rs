@@ -212,17 +212,6 @@ impl Renderer {
         Self::with_aa(width, height, Aa::Msaa4)
     }
 
-    /// `samples` per pixel, 4 (MSAA 4×) or 1 (no anti-aliasing).
-    pub fn with_samples(width: u32, height: u32, samples: u32) -> Result<Self, RenderError> {
-        match samples {
-            4 => Self::with_aa(width, height, Aa::Msaa4),
-            1 => Self::with_aa(width, height, Aa::Off),
-            _ => Err(RenderError::Size(format!(
-                "{samples} samples: fix: use 4 (MSAA 4×) or 1"
-            ))),
-        }
-    }
-
     /// A renderer with anti-aliasing `aa` (measured on 2 lavapipe cores at 1280×720: MSAA 4×
     /// costs about half of each frame, FXAA a few per cent).
     pub fn with_aa(width: u32, height: u32, aa: Aa) -> Result<Self, RenderError> {
@@ -676,8 +665,10 @@ impl Renderer {
         self.queue
             .write_buffer(&self.globals, 0, bytemuck::bytes_of(&g));
         let mut enc = self.device.create_command_encoder(&Default::default());
-        self.encode_shadow(&mut enc, draw);
-        self.encode_main(&mut enc, draw);
+        // the moving parts' instances, uploaded once for both passes
+        let moving = self.instances(&draw.opaque);
+        self.encode_shadow(&mut enc, draw, &moving);
+        self.encode_main(&mut enc, draw, &moving);
         self.encode_copy_out(&mut enc, slot);
         let index = self.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
@@ -768,10 +759,14 @@ impl Renderer {
 
     /// The moving parts' shadows over the room's: the room's map is redrawn only when the
     /// room's instances change, then copied under the moving parts each frame.
-    fn encode_shadow(&mut self, enc: &mut wgpu::CommandEncoder, draw: &DrawList) {
-        let moving = self.instances(&draw.opaque);
+    fn encode_shadow(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        draw: &DrawList,
+        moving: &InstanceRanges,
+    ) {
         if draw.fixed.is_empty() {
-            self.shadow_pass(enc, &self.shadow_view, wgpu::LoadOp::Clear(1.0), &moving);
+            self.shadow_pass(enc, &self.shadow_view, wgpu::LoadOp::Clear(1.0), moving);
             return;
         }
         let key = fixed_key(&draw.fixed);
@@ -796,7 +791,7 @@ impl Renderer {
                 depth_or_array_layers: 1,
             },
         );
-        self.shadow_pass(enc, &self.shadow_view, wgpu::LoadOp::Load, &moving);
+        self.shadow_pass(enc, &self.shadow_view, wgpu::LoadOp::Load, moving);
     }
 
     fn shadow_pass(
@@ -825,8 +820,12 @@ impl Renderer {
         draw_instances(&mut pass, &self.meshes, &self.shadow, inst);
     }
 
-    fn encode_main(&self, enc: &mut wgpu::CommandEncoder, draw: &DrawList) {
-        let opaque = self.instances(&draw.opaque);
+    fn encode_main(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        draw: &DrawList,
+        opaque: &InstanceRanges,
+    ) {
         let fixed = self.instances(&draw.fixed);
         let ghost = self.instances(&draw.ghost);
         let cutaway = self.instances(&draw.cutaway);
@@ -871,7 +870,7 @@ impl Renderer {
             multiview_mask: None,
         });
         pass.set_bind_group(0, &self.bind, &[]);
-        draw_instances(&mut pass, &self.meshes, &self.opaque, &opaque);
+        draw_instances(&mut pass, &self.meshes, &self.opaque, opaque);
         draw_instances(&mut pass, &self.meshes, &self.opaque, &fixed);
         if draw.ground_z_m.is_some() {
             pass.set_pipeline(&self.ground);

@@ -449,18 +449,14 @@ impl Twin {
             let o = &j.origin.xyz;
             placement.push((j.child.link.clone(), body, Vector3::new(o[0], o[1], o[2])));
         }
+        // the legs' links are posed by `link_poses` from their joints (`hooke_frames`)
+        let mut links = placement.clone();
         for (i, [lower, upper]) in leg_bodies.iter().enumerate() {
             for (part, h) in [("cross", lower), ("lower", lower), ("upper", upper)] {
                 placement.push((format!("leg{}_{part}", i + 1), *h, Vector3::zeros()));
             }
         }
         let (head_o, _) = joint_origin(&m, "head_mount")?;
-        // the legs' links are reported through `leg_link_poses`
-        let mut links: Vec<_> = placement
-            .iter()
-            .filter(|(name, ..)| !name.starts_with("leg"))
-            .cloned()
-            .collect();
         links.push(("head".into(), platform, head_o));
         links.push(("world".into(), ground, Vector3::zeros()));
         let mut collider_links = Vec::new();
