@@ -10,9 +10,9 @@
 //! leg (centre and spin locked), a prismatic actuator per leg, and the six loop-closing spherical
 //! joints at the platform. Gravity is on. A 1 kg cross as a body of its own between the base and
 //! a 24 kg leg made each closed chain ill-conditioned: with it, eight substeps per step left
-//! 67 µm of static sag and 5.6 µm of loop-closure gap; without it two substeps leave 0.3 µm
-//! and 0.9 µm. Reported cross and leg frames are the exact Hooke-joint ones for the simulated leg
-//! axis.
+//! 67 µm of static sag and 5.6 µm of loop-closure gap; without it (2 ms steps of three
+//! substeps) 0.4 µm and about 1 µm. Reported cross and leg frames are the exact Hooke-joint
+//! ones for the simulated leg axis.
 //!
 //! # Servos
 //!
@@ -21,7 +21,9 @@
 //! (inverse kinematics of the `mechanism` crate for the legs): the position target moves towards
 //! the command no faster than the URDF velocity limit, the velocity target is the command's
 //! velocity clamped to that limit, and a slow integral term on the position error removes the
-//! static sag under the cabin's weight. Stroke limits are the joints' hard limits (end stops).
+//! static sag under the cabin's weight. Stroke limits are the joints' hard limits (end stops),
+//! handed to the solver only while a joint is within reach of them (`end_stops`: the same
+//! result, a fifth fewer joint rows).
 //!
 //! # Measurement
 //!
@@ -31,6 +33,7 @@
 //! same zero-order-hold sense as the MPC's model), and the specific force in the head frame is
 //! `f = Rᵀ(a − g_vec)` with the exact platform rotation R.
 
+mod end_stops;
 mod monitor;
 mod plant;
 mod session;

@@ -2,6 +2,7 @@
 
 use mechanism::{urdf_rs, Mechanism, Pose6, Pose8, ViolationKind};
 
+use crate::end_stops::EndStops;
 use crate::monitor::{BreachKind, Monitor};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
@@ -19,7 +20,8 @@ pub struct ServoGains {
 /// Twin settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TwinConfig {
-    /// Physics step, s (default 1 ms: ten physics steps per 10 ms cueing tick).
+    /// Physics step, s (default 2 ms: five physics steps per 10 ms cueing tick; the tick must
+    /// be a whole number of steps).
     pub physics_dt_s: f64,
     /// Rapier substeps per step (Rapier's `num_solver_iterations`: each rebuilds every joint
     /// constraint from the current poses, solves velocities and integrates positions).
@@ -66,16 +68,19 @@ pub enum Fault {
 impl Default for TwinConfig {
     fn default() -> Self {
         Self {
-            physics_dt_s: 1e-3,
-            // the cheapest measured that keeps the closed loops' accuracy and stability
-            // (substeps × velocity × position sweeps): 2 × 4 × 4 tracks urban, highway,
-            // slalom to 3.2/3.3/5.1 mm with twin-vs-ideal f̂x RMSE 0.030/0.022/0.030 m/s², as
-            // 8 × 1 × 1 does (3.2/3.3/5.2, 0.030/0.023/0.031) at a third of the physics time.
-            // One substep (1 × 4 × 4 to 1 × 8 × 8) was faster and as accurate, but a loop
-            // closed on the raw measured velocity went unstable (urban, braking law: 5 610
-            // infeasible QPs, 0 with two substeps) and slalom's invariant set lost 130–170
-            // QPs; 2 × 2 × 2 likewise; 2 × 1 × 2 let urban's f̂x RMSE rise to 0.051.
-            solver_iterations: 2,
+            // 2 ms steps of three substeps (0.67 ms) with 4 velocity and 4 position sweeps:
+            // urban / highway / slalom track to 3.17/3.07/4.91 mm with twin-vs-ideal f̂x RMSE
+            // 0.031/0.023/0.031 m/s², within 4 % of 1 ms × 2 × 4 × 4 (3.18/3.26/5.12,
+            // 0.030/0.022/0.030), at three quarters of its substeps and half its steps (the
+            // narrow phase, servos and monitor run per step). Rejected, measured the same way
+            // (loop-closure gap ≤ 1.7 µm in all): 1 ms × 1 × 4 × 4 and 2 ms × 2 × 4 × 4
+            // (1 ms substeps) let a loop closed on the raw measured velocity go unstable
+            // (urban, braking law: 5 422 and 9 infeasible QPs, highway 4 846; 0 here); 1 ms ×
+            // 2 × 2 × 2 likewise; 2 ms × 3 × 3 × 3 left 1/0/2 there and f̂x +6 %; 5 ms steps let
+            // f̂x RMSE rise 10–20 % (the setpoint moves in 5 ms jumps). Rapier's joint warm
+            // starting changed none of these by more than 1 %.
+            physics_dt_s: 2e-3,
+            solver_iterations: 3,
             pgs_iterations: 4,
             stabilization_iterations: 4,
             // ≈ 45 Hz on ~250 kg per leg, ζ ≈ 0.85. At 6e6 N/m (≈ 25 Hz) the MPC's measured-
@@ -158,6 +163,7 @@ pub struct Twin {
     time_s: f64,
     pub monitor: Monitor,
     pub timing: TwinTiming,
+    pub(crate) end_stops: EndStops,
     /// Link name of each collider (indexed by its user data).
     collider_links: Vec<String>,
     /// Every URDF link but the legs': the body it rides on and its origin in that body's frame.
@@ -255,7 +261,7 @@ impl Twin {
         world
             .integration_parameters
             .num_internal_stabilization_iterations = config.stabilization_iterations.max(1);
-        // nothing in the machine moves fast enough to tunnel through a collider in 1 ms
+        // nothing in the machine moves fast enough to tunnel through a collider in a step
         world.integration_parameters.max_ccd_substeps = 0;
         let ground = world.bodies.insert(RigidBodyBuilder::fixed().build());
 
@@ -500,6 +506,12 @@ impl Twin {
             }
         }
         world.integration_parameters.contact_recycling = false;
+        let end_stops = EndStops::new(&world.impulse_joints, &world.bodies, |h| {
+            servos
+                .iter()
+                .find(|s| s.joint == h)
+                .map_or(0.0, |s| s.velocity_limit)
+        });
         let twin = Self {
             mechanism: m,
             config,
@@ -510,6 +522,7 @@ impl Twin {
             rail_x_origin,
             base_origin,
             servos,
+            end_stops,
             time_s: 0.0,
             monitor: Monitor::default(),
             timing: TwinTiming::default(),
@@ -675,6 +688,8 @@ impl Twin {
                 }
             }
             self.servo_step(&targets, &target_rates, dt);
+            self.end_stops
+                .update(&mut self.world.impulse_joints, &self.world.bodies, dt);
             let t1 = std::time::Instant::now();
             self.world.step();
             let t2 = std::time::Instant::now();
