@@ -68,9 +68,10 @@ pub struct RenderOpts {
     /// Draw the ideal plant's pose as a translucent ghost over the twin.
     #[arg(long)]
     pub ghost: bool,
-    /// Anti-aliasing: msaa4 (the default), fxaa (an edge filter on the 1× frame: about 1.5×
-    /// as fast on lavapipe, edges a little rougher) or off.
-    #[arg(long, value_parser = ["fxaa", "msaa4", "off"])]
+    /// Anti-aliasing: ssaa2 (the default: two jittered 1× passes averaged; a little cheaper
+    /// than msaa4 on lavapipe and closer to a supersampled reference), msaa4, fxaa (an edge
+    /// filter on the 1× frame: cheaper still, edges rougher) or off.
+    #[arg(long, value_parser = ["fxaa", "ssaa2", "msaa4", "off"])]
     pub aa: Option<String>,
     /// Samples per pixel: 4 (the same as --aa msaa4) or 1 (--aa off).
     #[arg(long)]
@@ -79,8 +80,10 @@ pub struct RenderOpts {
 
 /// The review video's anti-aliasing unless --aa or --msaa says otherwise: the cheapest mode
 /// whose edge error against a supersampled reference is no worse than MSAA 4×'s
-/// (`bench --render` measures them). FXAA's is about a fifth worse, so MSAA 4× it stays.
-pub const DEFAULT_AA: &str = "msaa4";
+/// (`bench --render` measures them). 2× supersampling's is about a fifth lower than MSAA 4×'s
+/// (it smooths the grid lines and shadow edges that MSAA leaves), for a little less CPU time;
+/// FXAA's is about a seventh higher.
+pub const DEFAULT_AA: &str = "ssaa2";
 
 impl RenderOpts {
     /// The anti-aliasing asked for: `--aa`, or `--msaa 4|1`, or [`DEFAULT_AA`].
@@ -91,7 +94,7 @@ impl RenderOpts {
             (Some(a), None) => Ok(a.as_str()),
             (None, Some(4)) => Ok("msaa4"),
             (None, Some(1)) => Ok("off"),
-            (None, Some(n)) => bail!("--msaa {n}: use 4 (MSAA 4×) or 1 (off), or --aa fxaa|msaa4|off"),
+            (None, Some(n)) => bail!("--msaa {n}: use 4 (MSAA 4×) or 1 (off), or --aa fxaa|ssaa2|msaa4|off"),
             (None, None) => Ok(DEFAULT_AA),
         }
     }

@@ -1,7 +1,9 @@
 //! The wgpu renderer: shadow pass from the key light, main pass (opaque, ground grid, the far
 //! walls of cut-away links, the ghost's silhouette, the near walls of cut-away links as glass)
-//! with MSAA 4× resolved to sRGB, or 1×, read back; FXAA filters the read-back 1× frame
-//! ([`Aa`]).
+//! with MSAA 4× resolved to sRGB, or 1×, read back; FXAA filters the read-back 1× frame;
+//! 2× supersampling draws the main pass twice, jittered, into two 1× targets, reads both back
+//! and averages them in linear light on the CPU (a table lookup a channel: cheaper on lavapipe
+//! than a blending pass) ([`Aa`]).
 //!
 //! The room ([`DrawList::fixed`]) does not move: its shadow map is drawn once and kept while
 //! the room stays the same; each frame copies it and draws only the moving parts on top. Two
@@ -143,6 +145,8 @@ pub struct Renderer {
     fixed_shadow_view: wgpu::TextureView,
     /// What the cached fixed shadow map was drawn from; `None`: not drawn yet.
     fixed_key: Option<Vec<u8>>,
+    /// [`Aa::Ssaa2`]'s second, jittered pass; `None` in the other modes.
+    second: Option<SecondPass>,
     msaa_view: wgpu::TextureView,
     depth_view: wgpu::TextureView,
     resolve: wgpu::Texture,
@@ -151,6 +155,16 @@ pub struct Renderer {
     in_flight: [Option<MapWait>; 2],
     next_slot: usize,
     padded_row: u32,
+}
+
+/// The second pass of 2× supersampling: its globals (the other jitter), its 1× target (read
+/// back after the first's), and the table that averages two sRGB codes in linear light.
+struct SecondPass {
+    globals: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+    target: wgpu::Texture,
+    view: wgpu::TextureView,
+    average: Vec<u8>,
 }
 
 type MapWait = std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>;
@@ -213,7 +227,8 @@ impl Renderer {
     }
 
     /// A renderer with anti-aliasing `aa` (measured on 2 lavapipe cores at 1280×720: MSAA 4×
-    /// costs about half of each frame, FXAA a few per cent).
+    /// and 2× supersampling each cost about half of each frame, 2× supersampling 5–15 % less
+    /// CPU time than MSAA 4×; FXAA a few per cent).
     pub fn with_aa(width: u32, height: u32, aa: Aa) -> Result<Self, RenderError> {
         if width == 0 || height == 0 || width > 8192 || height > 8192 {
             return Err(RenderError::Size(format!(
@@ -387,24 +402,28 @@ impl Renderer {
             label: Some("shadow"),
             entries: &[uniform_entry],
         });
-        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("main"),
-            layout: &layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: globals.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&shadow_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::Sampler(&sampler),
-                },
-            ],
-        });
+        // the main pass's bindings: its globals, the shadow map and its comparison sampler
+        let main_bind = |label: &str, globals: &wgpu::Buffer| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout: &layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: globals.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(&shadow_view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: wgpu::BindingResource::Sampler(&sampler),
+                    },
+                ],
+            })
+        };
+        let bind = main_bind("main", &globals);
         let shadow_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("shadow"),
             layout: &shadow_layout,
@@ -576,12 +595,38 @@ impl Renderer {
         let readback = std::array::from_fn(|_| {
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("readback"),
-                size: padded_row as u64 * height as u64,
+                // one image a pass
+                size: padded_row as u64 * height as u64 * aa.jitter().len() as u64,
                 usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
                 mapped_at_creation: false,
             })
         });
         let resolve_view = resolve.create_view(&Default::default());
+        let second = (aa.jitter().len() == 2).then(|| {
+            let target = tex(
+                "second",
+                width,
+                height,
+                COLOR,
+                1,
+                att | wgpu::TextureUsages::COPY_SRC,
+            );
+            let view = target.create_view(&Default::default());
+            let globals = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("second globals"),
+                size: std::mem::size_of::<Globals>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let bind = main_bind("second", &globals);
+            SecondPass {
+                globals,
+                bind,
+                target,
+                view,
+                average: crate::aa::average_table(),
+            }
+        });
         Ok(Self {
             adapter: adapter_summary,
             width,
@@ -606,6 +651,7 @@ impl Renderer {
             fixed_shadow_view: fixed_shadow.create_view(&Default::default()),
             fixed_shadow,
             fixed_key: None,
+            second,
             msaa_view: msaa.create_view(&Default::default()),
             depth_view: depth.create_view(&Default::default()),
             resolve_view,
@@ -661,14 +707,23 @@ impl Renderer {
                 "two frames in flight: collect one before submitting another".into(),
             ));
         }
-        let g = self.globals_for(camera, draw);
+        let jitter = self.aa.jitter();
+        let g = self.globals_for(camera, draw, jitter[0]);
         self.queue
             .write_buffer(&self.globals, 0, bytemuck::bytes_of(&g));
+        if let (Some(second), Some(&j)) = (&self.second, jitter.get(1)) {
+            let g = self.globals_for(camera, draw, j);
+            self.queue
+                .write_buffer(&second.globals, 0, bytemuck::bytes_of(&g));
+        }
         let mut enc = self.device.create_command_encoder(&Default::default());
         // the moving parts' instances, uploaded once for both passes
         let moving = self.instances(&draw.opaque);
         self.encode_shadow(&mut enc, draw, &moving);
-        self.encode_main(&mut enc, draw, &moving);
+        self.encode_main(&mut enc, draw, &moving, &self.bind, None);
+        if let Some(second) = &self.second {
+            self.encode_main(&mut enc, draw, &moving, &second.bind, Some(&second.view));
+        }
         self.encode_copy_out(&mut enc, slot);
         let index = self.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
@@ -709,12 +764,19 @@ impl Renderer {
                 .get_mapped_range()
                 .map_err(|e| gpu(e.to_string()))?;
             let row = (w * 4) as usize;
+            let image = self.padded_row as usize * h as usize;
             let out: &mut [u8] = into;
             for (dst, src) in out
                 .chunks_exact_mut(row)
-                .zip(data.chunks(self.padded_row as usize))
+                .zip(data[..image].chunks(self.padded_row as usize))
             {
                 dst.copy_from_slice(&src[..row]);
+            }
+            if let Some(second) = &self.second {
+                let rows = data[image..].chunks(self.padded_row as usize);
+                for (dst, src) in out.chunks_exact_mut(row).zip(rows) {
+                    crate::aa::average_into(dst, &src[..row], &second.average);
+                }
             }
         }
         buf.unmap();
@@ -724,7 +786,8 @@ impl Renderer {
         Ok(())
     }
 
-    fn globals_for(&self, camera: &Camera, draw: &DrawList) -> Globals {
+    /// The frame's globals, its image shifted by `jitter` (pixels, x right, y down).
+    fn globals_for(&self, camera: &Camera, draw: &DrawList, jitter: [f32; 2]) -> Globals {
         let (w, h) = (self.width, self.height);
         let vp = camera.projection(w as f64 / h as f64) * camera.view();
         let (light_dir, light_vp) = key_light();
@@ -749,7 +812,12 @@ impl Renderer {
                 self.grid_line_px,
                 0.0,
             ],
-            params: [GHOST_PUSH_M, crate::GLASS_ALPHA, 0.0, 0.0],
+            params: [
+                GHOST_PUSH_M,
+                crate::GLASS_ALPHA,
+                2.0 * jitter[0] / w as f32,
+                -2.0 * jitter[1] / h as f32,
+            ],
         };
         g.view_proj.copy_from_slice(vp.cast::<f32>().as_slice());
         g.light_vp
@@ -820,11 +888,14 @@ impl Renderer {
         draw_instances(&mut pass, &self.meshes, &self.shadow, inst);
     }
 
+    /// The main pass with globals `bind`, into `target` (1×), or the frame's own targets.
     fn encode_main(
         &self,
         enc: &mut wgpu::CommandEncoder,
         draw: &DrawList,
         opaque: &InstanceRanges,
+        bind: &wgpu::BindGroup,
+        target: Option<&wgpu::TextureView>,
     ) {
         let fixed = self.instances(&draw.fixed);
         let ghost = self.instances(&draw.ghost);
@@ -833,10 +904,10 @@ impl Renderer {
         let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("main"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: if msaa {
-                    &self.msaa_view
-                } else {
-                    &self.resolve_view
+                view: match target {
+                    Some(t) => t,
+                    None if msaa => &self.msaa_view,
+                    None => &self.resolve_view,
                 },
                 depth_slice: None,
                 resolve_target: msaa.then_some(&self.resolve_view),
@@ -869,7 +940,7 @@ impl Renderer {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        pass.set_bind_group(0, &self.bind, &[]);
+        pass.set_bind_group(0, bind, &[]);
         draw_instances(&mut pass, &self.meshes, &self.opaque, opaque);
         draw_instances(&mut pass, &self.meshes, &self.opaque, &fixed);
         if draw.ground_z_m.is_some() {
@@ -885,28 +956,32 @@ impl Renderer {
         draw_instances(&mut pass, &self.meshes, &self.glass, &cutaway);
     }
 
+    /// The frame into read-back buffer `slot`, and the second pass's image after it.
     fn encode_copy_out(&self, enc: &mut wgpu::CommandEncoder, slot: usize) {
-        enc.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: &self.resolve,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &self.readback[slot],
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(self.padded_row),
-                    rows_per_image: Some(self.height),
+        let images = std::iter::once(&self.resolve).chain(self.second.as_ref().map(|s| &s.target));
+        for (k, texture) in images.enumerate() {
+            enc.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo {
+                    texture,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
                 },
-            },
-            wgpu::Extent3d {
-                width: self.width,
-                height: self.height,
-                depth_or_array_layers: 1,
-            },
-        );
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &self.readback[slot],
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: k as u64 * self.padded_row as u64 * self.height as u64,
+                        bytes_per_row: Some(self.padded_row),
+                        rows_per_image: Some(self.height),
+                    },
+                },
+                wgpu::Extent3d {
+                    width: self.width,
+                    height: self.height,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
     }
 }
 

@@ -1,6 +1,6 @@
 //! Headless rendering of the mechanism: the URDF's visual geometry posed per frame, Blinn-Phong
-//! shading with a shadowed key light and ambient, anti-aliasing (MSAA 4×, or FXAA on the 1×
-//! frame: [`aa`]), a ground grid with metre lines, sRGB output; review overlays (links in contact red, at a limit magenta, a translucent silhouette of
+//! shading with a shadowed key light and ambient, anti-aliasing (2× supersampling, MSAA 4×, or FXAA on
+//! the 1× frame: [`aa`]), a ground grid with metre lines, sRGB output; review overlays (links in contact red, at a limit magenta, a translucent silhouette of
 //! the ideal plant, a HUD, inset strip charts laid out beside the machine, all scaled with the
 //! frame); PNG frames and H.264 MP4 video.
 //!

@@ -6,7 +6,8 @@ struct Globals {
     eye: vec4<f32>,
     // x: ground height (m); y: 1 to draw the grid; z: grid line width, pixels
     ground: vec4<f32>,
-    // x: how far the ghost is pushed back along the view ray (m); y: glass alpha
+    // x: how far the ghost is pushed back along the view ray (m); y: glass alpha; zw: the
+    // sub-pixel jitter of the frame, NDC
     params: vec4<f32>,
 };
 
@@ -34,6 +35,12 @@ struct VOut {
     @location(2) color: vec4<f32>,
 };
 
+// The camera's clip position of a world point, jittered by a fraction of a pixel.
+fn clip_of(world: vec4<f32>) -> vec4<f32> {
+    let c = g.view_proj * world;
+    return vec4<f32>(c.xy + g.params.zw * c.w, c.zw);
+}
+
 fn world_of(v: VIn) -> vec4<f32> {
     let m = mat4x4<f32>(v.m0, v.m1, v.m2, v.m3);
     return m * vec4<f32>(v.pos, 1.0);
@@ -48,7 +55,7 @@ fn main_out(v: VIn) -> VOut {
     let world = world_of(v);
     let nm = mat3x3<f32>(v.n0.xyz, v.n1.xyz, v.n2.xyz);
     var o: VOut;
-    o.clip = g.view_proj * world;
+    o.clip = clip_of(world);
     o.world = world.xyz;
     o.nrm = normalize(nm * v.nrm);
     o.color = v.color;
@@ -62,7 +69,7 @@ fn vs_ghost(v: VIn) -> VOut {
     let world = world_of(v).xyz;
     let pushed = world + normalize(world - g.eye.xyz) * g.params.x;
     var o: VOut;
-    o.clip = g.view_proj * vec4<f32>(pushed, 1.0);
+    o.clip = clip_of(vec4<f32>(pushed, 1.0));
     o.world = world;
     o.nrm = vec3<f32>(0.0, 0.0, 1.0);
     o.color = v.color;
@@ -75,7 +82,7 @@ fn vs_ghost(v: VIn) -> VOut {
 fn vs_inside(v: VIn) -> VOut {
     var o = main_out(v);
     let pushed = o.world + normalize(o.world - g.eye.xyz) * 0.005;
-    o.clip = g.view_proj * vec4<f32>(pushed, 1.0);
+    o.clip = clip_of(vec4<f32>(pushed, 1.0));
     return o;
 }
 
@@ -151,7 +158,7 @@ fn vs_ground(@builtin(vertex_index) k: u32) -> GOut {
     let c = corners[k];
     let world = vec3<f32>(c.x, c.y, g.ground.x + 0.002);
     var o: GOut;
-    o.clip = g.view_proj * vec4<f32>(world, 1.0);
+    o.clip = clip_of(vec4<f32>(world, 1.0));
     o.world = world;
     return o;
 }

@@ -706,6 +706,25 @@ fn fxaa_brings_edges_closer_to_the_supersampled_reference_than_no_aa_and_leaves_
 }
 
 #[test]
+fn ssaa2_brings_edges_and_shading_closer_to_the_supersampled_reference_than_no_aa() {
+    let (w, h) = (320, 240);
+    let (camera, d) = edge_scene();
+    let reference = render::aa::reference_frame(w, h, &camera, &d).unwrap();
+    let error = |aa| {
+        let f = Renderer::with_aa(w, h, aa)
+            .unwrap()
+            .render(&camera, &d)
+            .unwrap();
+        render::aa::aa_error(&f, &reference).unwrap()
+    };
+    let (e_off, e_ssaa) = (error(render::Aa::Off), error(render::Aa::Ssaa2));
+    assert!(
+        e_ssaa < 0.8 * e_off,
+        "ssaa2 {e_ssaa:.3} against off {e_off:.3}"
+    );
+}
+
+#[test]
 fn fxaa_and_msaa_frames_render_bit_identically_twice() {
     let (camera, d) = edge_scene();
     for aa in render::Aa::ALL {
@@ -794,7 +813,7 @@ fn the_pipelined_review_render_writes_the_frames_that_frame_at_renders_one_at_a_
         ghost: false,
         hud: true,
     };
-    for aa in [render::Aa::Fxaa, render::Aa::Off] {
+    for aa in [render::Aa::Fxaa, render::Aa::Ssaa2, render::Aa::Off] {
         let mut r = Renderer::with_aa(320, 180, aa).unwrap();
         let stats = render::review::render_run(
             &mut r,
