@@ -141,13 +141,14 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
     })?;
     let addr = socket.local_addr()?;
     // a test harness reads the port from here when it asked for port 0
+    let pacing = if args.lockstep {
+        "lockstep".to_string()
+    } else {
+        let rate_hz = 1.0 / twin::TwinConfig::default().physics_dt_s;
+        format!("real time, {rate_hz:.0} Hz physics")
+    };
     println!(
-        "listening on {addr} ({}), watchdog {} ms; Ctrl-C ends the session",
-        if args.lockstep {
-            "lockstep"
-        } else {
-            "real time, 1 kHz physics"
-        },
+        "listening on {addr} ({pacing}), watchdog {} ms; Ctrl-C ends the session",
         args.watchdog_ms
     );
     let pb = crate::progress_bar(0, "serving");

@@ -71,7 +71,8 @@ enum Command {
     /// same servos, monitor, faults, criteria, recording, render and report as `run`.
     Replay(cli_replay::ReplayArgs),
     /// The twin as the machine in a live loop: 8-DOF commands over UDP (binary or JSON),
-    /// paced at 1 kHz or in lockstep, state replies each tick, watchdog, recording.
+    /// paced at the twin's physics rate (500 Hz) or in lockstep, state replies each tick,
+    /// watchdog, recording.
     Serve(cli_live::ServeArgs),
     /// Stream a command file to `cuetwin serve` over UDP in real time (or in lockstep).
     Send(cli_live::SendArgs),

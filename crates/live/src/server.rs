@@ -5,7 +5,7 @@
 //! # Real time
 //!
 //! Physics step `n` is scheduled at `n · dt` after the session starts (`dt` the twin's physics
-//! step, 1 ms). Before each step the loop takes every datagram that has arrived (a receiver
+//! step, 2 ms). Before each step the loop takes every datagram that has arrived (a receiver
 //! thread stamps each on arrival), and the servo-rate setpoint generator
 //! ([`twin::TwinPlant::step_servo`]) applies the newest valid command from that step on. A step
 //! that starts late is not skipped: simulated time stays exact and the loop catches up.
