@@ -145,7 +145,7 @@ pub struct BenchArgs {
     /// The scenario whose QPs --export-qps writes.
     #[arg(long, default_value = "scenarios/slalom.toml")]
     scenario: PathBuf,
-    /// `twin`: time the physics-in-the-loop runs instead (real-time factor at 1 kHz and where
+    /// `twin`: time the physics-in-the-loop runs instead (real-time factor and where
     /// the time goes).
     #[arg(long, default_value = "ideal")]
     plant: String,
