@@ -248,11 +248,13 @@ pub fn bench_render(scenario: &Path, frames: usize, urdf: Option<&Path>, json: b
         render::aa::REFERENCE_SCALE,
         render::aa::REFERENCE_SCALE
     );
-    println!("| aa | render + overlays + readback [ms/frame] | H.264 + MP4 [ms/frame] | fps | aa_error |\n|---|---|---|---|---|");
+    println!("| aa | room | drawn [% of frame] | render + overlays + readback [ms/frame] | H.264 + MP4 [ms/frame] | fps | aa_error |\n|---|---|---|---|---|---|---|");
     for row in &rows {
         println!(
-            "| {} | {:.1} | {:.1} | {:.1} | {:.3} |",
+            "| {} | {} | {:.0} | {:.1} | {:.1} | {:.1} | {:.3} |",
             row.aa,
+            if row.room_cache { "kept" } else { "redrawn" },
+            100.0 * row.drawn_fraction,
             row.render_ms(),
             row.encode_ms(),
             row.fps(),
@@ -273,6 +275,10 @@ const AA_ERROR_FRAMES: usize = 3;
 #[cfg(feature = "render")]
 struct BenchRow {
     aa: render::Aa,
+    /// The room drawn once and kept (false: every frame drawn whole).
+    room_cache: bool,
+    /// The mean share of each frame's pixels drawn.
+    drawn_fraction: f64,
     adapter: String,
     stats: render::review::RenderStats,
     aa_error: f64,
@@ -291,7 +297,8 @@ impl BenchRow {
     }
     fn json(&self) -> serde_json::Value {
         serde_json::json!({
-            "aa": self.aa.name(), "samples": self.aa.samples(), "fps": self.fps(), "render_ms": self.render_ms(),
+            "aa": self.aa.name(), "samples": self.aa.samples(), "room_cache": self.room_cache,
+            "drawn_fraction": self.drawn_fraction, "fps": self.fps(), "render_ms": self.render_ms(),
             "encode_ms": self.encode_ms(), "aa_error": self.aa_error,
             "frames": self.stats.frames, "width": BENCH_W, "height": BENCH_H,
             "wall_s": self.stats.wall_s, "adapter": self.adapter,
@@ -299,7 +306,8 @@ impl BenchRow {
     }
 }
 
-/// One row per anti-aliasing mode, cheapest first, on one recorded run in `dir`.
+/// One row per anti-aliasing mode, cheapest first, on one recorded run in `dir`, and the
+/// default mode again with every frame drawn whole (the room not kept).
 #[cfg(feature = "render")]
 fn bench_rows(
     scenario: &Path,
@@ -328,8 +336,11 @@ fn bench_rows(
         })
         .collect::<Result<Vec<_>, _>>()?;
     let mut rows = Vec::new();
-    for aa in render::Aa::ALL {
+    let modes = render::Aa::ALL.map(|aa| (aa, true));
+    let default: render::Aa = DEFAULT_AA.parse()?;
+    for (aa, room_cache) in modes.into_iter().chain([(default, false)]) {
         let mut r = render::Renderer::with_aa(BENCH_W, BENCH_H, aa)?;
+        r.room_cache = room_cache;
         let mut aa_error = 0.0;
         for (t, reference) in times.iter().zip(&references) {
             let f = render::review::frame_at(&mut r, &scene, &view, *t, &plain)?;
@@ -347,6 +358,8 @@ fn bench_rows(
         )?;
         rows.push(BenchRow {
             aa,
+            room_cache,
+            drawn_fraction: r.drawn_fraction(),
             adapter: r.adapter.to_string(),
             stats,
             aa_error,

@@ -24,6 +24,7 @@ use bytemuck::{Pod, Zeroable};
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector3};
 
 use crate::aa::{Aa, FxaaScratch};
+use crate::background::{dynamic_rect, PixelRect, Plan, Projection, RoomCache};
 use crate::camera::Camera;
 use crate::scene::{mesh, Shape};
 use crate::RenderError;
@@ -34,6 +35,8 @@ const SHADOW_DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// How far the ghost is pushed back along the view ray before its depth test, m.
 pub const GHOST_PUSH_M: f32 = 0.02;
 const SHADOW_SIZE: u32 = 2048;
+/// Half the width of the key light's orthographic frustum, m.
+const LIGHT_HALF_WIDTH_M: f64 = 9.0;
 const SHAPES: [Shape; 3] = [Shape::Box, Shape::Cylinder, Shape::Sphere];
 
 /// The adapter a renderer runs on.
@@ -75,6 +78,11 @@ impl Instance {
             color,
         }
     }
+
+    /// The model matrix (unit shape to world).
+    pub fn model_matrix(&self) -> Matrix4<f64> {
+        Matrix4::from_fn(|i, j| self.model[j][i] as f64)
+    }
 }
 
 /// What one frame draws.
@@ -87,8 +95,8 @@ pub struct DrawList {
     /// Cut-away links: far walls opaque, near walls as glass of [`crate::GLASS_ALPHA`]; they
     /// cast no shadow.
     pub cutaway: Vec<(Shape, Instance)>,
-    /// Opaque geometry that does not move (the room): drawn as `opaque`, but its shadow map is
-    /// drawn once and reused while this list stays the same.
+    /// Opaque geometry that does not move (the room, the parts welded to it): drawn as `opaque`,
+    /// but its shadow map is drawn once and reused while this list stays the same.
     pub fixed: Vec<(Shape, Instance)>,
     /// Ground grid height, m; `None` draws no ground.
     pub ground_z_m: Option<f64>,
@@ -110,6 +118,8 @@ struct GpuMesh {
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
     count: u32,
+    /// The unit shape's bounding box (min, max), its own frame.
+    bounds: ([f64; 3], [f64; 3]),
 }
 
 /// An RGBA8 (sRGB) image.
@@ -127,6 +137,13 @@ pub struct Renderer {
     pub aa: Aa,
     /// Width of the ground grid's lines, pixels (1; a supersampled reference scales it).
     pub grid_line_px: f32,
+    /// Draw only the moving parts' box over a kept image of the room while the camera and the
+    /// room stay the same ([`crate::background`]; on by default). Off, every frame is drawn
+    /// whole: the same bytes, more time.
+    pub room_cache: bool,
+    room: RoomCache,
+    /// Frames submitted, and the pixels they drew (the rest came from the kept room).
+    drawn: (u64, u64),
     fxaa: FxaaScratch,
     meshes: HashMap<Shape, GpuMesh>,
     opaque: wgpu::RenderPipeline,
@@ -154,7 +171,6 @@ pub struct Renderer {
     readback: [wgpu::Buffer; 2],
     in_flight: [Option<MapWait>; 2],
     next_slot: usize,
-    padded_row: u32,
 }
 
 /// The second pass of 2× supersampling: its globals (the other jitter), its 1× target (read
@@ -175,6 +191,8 @@ type MapWait = std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>;
 pub struct Pending {
     slot: usize,
     index: wgpu::SubmissionIndex,
+    /// The part of the frame drawn; the rest is the kept room. `None`: all of it.
+    rect: Option<PixelRect>,
 }
 
 type InstanceRanges = Option<(wgpu::Buffer, Vec<(Shape, u32, u32)>)>;
@@ -279,6 +297,14 @@ impl Renderer {
         let mut meshes = HashMap::new();
         for shape in SHAPES {
             let (p, n, idx) = mesh(shape);
+            let bounds = p
+                .iter()
+                .fold(([f64::INFINITY; 3], [-f64::INFINITY; 3]), |(lo, hi), v| {
+                    (
+                        std::array::from_fn(|k| lo[k].min(v[k] as f64)),
+                        std::array::from_fn(|k| hi[k].max(v[k] as f64)),
+                    )
+                });
             let verts: Vec<[f32; 6]> = p
                 .iter()
                 .zip(&n)
@@ -306,6 +332,7 @@ impl Renderer {
                     vertices,
                     indices,
                     count: idx.len() as u32,
+                    bounds,
                 },
             );
         }
@@ -591,12 +618,11 @@ impl Renderer {
             multiview_mask: None,
             cache: None,
         });
-        let padded_row = (width * 4).div_ceil(256) * 256;
         let readback = std::array::from_fn(|_| {
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("readback"),
                 // one image a pass
-                size: padded_row as u64 * height as u64 * aa.jitter().len() as u64,
+                size: padded_row(width) as u64 * height as u64 * aa.jitter().len() as u64,
                 usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
                 mapped_at_creation: false,
             })
@@ -634,6 +660,9 @@ impl Renderer {
             samples,
             aa,
             grid_line_px: 1.0,
+            room_cache: true,
+            room: RoomCache::default(),
+            drawn: (0, 0),
             fxaa: FxaaScratch::default(),
             meshes,
             opaque,
@@ -659,7 +688,6 @@ impl Renderer {
             readback,
             in_flight: [None, None],
             next_slot: 0,
-            padded_row,
             device,
             queue,
         })
@@ -707,6 +735,76 @@ impl Renderer {
                 "two frames in flight: collect one before submitting another".into(),
             ));
         }
+        let rect = self.plan_frame(camera, draw, slot)?;
+        let index = self.encode_frame(camera, draw, rect, slot);
+        let r = rect.unwrap_or_else(|| self.whole());
+        self.drawn.0 += 1;
+        self.drawn.1 += r.w as u64 * r.h as u64;
+        self.next_slot = 1 - slot;
+        Ok(Pending { slot, index, rect })
+    }
+
+    /// Waits for a submitted frame and copies it into `into` (resized if it is not this
+    /// renderer's size; otherwise its buffer is reused).
+    pub fn collect(&mut self, p: Pending, into: &mut Frame) -> Result<(), RenderError> {
+        self.read_back(p.slot, p.index, p.rect, into)?;
+        if self.aa == Aa::Fxaa {
+            crate::aa::fxaa(into, &mut self.fxaa);
+        }
+        Ok(())
+    }
+
+    /// The part of the frame to draw (`None`: all of it), drawing the room alone into read-back
+    /// buffer `slot` first when the camera and the room have just repeated.
+    fn plan_frame(
+        &mut self,
+        camera: &Camera,
+        draw: &DrawList,
+        slot: usize,
+    ) -> Result<Option<PixelRect>, RenderError> {
+        if !self.room_cache {
+            return Ok(None);
+        }
+        match self.room.plan(camera, draw, self.grid_line_px) {
+            Plan::Whole => return Ok(None),
+            Plan::DrawRoom(key) => {
+                let room = DrawList {
+                    fixed: draw.fixed.clone(),
+                    ground_z_m: draw.ground_z_m,
+                    ..Default::default()
+                };
+                let index = self.encode_frame(camera, &room, None, slot);
+                let mut image = Frame::new(self.width, self.height);
+                self.read_back(slot, index, None, &mut image)?;
+                self.room.keep(key, image);
+            }
+            Plan::Reuse => {}
+        }
+        let vp = camera.projection(self.width as f64 / self.height as f64) * camera.view();
+        let bounds = |s: Shape| self.meshes[&s].bounds;
+        let texel_m = 2.0 * LIGHT_HALF_WIDTH_M / SHADOW_SIZE as f64;
+        let projection = Projection {
+            view_proj: &vp,
+            width: self.width,
+            height: self.height,
+            light_dir: key_light().0,
+            // the 2×2 filter's texels and a texel of rounding around the caster's, and the
+            // receivers' 1 cm normal offset (twice)
+            shadow_margin_m: 3.0 * texel_m + 0.02,
+            bounds: &bounds,
+        };
+        Ok(dynamic_rect(&projection, draw))
+    }
+
+    /// Encodes and submits `draw` (inside `rect` only, when given) and starts its read-back into
+    /// buffer `slot`.
+    fn encode_frame(
+        &mut self,
+        camera: &Camera,
+        draw: &DrawList,
+        rect: Option<PixelRect>,
+        slot: usize,
+    ) -> wgpu::SubmissionIndex {
         let jitter = self.aa.jitter();
         let g = self.globals_for(camera, draw, jitter[0]);
         self.queue
@@ -720,11 +818,18 @@ impl Renderer {
         // the moving parts' instances, uploaded once for both passes
         let moving = self.instances(&draw.opaque);
         self.encode_shadow(&mut enc, draw, &moving);
-        self.encode_main(&mut enc, draw, &moving, &self.bind, None);
+        self.encode_main(&mut enc, draw, &moving, &self.bind, None, rect);
         if let Some(second) = &self.second {
-            self.encode_main(&mut enc, draw, &moving, &second.bind, Some(&second.view));
+            self.encode_main(
+                &mut enc,
+                draw,
+                &moving,
+                &second.bind,
+                Some(&second.view),
+                rect,
+            );
         }
-        self.encode_copy_out(&mut enc, slot);
+        self.encode_copy_out(&mut enc, slot, rect);
         let index = self.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
         self.readback[slot]
@@ -733,20 +838,25 @@ impl Renderer {
                 let _ = tx.send(r);
             });
         self.in_flight[slot] = Some(rx);
-        self.next_slot = 1 - slot;
-        Ok(Pending { slot, index })
+        index
     }
 
-    /// Waits for a submitted frame and copies it into `into` (resized if it is not this
-    /// renderer's size; otherwise its buffer is reused).
-    pub fn collect(&mut self, p: Pending, into: &mut Frame) -> Result<(), RenderError> {
+    /// Waits for read-back buffer `slot` and writes its image into `into`: the whole frame, or
+    /// `rect` of it over the kept room.
+    fn read_back(
+        &mut self,
+        slot: usize,
+        index: wgpu::SubmissionIndex,
+        rect: Option<PixelRect>,
+        into: &mut Frame,
+    ) -> Result<(), RenderError> {
         let gpu = |e: String| RenderError::Gpu(e);
-        let rx = self.in_flight[p.slot]
+        let rx = self.in_flight[slot]
             .take()
             .ok_or_else(|| gpu("frame collected twice".into()))?;
         self.device
             .poll(wgpu::PollType::Wait {
-                submission_index: Some(p.index),
+                submission_index: Some(index),
                 timeout: None,
             })
             .map_err(|e| gpu(e.to_string()))?;
@@ -757,33 +867,62 @@ impl Renderer {
         if into.dimensions() != (w, h) {
             *into = Frame::new(w, h);
         }
-        let buf = &self.readback[p.slot];
+        let r = match rect {
+            Some(r) => {
+                let room = self
+                    .room
+                    .room()
+                    .ok_or_else(|| gpu("no room image kept".into()))?;
+                into.copy_from_slice(room);
+                r
+            }
+            None => self.whole(),
+        };
+        let buf = &self.readback[slot];
         {
             let data = buf
                 .slice(..)
                 .get_mapped_range()
                 .map_err(|e| gpu(e.to_string()))?;
-            let row = (w * 4) as usize;
-            let image = self.padded_row as usize * h as usize;
+            let stride = padded_row(r.w) as usize;
+            let image = stride * r.h as usize;
+            let (row, width) = (r.w as usize * 4, w as usize * 4);
             let out: &mut [u8] = into;
-            for (dst, src) in out
-                .chunks_exact_mut(row)
-                .zip(data[..image].chunks(self.padded_row as usize))
-            {
+            let rows = out
+                .chunks_exact_mut(width)
+                .skip(r.y as usize)
+                .map(|line| &mut line[r.x as usize * 4..][..row]);
+            for (dst, src) in rows.zip(data[..image].chunks(stride)) {
                 dst.copy_from_slice(&src[..row]);
             }
             if let Some(second) = &self.second {
-                let rows = data[image..].chunks(self.padded_row as usize);
-                for (dst, src) in out.chunks_exact_mut(row).zip(rows) {
+                let rows = out
+                    .chunks_exact_mut(width)
+                    .skip(r.y as usize)
+                    .map(|line| &mut line[r.x as usize * 4..][..row]);
+                for (dst, src) in rows.zip(data[image..2 * image].chunks(stride)) {
                     crate::aa::average_into(dst, &src[..row], &second.average);
                 }
             }
         }
         buf.unmap();
-        if self.aa == Aa::Fxaa {
-            crate::aa::fxaa(into, &mut self.fxaa);
-        }
         Ok(())
+    }
+
+    /// The mean share of each frame's pixels drawn since this renderer was made (1: every
+    /// frame whole; the rest was the kept room); 0 before the first frame.
+    pub fn drawn_fraction(&self) -> f64 {
+        let px = self.width as f64 * self.height as f64;
+        self.drawn.1 as f64 / (self.drawn.0.max(1) as f64 * px)
+    }
+
+    fn whole(&self) -> PixelRect {
+        PixelRect {
+            x: 0,
+            y: 0,
+            w: self.width,
+            h: self.height,
+        }
     }
 
     /// The frame's globals, its image shifted by `jitter` (pixels, x right, y down).
@@ -837,7 +976,7 @@ impl Renderer {
             self.shadow_pass(enc, &self.shadow_view, wgpu::LoadOp::Clear(1.0), moving);
             return;
         }
-        let key = fixed_key(&draw.fixed);
+        let key = instances_key(&draw.fixed);
         if self.fixed_key.as_ref() != Some(&key) {
             let fixed = self.instances(&draw.fixed);
             let view = &self.fixed_shadow_view;
@@ -896,6 +1035,7 @@ impl Renderer {
         opaque: &InstanceRanges,
         bind: &wgpu::BindGroup,
         target: Option<&wgpu::TextureView>,
+        rect: Option<PixelRect>,
     ) {
         let fixed = self.instances(&draw.fixed);
         let ghost = self.instances(&draw.ghost);
@@ -941,6 +1081,9 @@ impl Renderer {
             multiview_mask: None,
         });
         pass.set_bind_group(0, bind, &[]);
+        if let Some(r) = rect {
+            pass.set_scissor_rect(r.x, r.y, r.w, r.h);
+        }
         draw_instances(&mut pass, &self.meshes, &self.opaque, opaque);
         draw_instances(&mut pass, &self.meshes, &self.opaque, &fixed);
         if draw.ground_z_m.is_some() {
@@ -957,32 +1100,48 @@ impl Renderer {
     }
 
     /// The frame into read-back buffer `slot`, and the second pass's image after it.
-    fn encode_copy_out(&self, enc: &mut wgpu::CommandEncoder, slot: usize) {
+    fn encode_copy_out(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        slot: usize,
+        rect: Option<PixelRect>,
+    ) {
+        let r = rect.unwrap_or_else(|| self.whole());
+        let stride = padded_row(r.w);
         let images = std::iter::once(&self.resolve).chain(self.second.as_ref().map(|s| &s.target));
         for (k, texture) in images.enumerate() {
             enc.copy_texture_to_buffer(
                 wgpu::TexelCopyTextureInfo {
                     texture,
                     mip_level: 0,
-                    origin: wgpu::Origin3d::ZERO,
+                    origin: wgpu::Origin3d {
+                        x: r.x,
+                        y: r.y,
+                        z: 0,
+                    },
                     aspect: wgpu::TextureAspect::All,
                 },
                 wgpu::TexelCopyBufferInfo {
                     buffer: &self.readback[slot],
                     layout: wgpu::TexelCopyBufferLayout {
-                        offset: k as u64 * self.padded_row as u64 * self.height as u64,
-                        bytes_per_row: Some(self.padded_row),
-                        rows_per_image: Some(self.height),
+                        offset: k as u64 * stride as u64 * r.h as u64,
+                        bytes_per_row: Some(stride),
+                        rows_per_image: Some(r.h),
                     },
                 },
                 wgpu::Extent3d {
-                    width: self.width,
-                    height: self.height,
+                    width: r.w,
+                    height: r.h,
                     depth_or_array_layers: 1,
                 },
             );
         }
     }
+}
+
+/// Bytes a read-back row of `width` pixels takes (rows of a copy are 256-byte aligned).
+fn padded_row(width: u32) -> u32 {
+    (width * 4).div_ceil(256) * 256
 }
 
 /// The key light's direction (front left, above) and its view-projection: an orthographic
@@ -1005,7 +1164,7 @@ fn key_light() -> (Vector3<f64>, Matrix4<f64>) {
 }
 
 /// What a fixed shadow map is drawn from: the shapes and instances, byte for byte.
-fn fixed_key(list: &[(Shape, Instance)]) -> Vec<u8> {
+pub(crate) fn instances_key(list: &[(Shape, Instance)]) -> Vec<u8> {
     let mut key = Vec::with_capacity(list.len() * (1 + std::mem::size_of::<Instance>()));
     for (shape, inst) in list {
         key.push(*shape as u8);

@@ -26,6 +26,7 @@
 //! shadow.
 
 pub mod aa;
+pub mod background;
 pub mod camera;
 pub mod gpu;
 pub mod overlay;
@@ -161,7 +162,7 @@ fn blocks_view(pose: &Isometry3<f64>, local: &nalgebra::Matrix4<f64>, camera: &C
 /// The draw list of a scene at link poses; `highlight` recolours links, `ghost` adds the
 /// silhouette of the ideal plant (links more than 5 mm or 0.5° off the twin); with `camera`,
 /// thin slabs between its eye and its target (walls) are left out; [`CUTAWAY_LINKS`] go to the
-/// cut-away list, the room (floor, walls) to the fixed list.
+/// cut-away list, the room (floor, walls) and what is welded to it to the fixed list.
 pub fn draw_list(
     scene: &Scene,
     poses: &HashMap<String, Isometry3<f64>>,
@@ -186,7 +187,7 @@ pub fn draw_list(
             let color = highlight.get(&v.link).copied().unwrap_or(v.color);
             let list = if CUTAWAY_LINKS.contains(&v.link.as_str()) {
                 &mut d.cutaway
-            } else if is_room(&v.link) {
+            } else if scene.welded.contains(&v.link) {
                 &mut d.fixed
             } else {
                 &mut d.opaque

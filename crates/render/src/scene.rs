@@ -33,6 +33,9 @@ pub struct Scene {
     pub visuals: Vec<Visual>,
     /// Height of the floor's top face (the ground grid sits on it), m.
     pub ground_z_m: f64,
+    /// Links welded to the world (fixed joints all the way up to it): they never move, so
+    /// they are drawn with the room.
+    pub welded: std::collections::HashSet<String>,
 }
 
 fn srgb_to_linear(c: f64) -> f32 {
@@ -120,7 +123,25 @@ impl Scene {
         Ok(Self {
             visuals,
             ground_z_m,
+            welded: welded_links(m),
         })
+    }
+}
+
+/// The links joined to the root link (`world`) by fixed joints alone, the root included.
+fn welded_links(m: &Mechanism) -> std::collections::HashSet<String> {
+    let mut welded = std::collections::HashSet::from(["world".to_string()]);
+    // a joint's parent is welded before the joint is looked at: repeat until nothing is added
+    loop {
+        let before = welded.len();
+        for j in &m.robot.joints {
+            if j.joint_type == urdf_rs::JointType::Fixed && welded.contains(&j.parent.link) {
+                welded.insert(j.child.link.clone());
+            }
+        }
+        if welded.len() == before {
+            return welded;
+        }
     }
 }
 

@@ -113,9 +113,20 @@ fn lit(world: vec3<f32>, n: vec3<f32>) -> f32 {
     return textureSampleCompareLevel(shadow_map, shadow_sampler, uv, lp.z - 0.0015);
 }
 
+// x^48 by squaring: lavapipe evaluates pow() as exp2(48 log2 x), two polynomial expansions a
+// pixel
+fn pow48(x: f32) -> f32 {
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    let x8 = x4 * x4;
+    let x16 = x8 * x8;
+    return x16 * x16 * x16;
+}
+
 // Blinn-Phong: ambient, key-light diffuse and specular, the key light shadowed.
 fn shade(world: vec3<f32>, n_in: vec3<f32>, base: vec3<f32>) -> vec3<f32> {
-    let l = normalize(-g.light_dir.xyz);
+    // a unit vector already (normalised on the CPU)
+    let l = -g.light_dir.xyz;
     let v = normalize(g.eye.xyz - world);
     var n = n_in;
     if (dot(n, v) < 0.0) {
@@ -123,7 +134,7 @@ fn shade(world: vec3<f32>, n_in: vec3<f32>, base: vec3<f32>) -> vec3<f32> {
     }
     let h = normalize(l + v);
     let diff = max(dot(n, l), 0.0);
-    let spec = pow(max(dot(n, h), 0.0), 48.0) * 0.2;
+    let spec = pow48(max(dot(n, h), 0.0)) * 0.2;
     let s = lit(world, n);
     return base * (0.25 + 0.8 * diff * s) + vec3<f32>(spec * s);
 }
@@ -137,11 +148,11 @@ fn fs_main(i: VOut) -> @location(0) vec4<f32> {
 @fragment
 fn fs_glass(i: VOut) -> @location(0) vec4<f32> {
     let n = normalize(i.nrm);
-    let l = normalize(-g.light_dir.xyz);
+    let l = -g.light_dir.xyz;
     let v = normalize(g.eye.xyz - i.world);
     let h = normalize(l + v);
     let diff = max(dot(n, l), 0.0);
-    let spec = pow(max(dot(n, h), 0.0), 48.0) * 0.3;
+    let spec = pow48(max(dot(n, h), 0.0)) * 0.3;
     return vec4<f32>(i.color.rgb * (0.35 + 0.7 * diff) + vec3<f32>(spec), g.params.y);
 }
 

@@ -790,6 +790,70 @@ fn a_cached_room_shadow_map_gives_the_image_of_redrawing_it_every_frame() {
 }
 
 #[test]
+fn frames_drawn_over_the_kept_room_are_byte_for_byte_the_frames_drawn_whole() {
+    let m = mech();
+    let scene = Scene::from_mechanism(&m).unwrap();
+    // rails, platform and legs moving, the ideal plant's ghost apart from the twin
+    let motion = |t: f64, p: &mut Pose8| {
+        p.rail_x = 0.8 * (3.0 * t).sin();
+        p.rail_y = 0.5 * t;
+        p.hexapod.z = 0.15 * (6.0 * t).sin();
+        p.hexapod.roll = 0.1 * (5.0 * t).sin();
+    };
+    let ideal = moving_run(&m, 0.6, |t, p| motion(t + 0.15, p));
+    let run = render::review::RunView {
+        ghost: Some(ideal.poses),
+        ..moving_run(&m, 0.6, motion)
+    };
+    for camera in [render::CameraSpec::Iso, render::CameraSpec::Side] {
+        let o = render::review::ReviewOptions {
+            camera,
+            ghost: true,
+            hud: false,
+        };
+        for aa in render::Aa::ALL {
+            let mut kept = Renderer::with_aa(320, 180, aa).unwrap();
+            let mut whole = Renderer::with_aa(320, 180, aa).unwrap();
+            whole.room_cache = false;
+            for i in 0..7 {
+                let t = i as f64 * 0.1;
+                let a = render::review::frame_at(&mut kept, &scene, &run, t, &o).unwrap();
+                let b = render::review::frame_at(&mut whole, &scene, &run, t, &o).unwrap();
+                let differ = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
+                assert!(
+                    differ == 0,
+                    "{camera:?} {aa}: frame {i}: {differ} pixels differ"
+                );
+            }
+            // the first frame whole, the rest in part: the kept room did stand in for pixels
+            let f = kept.drawn_fraction();
+            assert!(
+                f > 0.05 && f < 0.8,
+                "{camera:?} {aa}: drew {f:.2} of each frame"
+            );
+            assert_eq!(whole.drawn_fraction(), 1.0);
+        }
+    }
+}
+
+#[test]
+fn a_camera_that_moves_every_frame_draws_every_frame_whole() {
+    let m = mech();
+    let scene = Scene::from_mechanism(&m).unwrap();
+    let run = moving_run(&m, 0.3, |t, p| p.rail_x = 0.8 * t);
+    let o = render::review::ReviewOptions {
+        camera: render::CameraSpec::Follow,
+        ghost: false,
+        hud: false,
+    };
+    let mut r = Renderer::with_aa(160, 90, render::Aa::Off).unwrap();
+    for i in 0..4 {
+        render::review::frame_at(&mut r, &scene, &run, i as f64 * 0.1, &o).unwrap();
+    }
+    assert_eq!(r.drawn_fraction(), 1.0);
+}
+
+#[test]
 fn the_pipelined_review_render_writes_the_frames_that_frame_at_renders_one_at_a_time() {
     let m = mech();
     let scene = Scene::from_mechanism(&m).unwrap();
