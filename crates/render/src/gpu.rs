@@ -6,7 +6,10 @@
 //! than a blending pass) ([`Aa`]).
 //!
 //! The room ([`DrawList::fixed`]) does not move: its shadow map is drawn once and kept while
-//! the room stays the same; each frame copies it and draws only the moving parts on top. Two
+//! the room stays the same; each frame copies it and draws only the moving parts on top. Its
+//! image is kept too ([`crate::background`]): while the camera stays put, a frame draws only
+//! the region its moving parts and their shadows can change and takes the rest from the room's
+//! image. Two
 //! read-back buffers let a frame be submitted before the one before it is collected
 //! ([`Renderer::submit`], [`Renderer::collect`]), so the copy-out of one frame overlaps the
 //! rendering of the next.
@@ -24,7 +27,7 @@ use bytemuck::{Pod, Zeroable};
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector3};
 
 use crate::aa::{Aa, FxaaScratch};
-use crate::background::{dynamic_rect, PixelRect, Plan, Projection, RoomCache};
+use crate::background::{dynamic_region, PixelRect, Plan, Projection, Region, RoomCache};
 use crate::camera::Camera;
 use crate::scene::{mesh, Shape};
 use crate::RenderError;
@@ -152,6 +155,7 @@ pub struct Renderer {
     ghost_front: wgpu::RenderPipeline,
     ghost_behind: wgpu::RenderPipeline,
     ground: wgpu::RenderPipeline,
+    mask: wgpu::RenderPipeline,
     shadow: wgpu::RenderPipeline,
     globals: wgpu::Buffer,
     bind: wgpu::BindGroup,
@@ -192,7 +196,7 @@ pub struct Pending {
     slot: usize,
     index: wgpu::SubmissionIndex,
     /// The part of the frame drawn; the rest is the kept room. `None`: all of it.
-    rect: Option<PixelRect>,
+    region: Option<Region>,
 }
 
 type InstanceRanges = Option<(wgpu::Buffer, Vec<(Shape, u32, u32)>)>;
@@ -591,6 +595,42 @@ impl Renderer {
             depth_state(true),
             None,
         );
+        // a region's bands: depth to far, no colour
+        let mask = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("region bands"),
+            layout: Some(&main_layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_mask"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: 8,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &wgpu::vertex_attr_array![0 => Float32x2],
+                })],
+            },
+            primitive: Default::default(),
+            depth_stencil: Some(wgpu::DepthStencilState {
+                depth_compare: Some(wgpu::CompareFunction::Always),
+                ..depth_state(true)
+            }),
+            multisample: wgpu::MultisampleState {
+                count: samples,
+                ..Default::default()
+            },
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_mask"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: COLOR,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::empty(),
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
         let shadow = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("shadow"),
             layout: Some(&shadow_pl),
@@ -671,6 +711,7 @@ impl Renderer {
             ghost_front,
             ghost_behind,
             ground,
+            mask,
             shadow,
             globals,
             bind,
@@ -735,19 +776,24 @@ impl Renderer {
                 "two frames in flight: collect one before submitting another".into(),
             ));
         }
-        let rect = self.plan_frame(camera, draw, slot)?;
-        let index = self.encode_frame(camera, draw, rect, slot);
-        let r = rect.unwrap_or_else(|| self.whole());
+        let region = self.plan_frame(camera, draw, slot)?;
+        let index = self.encode_frame(camera, draw, region.as_ref(), slot);
         self.drawn.0 += 1;
-        self.drawn.1 += r.w as u64 * r.h as u64;
+        self.drawn.1 += region
+            .as_ref()
+            .map_or(self.width as u64 * self.height as u64, Region::area);
         self.next_slot = 1 - slot;
-        Ok(Pending { slot, index, rect })
+        Ok(Pending {
+            slot,
+            index,
+            region,
+        })
     }
 
     /// Waits for a submitted frame and copies it into `into` (resized if it is not this
     /// renderer's size; otherwise its buffer is reused).
     pub fn collect(&mut self, p: Pending, into: &mut Frame) -> Result<(), RenderError> {
-        self.read_back(p.slot, p.index, p.rect, into)?;
+        self.read_back(p.slot, p.index, p.region.as_ref(), into)?;
         if self.aa == Aa::Fxaa {
             crate::aa::fxaa(into, &mut self.fxaa);
         }
@@ -761,7 +807,7 @@ impl Renderer {
         camera: &Camera,
         draw: &DrawList,
         slot: usize,
-    ) -> Result<Option<PixelRect>, RenderError> {
+    ) -> Result<Option<Region>, RenderError> {
         if !self.room_cache {
             return Ok(None);
         }
@@ -793,16 +839,16 @@ impl Renderer {
             shadow_margin_m: 3.0 * texel_m + 0.02,
             bounds: &bounds,
         };
-        Ok(dynamic_rect(&projection, draw))
+        Ok(dynamic_region(&projection, draw))
     }
 
-    /// Encodes and submits `draw` (inside `rect` only, when given) and starts its read-back into
-    /// buffer `slot`.
+    /// Encodes and submits `draw` (inside `region` only, when given) and starts its read-back
+    /// into buffer `slot`.
     fn encode_frame(
         &mut self,
         camera: &Camera,
         draw: &DrawList,
-        rect: Option<PixelRect>,
+        region: Option<&Region>,
         slot: usize,
     ) -> wgpu::SubmissionIndex {
         let jitter = self.aa.jitter();
@@ -818,7 +864,9 @@ impl Renderer {
         // the moving parts' instances, uploaded once for both passes
         let moving = self.instances(&draw.opaque);
         self.encode_shadow(&mut enc, draw, &moving);
-        self.encode_main(&mut enc, draw, &moving, &self.bind, None, rect);
+        let mask = region.map(|r| self.mask_quads(r));
+        let only = region.zip(mask.as_ref());
+        self.encode_main(&mut enc, draw, &moving, &self.bind, None, only);
         if let Some(second) = &self.second {
             self.encode_main(
                 &mut enc,
@@ -826,10 +874,10 @@ impl Renderer {
                 &moving,
                 &second.bind,
                 Some(&second.view),
-                rect,
+                only,
             );
         }
-        self.encode_copy_out(&mut enc, slot, rect);
+        self.encode_copy_out(&mut enc, slot, region.map(|r| r.bbox));
         let index = self.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
         self.readback[slot]
@@ -842,12 +890,12 @@ impl Renderer {
     }
 
     /// Waits for read-back buffer `slot` and writes its image into `into`: the whole frame, or
-    /// `rect` of it over the kept room.
+    /// `region` of it over the kept room.
     fn read_back(
         &mut self,
         slot: usize,
         index: wgpu::SubmissionIndex,
-        rect: Option<PixelRect>,
+        region: Option<&Region>,
         into: &mut Frame,
     ) -> Result<(), RenderError> {
         let gpu = |e: String| RenderError::Gpu(e);
@@ -867,16 +915,17 @@ impl Renderer {
         if into.dimensions() != (w, h) {
             *into = Frame::new(w, h);
         }
-        let r = match rect {
+        let whole = [self.whole()];
+        let (bbox, bands) = match region {
             Some(r) => {
                 let room = self
                     .room
                     .room()
                     .ok_or_else(|| gpu("no room image kept".into()))?;
                 into.copy_from_slice(room);
-                r
+                (r.bbox, r.bands.as_slice())
             }
-            None => self.whole(),
+            None => (whole[0], &whole[..]),
         };
         let buf = &self.readback[slot];
         {
@@ -884,24 +933,28 @@ impl Renderer {
                 .slice(..)
                 .get_mapped_range()
                 .map_err(|e| gpu(e.to_string()))?;
-            let stride = padded_row(r.w) as usize;
-            let image = stride * r.h as usize;
-            let (row, width) = (r.w as usize * 4, w as usize * 4);
+            let stride = padded_row(bbox.w) as usize;
+            let image = stride * bbox.h as usize;
             let out: &mut [u8] = into;
-            let rows = out
-                .chunks_exact_mut(width)
-                .skip(r.y as usize)
-                .map(|line| &mut line[r.x as usize * 4..][..row]);
-            for (dst, src) in rows.zip(data[..image].chunks(stride)) {
-                dst.copy_from_slice(&src[..row]);
+            // each band's pixels: (frame offset, read-back offset, bytes) a row
+            let rows = bands.iter().flat_map(|b| {
+                (b.y..b.y + b.h).map(move |y| {
+                    let at = (y as usize * w as usize + b.x as usize) * 4;
+                    let from = (y - bbox.y) as usize * stride + (b.x - bbox.x) as usize * 4;
+                    (at, from, b.w as usize * 4)
+                })
+            });
+            for (at, from, n) in rows.clone() {
+                out[at..at + n].copy_from_slice(&data[from..from + n]);
             }
             if let Some(second) = &self.second {
-                let rows = out
-                    .chunks_exact_mut(width)
-                    .skip(r.y as usize)
-                    .map(|line| &mut line[r.x as usize * 4..][..row]);
-                for (dst, src) in rows.zip(data[image..2 * image].chunks(stride)) {
-                    crate::aa::average_into(dst, &src[..row], &second.average);
+                let data = &data[image..2 * image];
+                for (at, from, n) in rows {
+                    crate::aa::average_into(
+                        &mut out[at..at + n],
+                        &data[from..from + n],
+                        &second.average,
+                    );
                 }
             }
         }
@@ -914,6 +967,28 @@ impl Renderer {
     pub fn drawn_fraction(&self) -> f64 {
         let px = self.width as f64 * self.height as f64;
         self.drawn.1 as f64 / (self.drawn.0.max(1) as f64 * px)
+    }
+
+    /// Two triangles a band, in normalised device coordinates.
+    fn mask_quads(&self, region: &Region) -> wgpu::Buffer {
+        let (w, h) = (self.width as f32, self.height as f32);
+        let ndc = |x: u32, y: u32| [2.0 * x as f32 / w - 1.0, 1.0 - 2.0 * y as f32 / h];
+        let corners: Vec<[f32; 2]> = region
+            .bands
+            .iter()
+            .flat_map(|b| {
+                let (a, c) = (ndc(b.x, b.y), ndc(b.x + b.w, b.y + b.h));
+                [a, [c[0], a[1]], c, a, c, [a[0], c[1]]]
+            })
+            .collect();
+        wgpu::util::DeviceExt::create_buffer_init(
+            &self.device,
+            &wgpu::util::BufferInitDescriptor {
+                label: Some("region bands"),
+                contents: bytemuck::cast_slice(&corners),
+                usage: wgpu::BufferUsages::VERTEX,
+            },
+        )
     }
 
     fn whole(&self) -> PixelRect {
@@ -1035,7 +1110,7 @@ impl Renderer {
         opaque: &InstanceRanges,
         bind: &wgpu::BindGroup,
         target: Option<&wgpu::TextureView>,
-        rect: Option<PixelRect>,
+        only: Option<(&Region, &wgpu::Buffer)>,
     ) {
         let fixed = self.instances(&draw.fixed);
         let ghost = self.instances(&draw.ghost);
@@ -1068,7 +1143,8 @@ impl Renderer {
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                 view: &self.depth_view,
                 depth_ops: Some(wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(1.0),
+                    // drawing a region: nothing passes the depth test outside its bands
+                    load: wgpu::LoadOp::Clear(if only.is_some() { 0.0 } else { 1.0 }),
                     store: wgpu::StoreOp::Discard,
                 }),
                 stencil_ops: Some(wgpu::Operations {
@@ -1081,8 +1157,13 @@ impl Renderer {
             multiview_mask: None,
         });
         pass.set_bind_group(0, bind, &[]);
-        if let Some(r) = rect {
-            pass.set_scissor_rect(r.x, r.y, r.w, r.h);
+        if let Some((region, quads)) = only {
+            let b = region.bbox;
+            pass.set_scissor_rect(b.x, b.y, b.w, b.h);
+            // the bands' depth back to far: the scene draws there as on a cleared frame
+            pass.set_pipeline(&self.mask);
+            pass.set_vertex_buffer(0, quads.slice(..));
+            pass.draw(0..6 * region.bands.len() as u32, 0..1);
         }
         draw_instances(&mut pass, &self.meshes, &self.opaque, opaque);
         draw_instances(&mut pass, &self.meshes, &self.opaque, &fixed);

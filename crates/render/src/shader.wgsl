@@ -156,6 +156,17 @@ fn fs_glass(i: VOut) -> @location(0) vec4<f32> {
     return vec4<f32>(i.color.rgb * (0.35 + 0.7 * diff) + vec3<f32>(spec), g.params.y);
 }
 
+// A drawn region's bands (normalised device coordinates): depth 1, the far plane.
+@vertex
+fn vs_mask(@location(0) p: vec2<f32>) -> @builtin(position) vec4<f32> {
+    return vec4<f32>(p, 1.0, 1.0);
+}
+
+@fragment
+fn fs_mask() -> @location(0) vec4<f32> {
+    return vec4<f32>(0.0);
+}
+
 struct GOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) world: vec3<f32>,

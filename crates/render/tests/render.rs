@@ -21,32 +21,11 @@ fn is_background(p: &image::Rgba<u8>) -> bool {
 }
 
 /// Shoelace area of the convex hull of 2-D points.
-fn hull_area(mut pts: Vec<(f64, f64)>) -> f64 {
-    pts.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| {
-        (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
-    };
-    let mut hull: Vec<(f64, f64)> = Vec::new();
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &(f64, f64)>> = if pass == 0 {
-            Box::new(pts.iter())
-        } else {
-            Box::new(pts.iter().rev())
-        };
-        for &p in iter {
-            while hull.len() >= start + 2
-                && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(p);
-        }
-        hull.pop();
-    }
+fn hull_area(pts: Vec<(f64, f64)>) -> f64 {
+    let hull = render::background::convex_hull(pts.iter().map(|p| [p.0, p.1]).collect());
     let n = hull.len();
     (0..n)
-        .map(|i| hull[i].0 * hull[(i + 1) % n].1 - hull[(i + 1) % n].0 * hull[i].1)
+        .map(|i| hull[i][0] * hull[(i + 1) % n][1] - hull[(i + 1) % n][0] * hull[i][1])
         .sum::<f64>()
         .abs()
         / 2.0
