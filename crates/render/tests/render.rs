@@ -804,6 +804,14 @@ fn frames_drawn_over_the_kept_room_are_byte_for_byte_the_frames_drawn_whole() {
                     "{camera:?} {aa}: frame {i}: {differ} pixels differ"
                 );
             }
+            // and the last frame, after six of moving shadows, is a fresh renderer's first
+            let last = render::review::frame_at(&mut kept, &scene, &run, 0.6, &o).unwrap();
+            let mut fresh = Renderer::with_aa(320, 180, aa).unwrap();
+            let first = render::review::frame_at(&mut fresh, &scene, &run, 0.6, &o).unwrap();
+            assert!(
+                last.as_raw() == first.as_raw(),
+                "{camera:?} {aa}: a fresh renderer"
+            );
             // the first frame whole, the rest in part: the kept room did stand in for pixels
             let f = kept.drawn_fraction();
             assert!(
