@@ -11,7 +11,9 @@
 //! them every fragment fails the depth test before it is shaded.
 //!
 //! A camera that moves every frame (`follow`) never reuses an image: the room alone is drawn
-//! only once a frame's camera and room repeat the previous frame's.
+//! only once a frame's camera and room repeat the previous frame's (which was drawn whole).
+
+use std::sync::Arc;
 
 use nalgebra::{Matrix4, Point3, Vector3, Vector4};
 
@@ -39,7 +41,7 @@ pub(crate) enum Plan {
     Whole,
     /// Draw the room alone first, keep it under `key`, then draw the frame as [`Plan::Reuse`].
     DrawRoom(Vec<u8>),
-    /// Draw only the moving parts' box over the kept image of the room.
+    /// Draw only the moving parts' region over the kept image of the room.
     Reuse,
 }
 
@@ -48,8 +50,10 @@ pub(crate) enum Plan {
 pub(crate) struct RoomCache {
     /// The previous frame's camera and room.
     last_key: Option<Vec<u8>>,
-    /// The room alone (read back, 2× supersampling's two passes averaged, no FXAA yet).
-    kept: Option<(Vec<u8>, Frame)>,
+    /// The room alone (read back, 2× supersampling's two passes averaged, no FXAA yet); each
+    /// frame drawn over it holds it until it is collected, so a room drawn anew while that
+    /// frame is in flight leaves it alone.
+    kept: Option<(Vec<u8>, Arc<Frame>)>,
 }
 
 impl RoomCache {
@@ -57,23 +61,25 @@ impl RoomCache {
     /// line width, which changes the room's image).
     pub(crate) fn plan(&mut self, camera: &Camera, draw: &DrawList, grid_line_px: f32) -> Plan {
         let key = room_key(camera, draw, grid_line_px);
-        if self.kept.as_ref().is_some_and(|(k, _)| *k == key) {
-            return Plan::Reuse;
-        }
-        if self.last_key.as_ref() == Some(&key) {
-            return Plan::DrawRoom(key);
-        }
+        let repeated = self.last_key.as_ref() == Some(&key);
+        let plan = if self.kept.as_ref().is_some_and(|(k, _)| *k == key) {
+            Plan::Reuse
+        } else if repeated {
+            Plan::DrawRoom(key.clone())
+        } else {
+            Plan::Whole
+        };
         self.last_key = Some(key);
-        Plan::Whole
+        plan
     }
 
     pub(crate) fn keep(&mut self, key: Vec<u8>, room: Frame) {
-        self.kept = Some((key, room));
+        self.kept = Some((key, Arc::new(room)));
     }
 
     /// The kept image of the room (what [`Plan::Reuse`] composes over).
-    pub(crate) fn room(&self) -> Option<&Frame> {
-        self.kept.as_ref().map(|(_, f)| f)
+    pub(crate) fn room(&self) -> Option<Arc<Frame>> {
+        self.kept.as_ref().map(|(_, f)| Arc::clone(f))
     }
 }
 
@@ -495,5 +501,10 @@ mod tests {
         // a wider grid line is another room
         assert_eq!(cache.plan(&cam(8.0), &d, 1.0), Plan::Reuse);
         assert_eq!(cache.plan(&cam(8.0), &d, 2.0), Plan::Whole);
+        // a room seen once, long ago, is not drawn anew on its second sighting: the frame
+        // before it (reusing the kept room) may still be in flight over the kept image
+        assert_eq!(cache.plan(&cam(8.0), &d, 1.0), Plan::Reuse);
+        assert_eq!(cache.plan(&cam(8.0), &d, 2.0), Plan::Whole);
+        assert!(matches!(cache.plan(&cam(8.0), &d, 2.0), Plan::DrawRoom(_)));
     }
 }

@@ -140,12 +140,13 @@ pub struct Renderer {
     pub aa: Aa,
     /// Width of the ground grid's lines, pixels (1; a supersampled reference scales it).
     pub grid_line_px: f32,
-    /// Draw only the moving parts' box over a kept image of the room while the camera and the
-    /// room stay the same ([`crate::background`]; on by default). Off, every frame is drawn
+    /// Draw only the moving parts' region over a kept image of the room while the camera and
+    /// the room stay the same ([`crate::background`]; on by default). Off, every frame is drawn
     /// whole: the same bytes, more time.
     pub room_cache: bool,
     room: RoomCache,
-    /// Frames submitted, and the pixels they drew (the rest came from the kept room).
+    /// Frames submitted, and the pixels they drew (the rest came from the kept room; the room's
+    /// own draw, once per camera, is not counted).
     drawn: (u64, u64),
     fxaa: FxaaScratch,
     meshes: HashMap<Shape, GpuMesh>,
@@ -195,9 +196,13 @@ type MapWait = std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>;
 pub struct Pending {
     slot: usize,
     index: wgpu::SubmissionIndex,
-    /// The part of the frame drawn; the rest is the kept room. `None`: all of it.
-    region: Option<Region>,
+    /// The part of the frame drawn and the room image the rest comes from. `None`: all of it
+    /// drawn.
+    over: Option<Over>,
 }
+
+/// A region drawn over a kept room image.
+type Over = (Region, std::sync::Arc<Frame>);
 
 type InstanceRanges = Option<(wgpu::Buffer, Vec<(Shape, u32, u32)>)>;
 
@@ -776,24 +781,19 @@ impl Renderer {
                 "two frames in flight: collect one before submitting another".into(),
             ));
         }
-        let region = self.plan_frame(camera, draw, slot)?;
-        let index = self.encode_frame(camera, draw, region.as_ref(), slot);
+        let over = self.plan_frame(camera, draw, slot)?;
+        let region = over.as_ref().map(|(r, _)| r);
+        let index = self.encode_frame(camera, draw, region, slot);
         self.drawn.0 += 1;
-        self.drawn.1 += region
-            .as_ref()
-            .map_or(self.width as u64 * self.height as u64, Region::area);
+        self.drawn.1 += region.map_or(self.width as u64 * self.height as u64, Region::area);
         self.next_slot = 1 - slot;
-        Ok(Pending {
-            slot,
-            index,
-            region,
-        })
+        Ok(Pending { slot, index, over })
     }
 
     /// Waits for a submitted frame and copies it into `into` (resized if it is not this
     /// renderer's size; otherwise its buffer is reused).
     pub fn collect(&mut self, p: Pending, into: &mut Frame) -> Result<(), RenderError> {
-        self.read_back(p.slot, p.index, p.region.as_ref(), into)?;
+        self.read_back(p.slot, p.index, p.over.as_ref(), into)?;
         if self.aa == Aa::Fxaa {
             crate::aa::fxaa(into, &mut self.fxaa);
         }
@@ -807,7 +807,7 @@ impl Renderer {
         camera: &Camera,
         draw: &DrawList,
         slot: usize,
-    ) -> Result<Option<Region>, RenderError> {
+    ) -> Result<Option<Over>, RenderError> {
         if !self.room_cache {
             return Ok(None);
         }
@@ -839,7 +839,7 @@ impl Renderer {
             shadow_margin_m: 3.0 * texel_m + 0.02,
             bounds: &bounds,
         };
-        Ok(dynamic_region(&projection, draw))
+        Ok(dynamic_region(&projection, draw).zip(self.room.room()))
     }
 
     /// Encodes and submits `draw` (inside `region` only, when given) and starts its read-back
@@ -890,12 +890,12 @@ impl Renderer {
     }
 
     /// Waits for read-back buffer `slot` and writes its image into `into`: the whole frame, or
-    /// `region` of it over the kept room.
+    /// a region of it over a room image.
     fn read_back(
         &mut self,
         slot: usize,
         index: wgpu::SubmissionIndex,
-        region: Option<&Region>,
+        over: Option<&Over>,
         into: &mut Frame,
     ) -> Result<(), RenderError> {
         let gpu = |e: String| RenderError::Gpu(e);
@@ -916,19 +916,16 @@ impl Renderer {
             *into = Frame::new(w, h);
         }
         let whole = [self.whole()];
-        let (bbox, bands) = match region {
-            Some(r) => {
-                let room = self
-                    .room
-                    .room()
-                    .ok_or_else(|| gpu("no room image kept".into()))?;
+        let (bbox, bands) = match over {
+            Some((r, room)) => {
                 into.copy_from_slice(room);
                 (r.bbox, r.bands.as_slice())
             }
             None => (whole[0], &whole[..]),
         };
         let buf = &self.readback[slot];
-        {
+        // unmapped on every way out: a buffer left mapped fails the next copy into it
+        let copied = (|| {
             let data = buf
                 .slice(..)
                 .get_mapped_range()
@@ -957,13 +954,15 @@ impl Renderer {
                     );
                 }
             }
-        }
+            Ok(())
+        })();
         buf.unmap();
-        Ok(())
+        copied
     }
 
     /// The mean share of each frame's pixels drawn since this renderer was made (1: every
-    /// frame whole; the rest was the kept room); 0 before the first frame.
+    /// frame whole; the rest was the kept room; the room's own draw, once per camera, left
+    /// out); 0 before the first frame.
     pub fn drawn_fraction(&self) -> f64 {
         let px = self.width as f64 * self.height as f64;
         self.drawn.1 as f64 / (self.drawn.0.max(1) as f64 * px)
@@ -1232,7 +1231,7 @@ fn key_light() -> (Vector3<f64>, Matrix4<f64>) {
     let centre = Point3::new(0.0, 0.0, 1.0);
     let light_eye = centre - light_dir * 15.0;
     let light_view = Isometry3::look_at_rh(&light_eye, &centre, &Vector3::x()).to_homogeneous();
-    let r = 9.0;
+    let r = LIGHT_HALF_WIDTH_M;
     let (n, f) = (0.1, 40.0);
     #[rustfmt::skip]
     let ortho = Matrix4::new(

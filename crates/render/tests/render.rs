@@ -824,6 +824,55 @@ fn frames_drawn_over_the_kept_room_are_byte_for_byte_the_frames_drawn_whole() {
 }
 
 #[test]
+fn a_room_that_changes_while_a_frame_is_in_flight_leaves_that_frame_its_own_room() {
+    // an X end stop (welded to the world: part of the room) red on frame 2 and on frames 6-8:
+    // the pipelined render draws the red room anew while a frame over the plain one is in
+    // flight
+    let m = mech();
+    let scene = Scene::from_mechanism(&m).unwrap();
+    let hit = |start_s, end_s| render::review::EventSpan {
+        kind: "collision".into(),
+        element: "rail_x_carriage|x_stop_front".into(),
+        start_s,
+        end_s: Some(end_s),
+    };
+    let run = render::review::RunView {
+        events: vec![hit(0.08, 0.12), hit(0.28, 0.42)],
+        ..moving_run(&m, 0.55, |t, p| p.hexapod.z = 0.15 * (6.0 * t).sin())
+    };
+    let o = render::review::ReviewOptions {
+        camera: render::CameraSpec::Iso,
+        ghost: false,
+        hud: false,
+    };
+    let dir =
+        std::env::temp_dir().join(format!("cuetwin-render-room-change-{}", std::process::id()));
+    let mut r = Renderer::with_aa(320, 180, render::Aa::Off).unwrap();
+    let stats = render::review::render_run(
+        &mut r,
+        &scene,
+        &run,
+        &o,
+        20,
+        None,
+        Some(&dir),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let mut whole = Renderer::with_aa(320, 180, render::Aa::Off).unwrap();
+    whole.room_cache = false;
+    for i in 0..stats.frames {
+        let want = render::review::frame_at(&mut whole, &scene, &run, i as f64 / 20.0, &o).unwrap();
+        let got = image::open(dir.join(format!("frame_{i:05}.png")))
+            .unwrap()
+            .to_rgba8();
+        assert!(got.as_raw() == want.as_raw(), "frame {i}");
+    }
+    assert!(r.drawn_fraction() < 0.9, "{}", r.drawn_fraction());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_camera_that_moves_every_frame_draws_every_frame_whole() {
     let m = mech();
     let scene = Scene::from_mechanism(&m).unwrap();
