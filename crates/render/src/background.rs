@@ -165,15 +165,16 @@ pub(crate) fn dynamic_region(p: &Projection, draw: &DrawList) -> Option<Region> 
         let outline: Option<Vec<_>> = corners(p, *s, i, 0.0).into_iter().map(pixel).collect();
         widen(&mut columns, &convex_hull(outline?), p.height);
     }
+    // a light that does not point down throws shadows no box along it bounds
+    if floor_z.is_finite() && !draw.opaque.is_empty() && p.light_dir.z > -1e-3 {
+        return None;
+    }
     for (s, i) in &draw.opaque {
         let mut outline = Vec::with_capacity(16);
         for c in corners(p, *s, i, p.shadow_margin_m) {
             outline.push(pixel(c)?);
             if floor_z.is_finite() {
                 // down the light to the lowest point anything of the room has
-                if p.light_dir.z > -1e-3 {
-                    return None;
-                }
                 let t = ((c.z - floor_z) / -p.light_dir.z).max(0.0);
                 outline.push(pixel(c + p.light_dir * t)?);
             }
@@ -308,11 +309,8 @@ fn bands(columns: &[(f64, f64)], w: u32, h: u32) -> Region {
 fn corners(p: &Projection, shape: Shape, inst: &Instance, grow_m: f64) -> Vec<Point3<f64>> {
     let (lo, hi) = (p.bounds)(shape);
     let m = inst.model_matrix();
-    let world: Vec<Point3<f64>> = (0..8)
-        .map(|k| {
-            let pick = |a: usize| if k >> a & 1 == 0 { lo[a] } else { hi[a] };
-            m.transform_point(&Point3::new(pick(0), pick(1), pick(2)))
-        })
+    let world: Vec<Point3<f64>> = box_corners(lo.into(), hi.into())
+        .map(|c| m.transform_point(&c))
         .collect();
     if grow_m == 0.0 {
         return world;
@@ -323,14 +321,19 @@ fn corners(p: &Projection, shape: Shape, inst: &Instance, grow_m: f64) -> Vec<Po
         lo_w = lo_w.inf(c);
         hi_w = hi_w.sup(c);
     }
-    let lo_w = lo_w - Vector3::repeat(grow_m);
-    let hi_w = hi_w + Vector3::repeat(grow_m);
-    (0..8)
-        .map(|k| {
-            let pick = |a: usize| if k >> a & 1 == 0 { lo_w[a] } else { hi_w[a] };
-            Point3::new(pick(0), pick(1), pick(2))
-        })
-        .collect()
+    box_corners(
+        lo_w - Vector3::repeat(grow_m),
+        hi_w + Vector3::repeat(grow_m),
+    )
+    .collect()
+}
+
+/// The eight corners of the axis-aligned box from `lo` to `hi`.
+fn box_corners(lo: Point3<f64>, hi: Point3<f64>) -> impl Iterator<Item = Point3<f64>> {
+    (0..8).map(move |k| {
+        let pick = |a: usize| if k >> a & 1 == 0 { lo[a] } else { hi[a] };
+        Point3::new(pick(0), pick(1), pick(2))
+    })
 }
 
 #[cfg(test)]
