@@ -6,9 +6,11 @@
 //! frame there, and the composed frame is the one drawn whole, byte for byte (a test renders
 //! both in every anti-aliasing mode).
 //!
-//! On the GPU the region is a scissor box around it and, inside the box, a depth mask: the
-//! depth buffer is cleared to the near plane and the bands reset to the far plane, so outside
-//! them every fragment fails the depth test before it is shaded.
+//! On the GPU the region is a scissor box around it and, inside the box, a mask drawn first:
+//! the box at the near plane, then the bands in the background colour at the far plane, so
+//! outside them every fragment fails the depth test before it is shaded. A frame drawn whole
+//! is the region of one band, the frame: no target is cleared, so no pass writes pixels
+//! outside its region.
 //!
 //! A camera that moves every frame (`follow`) never reuses an image: the room alone is drawn
 //! only once a frame's camera and room repeat the previous frame's (which was drawn whole).
@@ -130,6 +132,20 @@ pub struct Region {
 }
 
 impl Region {
+    /// The whole `width`×`height` frame as one band.
+    pub fn whole(width: u32, height: u32) -> Self {
+        let all = PixelRect {
+            x: 0,
+            y: 0,
+            w: width,
+            h: height,
+        };
+        Region {
+            bands: vec![all],
+            bbox: all,
+        }
+    }
+
     /// Pixels drawn.
     pub fn area(&self) -> u64 {
         self.bands.iter().map(|b| b.w as u64 * b.h as u64).sum()

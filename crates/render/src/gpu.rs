@@ -34,13 +34,17 @@ use crate::RenderError;
 
 const COLOR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth24PlusStencil8;
-const SHADOW_DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// 16 bits over the light's 39.9 m of depth: 0.6 mm steps, a hundredth of the 6 cm the
+/// receivers' comparison leaves; half the bytes of 32-bit float to copy, write and sample.
+const SHADOW_DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth16Unorm;
 /// How far the ghost is pushed back along the view ray before its depth test, m.
 pub const GHOST_PUSH_M: f32 = 0.02;
 const SHADOW_SIZE: u32 = 2048;
 /// Half the width of the key light's orthographic frustum, m.
 const LIGHT_HALF_WIDTH_M: f64 = 9.0;
 const SHAPES: [Shape; 3] = [Shape::Box, Shape::Cylinder, Shape::Sphere];
+/// A mask vertex: x, y (normalised device coordinates), depth.
+const MASK_VERTEX_BYTES: u32 = 12;
 
 /// The adapter a renderer runs on.
 #[derive(Debug, Clone, PartialEq)]
@@ -544,6 +548,11 @@ impl Renderer {
             })
         };
         let alpha = Some(wgpu::BlendState::ALPHA_BLENDING);
+        // the unit meshes are closed and wind counter-clockwise seen from outside: culling
+        // back faces leaves an opaque link's outside, culling front faces a cut-away link's far
+        // walls. An opaque link's far walls never show from outside it, but drawn, each could
+        // be shaded before the near wall that hides it (a fifth of the frame time on
+        // lavapipe); a camera inside a link sees out through it.
         let opaque = pipeline(
             "opaque",
             "vs_main",
@@ -551,10 +560,8 @@ impl Renderer {
             true,
             None,
             depth_state(true),
-            None,
+            Some(wgpu::Face::Back),
         );
-        // the unit meshes wind counter-clockwise seen from outside: culling front faces
-        // leaves a cut-away link's far walls, culling back faces its near walls
         let inside = pipeline(
             "inside",
             "vs_inside",
@@ -600,23 +607,36 @@ impl Renderer {
             depth_state(true),
             None,
         );
-        // a region's bands: depth to far, no colour
+        // a region's box and bands: background colour, the vertex's depth, stencil to the
+        // reference (0)
+        let clear = wgpu::StencilFaceState {
+            compare: wgpu::CompareFunction::Always,
+            fail_op: wgpu::StencilOperation::Keep,
+            depth_fail_op: wgpu::StencilOperation::Keep,
+            pass_op: wgpu::StencilOperation::Replace,
+        };
         let mask = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("region bands"),
+            label: Some("region mask"),
             layout: Some(&main_layout),
             vertex: wgpu::VertexState {
                 module: &shader,
                 entry_point: Some("vs_mask"),
                 compilation_options: Default::default(),
                 buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: 8,
+                    array_stride: MASK_VERTEX_BYTES as u64,
                     step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x2],
+                    attributes: &wgpu::vertex_attr_array![0 => Float32x3],
                 })],
             },
             primitive: Default::default(),
             depth_stencil: Some(wgpu::DepthStencilState {
                 depth_compare: Some(wgpu::CompareFunction::Always),
+                stencil: wgpu::StencilState {
+                    front: clear,
+                    back: clear,
+                    read_mask: 0xff,
+                    write_mask: 0xff,
+                },
                 ..depth_state(true)
             }),
             multisample: wgpu::MultisampleState {
@@ -630,7 +650,7 @@ impl Renderer {
                 targets: &[Some(wgpu::ColorTargetState {
                     format: COLOR,
                     blend: None,
-                    write_mask: wgpu::ColorWrites::empty(),
+                    write_mask: wgpu::ColorWrites::ALL,
                 })],
             }),
             multiview_mask: None,
@@ -645,8 +665,10 @@ impl Renderer {
                 compilation_options: Default::default(),
                 buffers: &buffers,
             },
+            // the faces towards the light: of a closed convex mesh the nearest to it, so the map
+            // holds what drawing both would, for half the texels
             primitive: wgpu::PrimitiveState {
-                cull_mode: None,
+                cull_mode: Some(wgpu::Face::Back),
                 ..Default::default()
             },
             depth_stencil: Some(wgpu::DepthStencilState {
@@ -842,8 +864,8 @@ impl Renderer {
         Ok(dynamic_region(&projection, draw).zip(self.room.room()))
     }
 
-    /// Encodes and submits `draw` (inside `region` only, when given) and starts its read-back
-    /// into buffer `slot`.
+    /// Encodes and submits `draw` (inside `region` only, when given; else all of it) and
+    /// starts its read-back into buffer `slot`.
     fn encode_frame(
         &mut self,
         camera: &Camera,
@@ -864,9 +886,11 @@ impl Renderer {
         // the moving parts' instances, uploaded once for both passes
         let moving = self.instances(&draw.opaque);
         self.encode_shadow(&mut enc, draw, &moving);
-        let mask = region.map(|r| self.mask_quads(r));
-        let only = region.zip(mask.as_ref());
-        self.encode_main(&mut enc, draw, &moving, &self.bind, None, only);
+        let whole = Region::whole(self.width, self.height);
+        let region = region.unwrap_or(&whole);
+        let quads = self.mask_quads(region);
+        let masked = (region, &quads);
+        self.encode_main(&mut enc, draw, &moving, &self.bind, None, masked);
         if let Some(second) = &self.second {
             self.encode_main(
                 &mut enc,
@@ -874,10 +898,10 @@ impl Renderer {
                 &moving,
                 &second.bind,
                 Some(&second.view),
-                only,
+                masked,
             );
         }
-        self.encode_copy_out(&mut enc, slot, region.map(|r| r.bbox));
+        self.encode_copy_out(&mut enc, slot, region.bbox);
         let index = self.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
         self.readback[slot]
@@ -968,17 +992,29 @@ impl Renderer {
         self.drawn.1 as f64 / (self.drawn.0.max(1) as f64 * px)
     }
 
-    /// Two triangles a band, in normalised device coordinates.
+    /// Two triangles for the region's box at depth 0 (where the bands leave gaps in it), then
+    /// two a band at depth 1; normalised device coordinates.
     fn mask_quads(&self, region: &Region) -> wgpu::Buffer {
         let (w, h) = (self.width as f32, self.height as f32);
-        let ndc = |x: u32, y: u32| [2.0 * x as f32 / w - 1.0, 1.0 - 2.0 * y as f32 / h];
-        let corners: Vec<[f32; 2]> = region
-            .bands
-            .iter()
-            .flat_map(|b| {
-                let (a, c) = (ndc(b.x, b.y), ndc(b.x + b.w, b.y + b.h));
-                [a, [c[0], a[1]], c, a, c, [a[0], c[1]]]
-            })
+        let quad = |b: &PixelRect, z: f32| {
+            let (x0, y0) = (2.0 * b.x as f32 / w - 1.0, 1.0 - 2.0 * b.y as f32 / h);
+            let x1 = 2.0 * (b.x + b.w) as f32 / w - 1.0;
+            let y1 = 1.0 - 2.0 * (b.y + b.h) as f32 / h;
+            [
+                [x0, y0, z],
+                [x1, y0, z],
+                [x1, y1, z],
+                [x0, y0, z],
+                [x1, y1, z],
+                [x0, y1, z],
+            ]
+        };
+        let gaps = region.area() < region.bbox.w as u64 * region.bbox.h as u64;
+        let near = gaps.then(|| quad(&region.bbox, 0.0));
+        let corners: Vec<[f32; 3]> = near
+            .into_iter()
+            .flatten()
+            .chain(region.bands.iter().flat_map(|b| quad(b, 1.0)))
             .collect();
         wgpu::util::DeviceExt::create_buffer_init(
             &self.device,
@@ -991,12 +1027,7 @@ impl Renderer {
     }
 
     fn whole(&self) -> PixelRect {
-        PixelRect {
-            x: 0,
-            y: 0,
-            w: self.width,
-            h: self.height,
-        }
+        Region::whole(self.width, self.height).bbox
     }
 
     /// The frame's globals, its image shifted by `jitter` (pixels, x right, y down).
@@ -1101,7 +1132,8 @@ impl Renderer {
         draw_instances(&mut pass, &self.meshes, &self.shadow, inst);
     }
 
-    /// The main pass with globals `bind`, into `target` (1×), or the frame's own targets.
+    /// The main pass with globals `bind`, into `target` (1×) or the frame's own targets, inside
+    /// `region` (`quads`: its mask, [`Renderer::mask_quads`]).
     fn encode_main(
         &self,
         enc: &mut wgpu::CommandEncoder,
@@ -1109,7 +1141,7 @@ impl Renderer {
         opaque: &InstanceRanges,
         bind: &wgpu::BindGroup,
         target: Option<&wgpu::TextureView>,
-        only: Option<(&Region, &wgpu::Buffer)>,
+        (region, quads): (&Region, &wgpu::Buffer),
     ) {
         let fixed = self.instances(&draw.fixed);
         let ghost = self.instances(&draw.ghost);
@@ -1125,13 +1157,10 @@ impl Renderer {
                 },
                 depth_slice: None,
                 resolve_target: msaa.then_some(&self.resolve_view),
+                // the mask draws the background where the region is: a clear would write
+                // every pixel of the frame
                 ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color {
-                        r: 0.55,
-                        g: 0.62,
-                        b: 0.70,
-                        a: 1.0,
-                    }),
+                    load: wgpu::LoadOp::Load,
                     store: if msaa {
                         wgpu::StoreOp::Discard
                     } else {
@@ -1142,12 +1171,11 @@ impl Renderer {
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                 view: &self.depth_view,
                 depth_ops: Some(wgpu::Operations {
-                    // drawing a region: nothing passes the depth test outside its bands
-                    load: wgpu::LoadOp::Clear(if only.is_some() { 0.0 } else { 1.0 }),
+                    load: wgpu::LoadOp::Load,
                     store: wgpu::StoreOp::Discard,
                 }),
                 stencil_ops: Some(wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(0),
+                    load: wgpu::LoadOp::Load,
                     store: wgpu::StoreOp::Discard,
                 }),
             }),
@@ -1156,14 +1184,13 @@ impl Renderer {
             multiview_mask: None,
         });
         pass.set_bind_group(0, bind, &[]);
-        if let Some((region, quads)) = only {
-            let b = region.bbox;
-            pass.set_scissor_rect(b.x, b.y, b.w, b.h);
-            // the bands' depth back to far: the scene draws there as on a cleared frame
-            pass.set_pipeline(&self.mask);
-            pass.set_vertex_buffer(0, quads.slice(..));
-            pass.draw(0..6 * region.bands.len() as u32, 0..1);
-        }
+        let b = region.bbox;
+        pass.set_scissor_rect(b.x, b.y, b.w, b.h);
+        // the box at the near plane, then the bands cleared: background, far, stencil 0
+        pass.set_pipeline(&self.mask);
+        pass.set_stencil_reference(0);
+        pass.set_vertex_buffer(0, quads.slice(..));
+        pass.draw(0..quads.size() as u32 / MASK_VERTEX_BYTES, 0..1);
         draw_instances(&mut pass, &self.meshes, &self.opaque, opaque);
         draw_instances(&mut pass, &self.meshes, &self.opaque, &fixed);
         if draw.ground_z_m.is_some() {
@@ -1179,14 +1206,8 @@ impl Renderer {
         draw_instances(&mut pass, &self.meshes, &self.glass, &cutaway);
     }
 
-    /// The frame into read-back buffer `slot`, and the second pass's image after it.
-    fn encode_copy_out(
-        &self,
-        enc: &mut wgpu::CommandEncoder,
-        slot: usize,
-        rect: Option<PixelRect>,
-    ) {
-        let r = rect.unwrap_or_else(|| self.whole());
+    /// Rectangle `r` of the frame into read-back buffer `slot`, and the second pass's after it.
+    fn encode_copy_out(&self, enc: &mut wgpu::CommandEncoder, slot: usize, r: PixelRect) {
         let stride = padded_row(r.w);
         let images = std::iter::once(&self.resolve).chain(self.second.as_ref().map(|s| &s.target));
         for (k, texture) in images.enumerate() {
@@ -1251,4 +1272,56 @@ pub(crate) fn instances_key(list: &[(Shape, Instance)]) -> Vec<u8> {
         key.extend_from_slice(bytemuck::bytes_of(inst));
     }
     key
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::CameraSpec;
+
+    /// Whether each triangle of a placed box winds counter-clockwise in normalised device
+    /// coordinates (a front face, kept by culling back faces) exactly when its outward normal
+    /// points towards the viewer (`towards`: from a world point to the viewer, unit or not).
+    fn fronts_face_the_viewer(vp: &Matrix4<f64>, towards: &dyn Fn(&Point3<f64>) -> Vector3<f64>) {
+        let (p, _, idx) = mesh(Shape::Box);
+        let pose = Isometry3::new(Vector3::new(0.3, -0.2, 1.1), Vector3::new(0.4, -0.3, 0.7));
+        let m =
+            pose.to_homogeneous() * Matrix4::new_nonuniform_scaling(&Vector3::new(1.6, 1.0, 0.4));
+        let world = |k: u32| {
+            let q = p[k as usize];
+            m.transform_point(&Point3::new(q[0] as f64, q[1] as f64, q[2] as f64))
+        };
+        for t in idx.chunks(3) {
+            let w = [world(t[0]), world(t[1]), world(t[2])];
+            let ndc = w.map(|c| {
+                let h = vp * c.to_homogeneous();
+                [h.x / h.w, h.y / h.w]
+            });
+            let area = (ndc[1][0] - ndc[0][0]) * (ndc[2][1] - ndc[0][1])
+                - (ndc[2][0] - ndc[0][0]) * (ndc[1][1] - ndc[0][1]);
+            let normal = (w[1] - w[0]).cross(&(w[2] - w[0]));
+            let centre = Point3::from((w[0].coords + w[1].coords + w[2].coords) / 3.0);
+            let facing = normal.dot(&towards(&centre));
+            if facing.abs() > 1e-9 {
+                assert_eq!(
+                    area > 0.0,
+                    facing > 0.0,
+                    "triangle {t:?}: area {area}, facing {facing}"
+                );
+            }
+        }
+    }
+
+    /// The shadow pass and the opaque pass cull back faces: what they keep must be the faces
+    /// towards the key light and towards the camera.
+    #[test]
+    fn culling_back_faces_keeps_the_faces_towards_the_key_light_and_the_camera() {
+        let (light_dir, light_vp) = key_light();
+        fronts_face_the_viewer(&light_vp, &|_| -light_dir);
+        for spec in [CameraSpec::Iso, CameraSpec::Side, CameraSpec::Top] {
+            let camera = spec.camera(Point3::new(0.0, 0.0, 1.5));
+            let vp = camera.projection(16.0 / 9.0) * camera.view();
+            fronts_face_the_viewer(&vp, &|c| camera.eye - c);
+        }
+    }
 }

@@ -255,3 +255,48 @@ pub fn mesh(shape: Shape) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<u32>) {
     }
     (p, n, idx)
 }
+
+#[cfg(test)]
+mod tests {
+    use std::collections::HashMap;
+
+    use super::*;
+
+    /// The positions on a 0.1 mm grid: the seam's vertices at 0 and 2π meet there.
+    fn key(p: [f32; 3]) -> [i64; 3] {
+        p.map(|v| (v as f64 * 1e4).round() as i64)
+    }
+
+    /// What back-face culling rests on: every unit mesh is closed, and every triangle winds
+    /// counter-clockwise seen from outside (its right-hand normal points away from the centre
+    /// of the convex shape).
+    #[test]
+    fn every_unit_mesh_is_closed_and_winds_counter_clockwise_seen_from_outside() {
+        for shape in [Shape::Box, Shape::Cylinder, Shape::Sphere] {
+            let (p, _, idx) = mesh(shape);
+            let mut edges: HashMap<([i64; 3], [i64; 3]), i32> = HashMap::new();
+            let mut faces = 0;
+            for t in idx.chunks(3) {
+                let v = [p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]];
+                let k = v.map(key);
+                if k[0] == k[1] || k[1] == k[2] || k[2] == k[0] {
+                    continue; // a pole's sliver
+                }
+                let [a, b, c] = v.map(|q| Vector3::new(q[0] as f64, q[1] as f64, q[2] as f64));
+                let out = (b - a).cross(&(c - a)).dot(&((a + b + c) / 3.0));
+                assert!(out > 0.0, "{shape:?}: triangle {t:?} winds inwards ({out})");
+                for j in 0..3 {
+                    *edges.entry((k[j], k[(j + 1) % 3])).or_default() += 1;
+                    *edges.entry((k[(j + 1) % 3], k[j])).or_default() -= 1;
+                }
+                faces += 1;
+            }
+            let open: Vec<_> = edges.iter().filter(|(_, &n)| n != 0).collect();
+            assert!(
+                faces >= 12 && open.is_empty(),
+                "{shape:?}: {} open edges",
+                open.len()
+            );
+        }
+    }
+}

@@ -156,15 +156,18 @@ fn fs_glass(i: VOut) -> @location(0) vec4<f32> {
     return vec4<f32>(i.color.rgb * (0.35 + 0.7 * diff) + vec3<f32>(spec), g.params.y);
 }
 
-// A drawn region's bands (normalised device coordinates): depth 1, the far plane.
+// A drawn region's box and bands: x, y in normalised device coordinates, and depth (0 for the
+// box: nothing passes there; 1, the far plane, for the bands: the scene draws there as on a
+// cleared frame).
 @vertex
-fn vs_mask(@location(0) p: vec2<f32>) -> @builtin(position) vec4<f32> {
-    return vec4<f32>(p, 1.0, 1.0);
+fn vs_mask(@location(0) p: vec3<f32>) -> @builtin(position) vec4<f32> {
+    return vec4<f32>(p, 1.0);
 }
 
+// The background, linear RGB.
 @fragment
 fn fs_mask() -> @location(0) vec4<f32> {
-    return vec4<f32>(0.0);
+    return vec4<f32>(0.55, 0.62, 0.70, 1.0);
 }
 
 struct GOut {

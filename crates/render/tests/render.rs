@@ -969,3 +969,29 @@ fn moving_run(
         ..Default::default()
     }
 }
+
+/// Frames load their targets instead of clearing them: whatever a frame does not draw over must
+/// still be the background, never an earlier frame's pixels.
+#[test]
+fn an_empty_frame_after_a_drawn_one_is_background_in_every_pixel_in_every_mode() {
+    let (camera, scene) = edge_scene();
+    for aa in render::Aa::ALL {
+        let mut r = Renderer::with_aa(160, 120, aa).unwrap();
+        let drawn = r.render(&camera, &scene).unwrap();
+        assert!(
+            drawn.pixels().any(|p| !is_background(p)),
+            "{aa:?}: nothing drawn"
+        );
+        // whole, then the room drawn and kept and a one-pixel region over it
+        for k in 0..3 {
+            let empty = r.render(&camera, &DrawList::default()).unwrap();
+            let first = *empty.get_pixel(0, 0);
+            assert!(is_background(&first), "{aa:?} frame {k}: {first:?}");
+            let other = empty.pixels().filter(|p| **p != first).count();
+            assert_eq!(
+                other, 0,
+                "{aa:?} frame {k}: {other} pixels not the background"
+            );
+        }
+    }
+}
