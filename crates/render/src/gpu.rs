@@ -257,9 +257,9 @@ impl Renderer {
         Self::with_aa(width, height, Aa::Msaa4)
     }
 
-    /// A renderer with anti-aliasing `aa` (measured on 2 lavapipe cores at 1280×720: MSAA 4×
-    /// and 2× supersampling each cost about half of each frame, 2× supersampling 5–15 % less
-    /// CPU time than MSAA 4×; FXAA a few per cent).
+    /// A renderer with anti-aliasing `aa` (`bench --render` on 2 lavapipe cores at 1280×720,
+    /// the room kept: 2× supersampling at 1.4–1.7× MSAA 4×'s frame rate, FXAA at 0.7–1.0× no
+    /// anti-aliasing's).
     pub fn with_aa(width: u32, height: u32, aa: Aa) -> Result<Self, RenderError> {
         if width == 0 || height == 0 || width > 8192 || height > 8192 {
             return Err(RenderError::Size(format!(
