@@ -1,6 +1,7 @@
 //! Overlays drawn on the read-back frame: text (8×8 bitmap font, drawn at any whole glyph size
 //! by nearest sampling) and the inset strip chart of perceived cues with a cursor. Sizes are
-//! the caller's: the review scales them with the frame (see `review::overlay_layout`).
+//! the caller's: the review scales them with the frame (see `review::overlay_layout`). Nothing
+//! here allocates: text is drawn from chars as they come, numbers formatted on the stack.
 
 use font8x8::UnicodeFonts;
 
@@ -40,11 +41,23 @@ pub fn text_width(s: &str, px: i64) -> i64 {
 /// Text at (x, y) (top left) in glyphs `px` pixels square (8: the font's own size); returns the
 /// width drawn.
 pub fn text(img: &mut Frame, x: i64, y: i64, s: &str, px: i64, c: [u8; 4]) -> i64 {
+    text_chars(img, x, y, s.chars(), px, c)
+}
+
+/// [`text`] of the chars `chars` yields.
+pub fn text_chars(
+    img: &mut Frame,
+    x: i64,
+    y: i64,
+    chars: impl Iterator<Item = char>,
+    px: i64,
+    c: [u8; 4],
+) -> i64 {
     if px <= 0 {
         return 0;
     }
     let mut cx = x;
-    for ch in s.chars() {
+    for ch in chars {
         let glyph = font8x8::BASIC_FONTS
             .get(ch)
             .or_else(|| font8x8::LATIN_FONTS.get(ch))
@@ -81,6 +94,44 @@ pub struct Trace<'a> {
     pub color: [u8; 4],
 }
 
+/// Text formatted into `N` bytes on the stack (cut at a char boundary when longer).
+pub struct StackStr<const N: usize> {
+    buf: [u8; N],
+    len: usize,
+}
+
+impl<const N: usize> StackStr<N> {
+    pub fn format(args: std::fmt::Arguments) -> Self {
+        let mut s = Self {
+            buf: [0; N],
+            len: 0,
+        };
+        // a cut is the only error, and the text up to it stays
+        let _ = std::fmt::Write::write_fmt(&mut s, args);
+        s
+    }
+
+    pub fn as_str(&self) -> &str {
+        std::str::from_utf8(&self.buf[..self.len]).unwrap_or("")
+    }
+}
+
+impl<const N: usize> std::fmt::Write for StackStr<N> {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        let room = N - self.len;
+        let mut take = s.len().min(room);
+        while !s.is_char_boundary(take) {
+            take -= 1;
+        }
+        self.buf[self.len..self.len + take].copy_from_slice(&s.as_bytes()[..take]);
+        self.len += take;
+        if take < s.len() {
+            return Err(std::fmt::Error);
+        }
+        Ok(())
+    }
+}
+
 /// Sizes inside a strip chart, pixels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ChartStyle {
@@ -105,18 +156,18 @@ impl Default for ChartStyle {
 
 /// A strip chart in the box (x, y, w, h), nothing drawn outside it: every trace over its whole
 /// length, a shared symmetric scale, a zero line and a cursor at sample `cursor`.
-pub fn strip_chart(
+pub fn strip_chart<'a>(
     img: &mut Frame,
     (x, y, w, h): (i64, i64, i64, i64),
     title: &str,
-    traces: &[Trace],
+    traces: impl Iterator<Item = Trace<'a>> + Clone,
     cursor: usize,
     style: ChartStyle,
 ) {
     rect(img, x, y, w, h, [10, 12, 16, 170]);
-    let n = traces.iter().map(|t| t.values.len()).max().unwrap_or(0);
+    let n = traces.clone().map(|t| t.values.len()).max().unwrap_or(0);
     let peak = traces
-        .iter()
+        .clone()
         .flat_map(|t| t.values.iter())
         .fold(0.0f64, |a, v| a.max(v.abs()))
         .max(0.1);
@@ -146,7 +197,7 @@ pub fn strip_chart(
         1,
         [120, 120, 120, 200],
     );
-    for t in traces {
+    for t in traces.clone() {
         let step = (t.values.len() / pw.max(1) as usize).max(1);
         let mut prev: Option<(f64, f64)> = None;
         for k in (0..t.values.len()).step_by(step) {
@@ -169,12 +220,13 @@ pub fn strip_chart(
         // the title line, cut at the box's right edge
         let mut lx = x + pad;
         let room = |lx: i64| ((x + w - pad - lx) / style.label_px).max(0) as usize;
-        let head = format!("{title} ±{peak:.1}  ");
-        let cut: String = head.chars().take(room(lx)).collect();
-        lx += text(img, lx, y + pad, &cut, style.label_px, [230, 230, 230, 255]);
+        let scale = StackStr::<24>::format(format_args!(" ±{peak:.1}  "));
+        let head = title.chars().chain(scale.as_str().chars());
+        let white = [230, 230, 230, 255];
+        lx += text_chars(img, lx, y + pad, head.take(room(lx)), style.label_px, white);
         for t in traces {
-            let cut: String = format!("{} ", t.label).chars().take(room(lx)).collect();
-            lx += text(img, lx, y + pad, &cut, style.label_px, t.color);
+            let label = t.label.chars().chain([' ']).take(room(lx));
+            lx += text_chars(img, lx, y + pad, label, style.label_px, t.color);
         }
     }
 }

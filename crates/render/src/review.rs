@@ -15,7 +15,9 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Point3};
 
 use crate::gpu::{DrawList, Pending};
-use crate::overlay::{rect, strip_chart, text, text_width, ChartStyle, Trace};
+use crate::overlay::{
+    rect, strip_chart, text, text_chars, text_width, ChartStyle, StackStr, Trace,
+};
 use crate::video::VideoWriter;
 use crate::{
     draw_list, is_room, srgb8, CameraSpec, Frame, RenderError, Renderer, Scene, CONTACT_RED,
@@ -410,10 +412,34 @@ pub fn overlay_layout(
     out
 }
 
-fn title_of(run: &RunView, t_s: f64) -> String {
-    format!(
-        "t = {t_s:6.2} s   {}   {} / {}",
-        run.scenario, run.strategy, run.plant
+/// The review's time field at `t_s`, formatted on the stack.
+fn time_field(t_s: f64) -> StackStr<32> {
+    StackStr::format(format_args!("t = {t_s:6.2} s   "))
+}
+
+/// The title line: the time field, the scenario, the strategy and the plant.
+fn title<'a>(time: &'a str, run: &'a RunView) -> impl Iterator<Item = char> + Clone + 'a {
+    let parts = [time, &run.scenario, "   ", &run.strategy, " / ", &run.plant];
+    parts.into_iter().flat_map(str::chars)
+}
+
+/// The overlays' layout for every frame of `run` at `w × h`, charts kept off `keep_clear`: the
+/// title bar as wide as the run's longest title, so nothing moves from frame to frame.
+pub fn run_overlay_layout(
+    run: &RunView,
+    w: u32,
+    h: u32,
+    keep_clear: Option<Rect>,
+) -> OverlayLayout {
+    let time = time_field(run.duration_s());
+    let chars = title(time.as_str(), run).count();
+    overlay_layout(
+        w,
+        h,
+        chars,
+        !run.events.is_empty(),
+        run.charts.len(),
+        keep_clear,
     )
 }
 
@@ -429,7 +455,8 @@ pub fn frame_at(
     let mut img = r.render(&camera, &d)?;
     if o.hud {
         let keep_clear = machine_box(scene, run, &o.camera, r.width, r.height);
-        hud(&mut img, run, t_s, k, keep_clear);
+        let layout = run_overlay_layout(run, r.width, r.height, keep_clear);
+        draw_overlays(&mut img, run, t_s, k, &layout);
     }
     Ok(img)
 }
@@ -465,57 +492,54 @@ pub fn frame_scene(
     (camera, d, k)
 }
 
-fn hud(img: &mut Frame, run: &RunView, t_s: f64, k: usize, keep_clear: Option<Rect>) {
-    let (w, h) = (img.width(), img.height());
-    let title = title_of(run, t_s);
-    let active: Vec<&EventSpan> = run.events.iter().filter(|e| e.active(t_s)).collect();
-    // the layout is the same on every frame of a run (events or not), so nothing jumps
-    let any_events = !run.events.is_empty();
-    let l = overlay_layout(
-        w,
-        h,
-        title.chars().count(),
-        any_events,
-        run.charts.len(),
-        keep_clear,
-    );
+/// The HUD (title, active events) and the strip charts of `run` at `t_s` (tick `k`) in
+/// `layout` ([`run_overlay_layout`]), drawn without allocating.
+pub fn draw_overlays(img: &mut Frame, run: &RunView, t_s: f64, k: usize, l: &OverlayLayout) {
     if let Some(bar) = l.title {
         let px = l.text_px;
         let m = ((8.0 * l.scale).round() as i64).max(1);
         rect(img, bar.x, bar.y, bar.w, bar.h, [10, 12, 16, 160]);
         let room = ((bar.w - 2 * m) / px).max(0) as usize;
-        let cut: String = title.chars().take(room).collect();
-        text(img, m, m / 2, &cut, px, [240, 240, 240, 255]);
+        let time = time_field(t_s);
+        let white = [240, 240, 240, 255];
+        text_chars(
+            img,
+            m,
+            m / 2,
+            title(time.as_str(), run).take(room),
+            px,
+            white,
+        );
         // the active events on the second line, as many as fit, then how many more
+        let active = || run.events.iter().filter(|e| e.active(t_s));
+        let n = active().count();
         let mut x = m;
         let y = px + m;
-        for (i, e) in active.iter().enumerate() {
+        for (i, e) in active().enumerate() {
             let c = srgb8(if e.kind == "collision" {
                 CONTACT_RED
             } else {
                 LIMIT_MAGENTA
             });
-            let s = format!("{} {}  ", e.kind, e.element);
-            let more = format!("+{}", active.len() - i);
-            if x + text_width(&s, px) + text_width(&more, px) > bar.right() - m
-                && i + 1 < active.len()
+            let s = [e.kind.as_str(), " ", &e.element, "  "];
+            let s = s.into_iter().flat_map(str::chars);
+            let more = StackStr::<24>::format(format_args!("+{}", n - i));
+            if x + s.clone().count() as i64 * px + text_width(more.as_str(), px) > bar.right() - m
+                && i + 1 < n
             {
-                text(img, x, y, &more, px, [240, 240, 240, 255]);
+                text(img, x, y, more.as_str(), px, white);
                 break;
             }
-            x += text(img, x, y, &s, px, c);
+            x += text_chars(img, x, y, s, px, c);
         }
     }
     for (b, (title, traces)) in l.charts.iter().zip(&run.charts) {
-        let tr: Vec<Trace> = traces
-            .iter()
-            .map(|(l, v, c)| Trace {
-                label: l,
-                values: v,
-                color: *c,
-            })
-            .collect();
-        strip_chart(img, (b.x, b.y, b.w, b.h), title, &tr, k, l.chart_style);
+        let traces = traces.iter().map(|(l, v, c)| Trace {
+            label: l,
+            values: v,
+            color: *c,
+        });
+        strip_chart(img, (b.x, b.y, b.w, b.h), title, traces, k, l.chart_style);
     }
 }
 
@@ -563,11 +587,10 @@ pub fn render_run(
         })?;
     }
     // the same for every frame: the machine's box over the whole run
-    let keep_clear = if o.hud {
-        machine_box(scene, run, &o.camera, r.width, r.height)
-    } else {
-        None
-    };
+    let layout = o.hud.then(|| {
+        let keep_clear = machine_box(scene, run, &o.camera, r.width, r.height);
+        run_overlay_layout(run, r.width, r.height, keep_clear)
+    });
     let (full_tx, full_rx) = std::sync::mpsc::sync_channel::<(usize, Frame)>(1);
     let (free_tx, free_rx) = std::sync::mpsc::channel::<Frame>();
     for _ in 0..FRAME_BUFFERS {
@@ -581,7 +604,7 @@ pub fn render_run(
             o,
             fps,
             n,
-            keep_clear,
+            layout,
         };
         let rendered = render_frames(r, &job, &full_tx, &free_rx, progress);
         drop(full_tx);
@@ -614,7 +637,8 @@ struct FrameJob<'a> {
     o: &'a ReviewOptions,
     fps: u32,
     n: usize,
-    keep_clear: Option<Rect>,
+    /// The overlays' layout, the same for every frame; `None`: no overlays.
+    layout: Option<OverlayLayout>,
 }
 
 impl FrameJob<'_> {
@@ -635,9 +659,9 @@ impl FrameJob<'_> {
         img: &mut Frame,
     ) -> Result<(), RenderError> {
         r.collect(p, img)?;
-        if self.o.hud {
+        if let Some(l) = &self.layout {
             let t = self.t_s(i);
-            hud(img, self.run, t, self.run.tick_at(t), self.keep_clear);
+            draw_overlays(img, self.run, t, self.run.tick_at(t), l);
         }
         Ok(())
     }
