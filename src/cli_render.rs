@@ -68,7 +68,7 @@ pub struct RenderOpts {
     /// Draw the ideal plant's pose as a translucent ghost over the twin.
     #[arg(long)]
     pub ghost: bool,
-    /// Anti-aliasing: ssaa2 (the default: two jittered 1× passes averaged; 1.4–1.7× as fast
+    /// Anti-aliasing: ssaa2 (the default: two jittered 1× passes averaged; 1.6–2.0× as fast
     /// as msaa4 on lavapipe and closer to a supersampled reference), msaa4, fxaa (an edge
     /// filter on the 1× frame: faster still, edges rougher) or off.
     #[arg(long, value_parser = ["fxaa", "ssaa2", "msaa4", "off"])]

@@ -9,8 +9,8 @@
 //! On the GPU the region is a scissor box around it and, inside the box, a mask drawn first:
 //! the box at the near plane, then the bands in the background colour at the far plane, so
 //! outside them every fragment fails the depth test before it is shaded. A frame drawn whole
-//! is the region of one band, the frame: no target is cleared, so no pass writes pixels
-//! outside its region.
+//! is the region of one band, the frame: no target is cleared, so no pass draws outside its
+//! region (MSAA's resolve still writes the whole frame).
 //!
 //! A camera that moves every frame (`follow`) never reuses an image: the room alone is drawn
 //! only once a frame's camera and room repeat the previous frame's (which was drawn whole).

@@ -258,7 +258,7 @@ impl Renderer {
     }
 
     /// A renderer with anti-aliasing `aa` (`bench --render` on 2 lavapipe cores at 1280×720,
-    /// the room kept: 2× supersampling at 1.4–1.7× MSAA 4×'s frame rate, FXAA at 0.7–1.0× no
+    /// the room kept: 2× supersampling at 1.6–2.0× MSAA 4×'s frame rate, FXAA at 0.6–0.8× no
     /// anti-aliasing's).
     pub fn with_aa(width: u32, height: u32, aa: Aa) -> Result<Self, RenderError> {
         if width == 0 || height == 0 || width > 8192 || height > 8192 {
@@ -552,7 +552,8 @@ impl Renderer {
         // back faces leaves an opaque link's outside, culling front faces a cut-away link's far
         // walls. An opaque link's far walls never show from outside it, but drawn, each could
         // be shaded before the near wall that hides it (a fifth of the frame time on
-        // lavapipe); a camera inside a link sees out through it.
+        // lavapipe); a camera inside a link sees out through it. The mechanism's validator
+        // refuses sizes ≤ 0, so no instance mirrors its mesh's winding.
         let opaque = pipeline(
             "opaque",
             "vs_main",
@@ -1158,25 +1159,23 @@ impl Renderer {
                 depth_slice: None,
                 resolve_target: msaa.then_some(&self.resolve_view),
                 // the mask draws the background where the region is: a clear would write
-                // every pixel of the frame
+                // every pixel of the frame. Every target is loaded and stored: wgpu zero-fills
+                // a discarded texture before its next load (a clear pass of its own), and
+                // lavapipe draws straight into memory, so a store costs nothing.
                 ops: wgpu::Operations {
                     load: wgpu::LoadOp::Load,
-                    store: if msaa {
-                        wgpu::StoreOp::Discard
-                    } else {
-                        wgpu::StoreOp::Store
-                    },
+                    store: wgpu::StoreOp::Store,
                 },
             })],
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                 view: &self.depth_view,
                 depth_ops: Some(wgpu::Operations {
                     load: wgpu::LoadOp::Load,
-                    store: wgpu::StoreOp::Discard,
+                    store: wgpu::StoreOp::Store,
                 }),
                 stencil_ops: Some(wgpu::Operations {
                     load: wgpu::LoadOp::Load,
-                    store: wgpu::StoreOp::Discard,
+                    store: wgpu::StoreOp::Store,
                 }),
             }),
             timestamp_writes: None,

@@ -220,7 +220,8 @@ pub fn strip_chart<'a>(
         // the title line, cut at the box's right edge
         let mut lx = x + pad;
         let room = |lx: i64| ((x + w - pad - lx) / style.label_px).max(0) as usize;
-        let scale = StackStr::<24>::format(format_args!(" ±{peak:.1}  "));
+        // room for any finite f64 at one decimal (309 digits)
+        let scale = StackStr::<330>::format(format_args!(" ±{peak:.1}  "));
         let head = title.chars().chain(scale.as_str().chars());
         let white = [230, 230, 230, 255];
         lx += text_chars(img, lx, y + pad, head.take(room(lx)), style.label_px, white);
