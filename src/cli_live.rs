@@ -100,7 +100,8 @@ fn refuse_remote(addr: &SocketAddr, allow: bool) -> Result<()> {
     Ok(())
 }
 
-pub fn serve(args: &ServeArgs) -> Result<()> {
+/// `serve`: true when the session's verdict passed.
+pub fn serve(args: &ServeArgs) -> Result<bool> {
     refuse_remote(&args.listen, args.allow_remote)?;
     output::clear_outputs(&args.out, &eval::RUN_OUTPUTS)?;
     let name = "live".to_string();
@@ -181,6 +182,13 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
         twin: &session.twin,
         assessed: session.vehicle.is_some(),
         criteria: &criteria,
+        // vehicle mode runs cuetwin's own MCA on the motion received
+        mca: if session.vehicle.is_some() {
+            "cuetwin"
+        } else {
+            "external"
+        },
+        scope: eval::Scope::default(),
     };
     let live_doc = serde_json::json!({
         "listen": addr.to_string(),
@@ -195,7 +203,7 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
     });
     let judged = crate::cli_replay::judge_and_write(&args.out, &run, ("live", live_doc))?;
     print_session(&session, &judged);
-    Ok(())
+    Ok(judged.verdict.passed)
 }
 
 fn print_session(s: &live::Session, j: &crate::cli_replay::Judged) {
@@ -240,14 +248,7 @@ fn print_session(s: &live::Session, j: &crate::cli_replay::Judged) {
         s.twin.breaches,
         s.final_state.pos.map(|x| (x * 1e4).round() / 1e4)
     );
-    match j.failures.first() {
-        None => println!("check: PASS"),
-        Some(f) => println!(
-            "check: FAIL ({} criteria; first: {})",
-            j.failures.len(),
-            f.message
-        ),
-    }
+    crate::print_verdict(&j.verdict, "");
     let names: Vec<String> = j.written.iter().map(|p| p.display().to_string()).collect();
     println!("wrote {}", names.join(", "));
 }

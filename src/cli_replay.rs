@@ -78,12 +78,17 @@ pub struct ExternalRun<'a> {
     /// Whether a vehicle motion was given to measure fidelity against.
     pub assessed: bool,
     pub criteria: &'a eval::check::Criteria,
+    /// Whose MCA made the commands: "external" (a replay, a command session), or "cuetwin"
+    /// (a live session fed vehicle motion runs cuetwin's own MCA).
+    pub mca: &'static str,
+    /// What the run could be judged on ([`eval::Scope`]).
+    pub scope: eval::Scope,
 }
 
 /// What judging an external run gave, and the files written.
 pub struct Judged {
     pub ev: eval::Evaluation,
-    pub failures: Vec<eval::check::Failure>,
+    pub verdict: eval::Verdict,
     pub reach: crate::cli_mechanism::ReachReport,
     pub written: Vec<PathBuf>,
 }
@@ -104,27 +109,38 @@ pub fn judge_and_write(
         twin,
         assessed,
         criteria,
+        mca,
+        ..
     } = *run;
     let ev = eval::evaluate(result, Some(twin), cfg, mech, criteria.thresholds)?;
     let outcome = eval::outcome(
         result,
         Some(twin),
+        mech,
         ev.fidelity.clone(),
         ev.workspace.clone(),
     );
-    let failures = criteria.failures(&outcome);
+    let verdict = criteria.verdict(&outcome, &run.scope);
     let reach = crate::cli_mechanism::check_reach(mech, result);
+    let mut summary = serde_json::to_value(result.summary())?;
+    if mca == "external" {
+        // no cuetwin MCA made these commands: no strategy, no QP backend
+        summary["mca"] = "external".into();
+        summary["strategy"] = serde_json::Value::Null;
+        summary["qp_backend"] = serde_json::Value::Null;
+    }
     let mut doc = serde_json::json!({
         "scenario": scen.name,
         "scenario_file": scen.path,
-        "plant": "twin",
-        "mca": "external",
+        "plant": if twin.ideal_ticks.is_some() { "both" } else { "twin" },
+        "mca": mca,
         "fidelity_assessed": assessed,
-        "summary": result.summary(),
+        "summary": summary,
         "reach": reach,
         "fidelity": if assessed { serde_json::to_value(&ev.fidelity)? } else { serde_json::Value::Null },
         "workspace": ev.workspace,
-        "check": {"passed": failures.is_empty(), "criteria": criteria.criteria, "failures": failures},
+        "check": verdict,
+        "figures": eval::figures(&outcome),
     });
     if let (serde_json::Value::Object(fields), Some(obj)) =
         (serde_json::to_value(twin)?, doc.as_object_mut())
@@ -136,13 +152,14 @@ pub fn judge_and_write(
         crate::write_run_folder(out, scen, cfg, result, Some(twin), &ev, mech, &doc)?.commit()?;
     Ok(Judged {
         ev,
-        failures,
+        verdict,
         reach,
         written,
     })
 }
 
-pub fn run(args: &ReplayArgs) -> Result<()> {
+/// `replay`: true when its verdict passed.
+pub fn run(args: &ReplayArgs) -> Result<bool> {
     args.render.check()?;
     let args = &ReplayArgs {
         commands: crate::cli_scenarios::resolve(&args.commands),
@@ -191,21 +208,29 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
         twin: &twin_run,
         assessed,
         criteria: &criteria,
+        mca: "external",
+        // commands shorter than the vehicle motion cue only its first part
+        scope: eval::Scope {
+            shortened: assessed && trace.len() < scen.vehicle.len(),
+            ..Default::default()
+        },
     };
     let Judged {
         ev,
-        failures,
+        verdict,
         reach,
         written,
     } = judge_and_write(&args.out, &run, ("commands", commands_doc))?;
-    print_outcome(args, &commands, &twin_run, &reach, assessed, &ev, &failures);
+    print_outcome(args, &commands, &twin_run, &reach, assessed, &ev);
+    crate::print_verdict(&verdict, "");
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     println!("wrote {}", names.join(", "));
     args.render.apply(
         &args.out,
         args.urdf.as_deref(),
         args.plant == ReplayPlant::Both,
-    )
+    )?;
+    Ok(verdict.passed)
 }
 
 fn print_outcome(
@@ -215,7 +240,6 @@ fn print_outcome(
     reach: &crate::cli_mechanism::ReachReport,
     assessed: bool,
     ev: &eval::Evaluation,
-    failures: &[eval::check::Failure],
 ) {
     println!(
         "{}: {} ticks of {} commands ({:.2} s){}",
@@ -255,13 +279,5 @@ fn print_outcome(
         }
     } else {
         println!("fidelity not assessed: no --vehicle given (safety only)");
-    }
-    match failures.first() {
-        None => println!("check: PASS"),
-        Some(f) => println!(
-            "check: FAIL ({} criteria; first: {})",
-            failures.len(),
-            f.message
-        ),
     }
 }

@@ -4,13 +4,66 @@
 
 use std::path::{Component, Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{bail, Result};
 use scenario::{bundled, Scenario};
 
-/// Where a scenario argument is read from: `arg` itself when it exists on disk, else the
-/// bundled file or folder it names, else `arg` (whose loader then reports it missing).
+/// A scenario argument: a file or folder (on disk or bundled), or a bundled case by the id
+/// `check` prints (`fault_leg_stall`, `urban@soft`).
+pub enum Target {
+    Path(PathBuf),
+    Case(Box<eval::Case>),
+}
+
+/// What `arg` names, or an error with the nearest bundled names ("did you mean …").
+pub fn target(arg: &Path) -> Result<Target> {
+    let p = resolve(arg);
+    if bundled::is_file(&p) || bundled::is_dir(&p) {
+        return Ok(Target::Path(p));
+    }
+    if let Some(case) = arg
+        .to_str()
+        .map(eval::suite::bundled_case)
+        .transpose()?
+        .flatten()
+    {
+        return Ok(Target::Case(Box::new(case)));
+    }
+    let near = arg
+        .to_str()
+        .map(eval::suite::suggestions)
+        .unwrap_or_default();
+    let hint = match near.as_slice() {
+        [] => String::new(),
+        [one] => format!("did you mean `{one}`? "),
+        many => format!("did you mean one of `{}`? ", many.join("`, `")),
+    };
+    bail!(
+        "{}: no such file or folder, bundled scenario or case id; {hint}fix: `cuetwin scenarios` lists the bundled scenarios, `cuetwin check` prints the case ids",
+        arg.display()
+    )
+}
+
+/// Whether a folder on disk holds a scenario (a `*.toml`, a few levels down at most): one
+/// that holds none (a run's output folder) never hides a bundled scenario of its name.
+fn holds_scenario(dir: &Path, depth: usize) -> bool {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return true; // unreadable: let the loader say why
+    };
+    entries.flatten().take(10_000).any(|e| {
+        let p = e.path();
+        match p.is_dir() {
+            true => depth > 0 && holds_scenario(&p, depth - 1),
+            false => p.extension().is_some_and(|x| x == "toml"),
+        }
+    })
+}
+
+/// Where a scenario argument is read from: `arg` itself when it exists on disk (a folder only
+/// if it holds a scenario), else the bundled file or folder it names, else `arg` (whose loader
+/// then reports it missing).
 pub fn resolve(arg: &Path) -> PathBuf {
-    if arg.exists() || bundled::is_bundled(arg) {
+    let shadow = arg.is_dir() && !holds_scenario(arg, 3);
+    if (arg.exists() && !shadow) || bundled::is_bundled(arg) {
         return arg.to_path_buf();
     }
     if let Some(p) = arg.to_str().and_then(bundled::scenario_path) {

@@ -122,7 +122,7 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
         }
     }
     let mech = crate::cli_mechanism::load(args.urdf.as_deref())?;
-    let all = eval::discover(&crate::cli_scenarios::resolve_all(&args.paths))?;
+    let all = cases_of(&args.paths)?;
     anyhow::ensure!(
         !all.is_empty(),
         "no scenario found under {:?}; fix: name scenario files or folders holding *.toml",
@@ -173,6 +173,32 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
     report(&suite, &args.report)
 }
 
+/// The cases under `args`: files and folders (on disk or bundled), and bundled case ids
+/// (`fault_leg_stall`), which select that case alone.
+fn cases_of(args: &[PathBuf]) -> Result<Vec<eval::Case>> {
+    let mut paths = Vec::new();
+    let mut ids = Vec::new();
+    for a in args {
+        match crate::cli_scenarios::target(a)? {
+            crate::cli_scenarios::Target::Path(p) => paths.push(p),
+            crate::cli_scenarios::Target::Case(c) => {
+                paths.push(c.file.clone());
+                ids.push(c.id);
+            }
+        }
+    }
+    let mut cases = eval::discover(&paths)?;
+    if !ids.is_empty() {
+        // a path argument keeps every case of its files, an id only its own case
+        let whole: Vec<&PathBuf> = paths
+            .iter()
+            .filter(|p| !cases.iter().any(|c| ids.contains(&c.id) && &&c.file == p))
+            .collect();
+        cases.retain(|c| ids.contains(&c.id) || whole.iter().any(|p| c.file.starts_with(p)));
+    }
+    Ok(cases)
+}
+
 fn write(path: &Path, text: &str) -> Result<()> {
     output::write_atomic(path, text.as_bytes())?;
     Ok(())
@@ -183,10 +209,23 @@ fn report(suite: &SuiteResult, out: &CheckOutput) -> Result<bool> {
         println!("{}", c.line());
     }
     let failed = suite.cases.iter().filter(|c| !c.passed).count();
+    let skipped: Vec<String> = suite
+        .cases
+        .iter()
+        .flat_map(|c| {
+            c.not_assessed
+                .iter()
+                .map(move |n| format!("  not assessed: {} · {} — {}", c.id, n.criterion, n.reason))
+        })
+        .collect();
+    for line in &skipped {
+        println!("{line}");
+    }
     println!(
-        "{} of {} cases passed{}",
+        "{} of {} cases passed, {} criteria not assessed{}",
         suite.cases.len() - failed,
         suite.cases.len(),
+        skipped.len(),
         suite
             .shard
             .map(|s| format!(

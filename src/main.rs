@@ -55,9 +55,14 @@ enum Command {
         #[arg(long, value_enum, default_value = "ideal")]
         plant: PlantArg,
         /// Inject a fault into the twin: KIND@TIME with KIND leg_stall:N, leg_runaway:N,
-        /// command_freeze or rail_brake:x|y (repeatable).
+        /// command_freeze or rail_brake:x|y (repeatable), besides the scenario's own
+        /// `[check] faults`.
         #[arg(long = "fault", value_name = "KIND@TIME")]
         faults: Vec<String>,
+        /// Run without the scenario's `[check] faults` (what they were to cause is then not
+        /// assessed; the summary and the report say so).
+        #[arg(long)]
+        no_faults: bool,
         #[command(flatten)]
         render: cli_render::RenderAfter,
     },
@@ -306,24 +311,32 @@ fn main() {
             urdf,
             plant,
             faults,
+            no_faults,
             render,
         } => render
             .check()
             .and_then(|_| {
                 cmd_run(
-                    &cli_scenarios::resolve(&scenario),
-                    &tuning,
-                    &out,
-                    urdf.as_deref(),
-                    check_reach,
-                    plant,
-                    &faults,
+                    &scenario,
+                    &RunOpts {
+                        tuning: &tuning,
+                        out: &out,
+                        urdf: urdf.as_deref(),
+                        check_reach,
+                        plant,
+                        faults: &faults,
+                        no_faults,
+                    },
                 )
             })
-            .and_then(|_| render.apply(&out, urdf.as_deref(), plant == PlantArg::Both)),
+            .and_then(|passed| {
+                render.apply(&out, urdf.as_deref(), plant == PlantArg::Both)?;
+                Ok(passed)
+            })
+            .map(verdict_exit),
         Command::Scenarios { json } => cli_scenarios::list(json),
-        Command::Replay(args) => cli_replay::run(&args),
-        Command::Serve(args) => cli_live::serve(&args),
+        Command::Replay(args) => cli_replay::run(&args).map(verdict_exit),
+        Command::Serve(args) => cli_live::serve(&args).map(verdict_exit),
         Command::Send(args) => cli_live::send(&args),
         Command::Study { study } => cli_study::run_study(study),
         Command::Bench(args) => cli_study::run_bench(args),
@@ -338,44 +351,125 @@ fn main() {
             cli_render::render_dir(&args.dir, &args.opts, args.urdf.as_deref())
         }
         Command::Report { dir, urdf } => cmd_report(&dir, urdf.as_deref()),
-        Command::Check(args) => match cli_twin::run_check(args) {
-            Ok(true) => Ok(()),
-            Ok(false) => std::process::exit(1),
-            Err(e) => Err(e),
-        },
+        Command::Check(args) => cli_twin::run_check(args).map(verdict_exit),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
-        std::process::exit(1);
+        std::process::exit(EXIT_ERROR);
     }
 }
 
-fn cmd_run(
-    path: &Path,
-    tuning: &Tuning,
-    out: &Path,
-    urdf: Option<&Path>,
+/// Exit status of a command whose verdict failed (`run`, `check`, `replay`, `serve`).
+pub const EXIT_FAILED: i32 = 1;
+/// Exit status of a command that could not do its work (bad input, I/O); clap's usage errors
+/// exit 2 too.
+pub const EXIT_ERROR: i32 = 2;
+
+/// Exits [`EXIT_FAILED`] on a failed verdict, else returns.
+pub fn verdict_exit(passed: bool) {
+    if !passed {
+        std::process::exit(EXIT_FAILED);
+    }
+}
+
+/// `run`'s options besides the scenario.
+struct RunOpts<'a> {
+    tuning: &'a Tuning,
+    out: &'a Path,
+    urdf: Option<&'a Path>,
     check_reach: bool,
     plant: PlantArg,
-    fault_args: &[String],
-) -> Result<()> {
-    // whatever fails below, --out holds none of an earlier run's outputs as if they were this
-    // run's: they are cleared first (other files there are left alone)
-    output::clear_outputs(out, &eval::RUN_OUTPUTS)?;
-    let scen = Scenario::load(path)?;
-    let faults: Vec<_> = fault_args
+    faults: &'a [String],
+    no_faults: bool,
+}
+
+/// The scenario `run` runs and the criteria `check` would judge it by: a bundled case id
+/// brings its variant's `[cueing]` overrides.
+fn run_target(arg: &Path) -> Result<(Scenario, eval::Criteria)> {
+    match cli_scenarios::target(arg)? {
+        cli_scenarios::Target::Case(case) => {
+            let mut scen = Scenario::load(&case.file)?;
+            scen.cueing = case.cueing;
+            Ok((scen, case.criteria))
+        }
+        cli_scenarios::Target::Path(p) if scenario::bundled::is_dir(&p) => bail!(
+            "{}: a folder; fix: `run` takes one scenario (`cuetwin check {}` runs a folder)",
+            arg.display(),
+            arg.display()
+        ),
+        cli_scenarios::Target::Path(p) => {
+            let scen = Scenario::load(&p)?;
+            let criteria = eval::suite::criteria_for(&scen)?;
+            Ok((scen, criteria))
+        }
+    }
+}
+
+/// The faults `run` injects: the case's `[check] faults` (unless `--no-faults`) and `--fault`s.
+fn run_faults(
+    opts: &RunOpts,
+    scen: &Scenario,
+    criteria: &eval::Criteria,
+    trace: &scenario::VehicleTrace,
+) -> Result<(Vec<(twin::Fault, f64)>, eval::Scope)> {
+    let shortened = opts.tuning.duration.is_some();
+    let (mut faults, scope) = if opts.no_faults {
+        let scope = eval::Scope {
+            shortened,
+            dropped_faults: criteria.faults.clone(),
+            dropped_because: "run with --no-faults".into(),
+        };
+        (Vec::new(), scope)
+    } else {
+        eval::case_faults(criteria, &scen.path, trace, shortened)?
+    };
+    if !faults.is_empty() && opts.plant == PlantArg::Ideal {
+        bail!(
+            "{}: its [check] injects {}: faults need the twin; fix: --plant both (what `check` runs) or --no-faults",
+            scen.path.display(),
+            criteria.faults.join(", ")
+        );
+    }
+    let extra: Vec<_> = opts
+        .faults
         .iter()
         .map(|f| cli_twin::parse_fault(f))
         .collect::<Result<_>>()?;
-    if !faults.is_empty() && plant == PlantArg::Ideal {
+    if !extra.is_empty() && opts.plant == PlantArg::Ideal {
         bail!("--fault needs the twin: add --plant twin or --plant both");
+    }
+    cli_twin::faults_inside(&extra, trace, "--fault")?;
+    faults.extend(extra);
+    Ok((faults, scope))
+}
+
+/// `run`: the closed loop, its folder, its verdict (true: passed).
+fn cmd_run(arg: &Path, opts: &RunOpts) -> Result<bool> {
+    let RunOpts {
+        tuning,
+        out,
+        urdf,
+        check_reach,
+        plant,
+        ..
+    } = *opts;
+    // whatever fails below, --out holds none of an earlier run's outputs as if they were this
+    // run's: they are cleared first (other files there are left alone)
+    output::clear_outputs(out, &eval::RUN_OUTPUTS)?;
+    let (scen, criteria) = run_target(arg)?;
+    if scen.commands.is_some() {
+        bail!(
+            "{}: replays an external MCA's commands; fix: `cuetwin check {}` judges it as a case, `cuetwin replay COMMANDS --vehicle {}` runs it",
+            scen.path.display(),
+            arg.display(),
+            scen.path.display()
+        );
     }
     // the twin runs on it, --check-reach checks against it, fidelity needs its legs
     let mech = cli_mechanism::load(urdf)?;
     let cfg = tuning.config_for(&scen)?;
     let trace = tuning.trace(&scen)?;
-    cli_twin::faults_inside(&faults, &trace, "--fault")?;
-    let criteria = eval::suite::criteria_for(&scen)?;
+    let (faults, scope) = run_faults(opts, &scen, &criteria, &trace)?;
     let pb = progress_bar(trace.len() as u64, &scen.name);
     let mut progress = |k: usize, _| {
         if k % 20 == 0 {
@@ -409,17 +503,14 @@ fn cmd_run(
         &mech,
         criteria.thresholds,
     )?;
-    let failures = criteria.failures(&eval::outcome(
+    let outcome = eval::outcome(
         &result,
         twin_report.as_ref(),
+        &mech,
         ev.fidelity.clone(),
         ev.workspace.clone(),
-    ));
-    let verdict = serde_json::json!({
-        "passed": failures.is_empty(),
-        "criteria": criteria.criteria,
-        "failures": failures,
-    });
+    );
+    let verdict = criteria.verdict(&outcome, &scope);
     let mut doc = serde_json::json!({
         "scenario": scen.name,
         "scenario_file": scen.path,
@@ -429,6 +520,8 @@ fn cmd_run(
         "fidelity": ev.fidelity,
         "workspace": ev.workspace,
         "check": verdict,
+        "figures": eval::figures(&outcome),
+        "no_faults": opts.no_faults,
     });
     // the twin's figures sit beside the summary: collisions, breaches, max_tracking_error_m,
     // max_loop_closure_error_m, realtime_factor, time_*_s
@@ -474,9 +567,34 @@ fn cmd_run(
             r.worst_leg_overshoot_m
         );
     }
+    print_verdict(&verdict, &faults_line(&criteria, opts.no_faults));
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     println!("wrote {}", names.join(", "));
-    Ok(())
+    Ok(verdict.passed)
+}
+
+/// What `run` injected, in words.
+fn faults_line(criteria: &eval::Criteria, no_faults: bool) -> String {
+    match (criteria.faults.is_empty(), no_faults) {
+        (true, _) => String::new(),
+        (false, true) => format!(
+            " (run clean: --no-faults left out {})",
+            criteria.faults.join(", ")
+        ),
+        (false, false) => format!(" (faults injected: {})", criteria.faults.join(", ")),
+    }
+}
+
+/// The verdict of a run: PASS/FAIL with why, then each failure and what was not assessed.
+pub fn print_verdict(v: &eval::Verdict, note: &str) {
+    let word = if v.passed { "PASS" } else { "FAIL" };
+    println!("check: {word} — {}{note}", v.why());
+    for f in &v.failures {
+        println!("  failed: {} — {}", f.criterion, f.message);
+    }
+    for n in &v.not_assessed {
+        println!("  not assessed: {} — {}", n.criterion, n.reason);
+    }
 }
 
 /// A run folder: `timeseries.csv`, `events.json` (twin runs), `run.mcap` and `summary.json`

@@ -127,7 +127,19 @@ fn every_documented_command_works_from_a_folder_outside_the_repository() {
     );
     for (_, runs) in INVOCATIONS {
         for line in *runs {
-            succeeds(cuetwin_in(&dir).args(words(line)));
+            // a judging command completes with its verdict: 0 passed, 1 failed (an injected
+            // fault, a breach the safe stop caught), never 2 (could not run)
+            let judging = ["run ", "replay ", "check "]
+                .iter()
+                .any(|c| line.starts_with(c));
+            let o = cuetwin_in(&dir).args(words(line)).output().unwrap();
+            let ok = o.status.success() || (judging && o.status.code() == Some(1));
+            assert!(
+                ok,
+                "{line}: {:?} {}",
+                o.status,
+                String::from_utf8_lossy(&o.stderr)
+            );
         }
     }
     for f in [
@@ -147,9 +159,16 @@ fn every_documented_command_works_from_a_folder_outside_the_repository() {
         .unwrap()
         .expect("mechanism.urdf attached");
     assert_eq!(urdf, mechanism::BUNDLED_URDF.as_bytes());
-    // a 1-s step_surge has no fx correlation to judge: a failing case, rendered and reported
+    // a case that cannot track to 0.1 mm: a failing case, rendered and reported
+    let strict = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/step_surge.toml"),
+    )
+    .unwrap()
+    .replace("[check]\n", "[check]\nmax_tracking_error_m = 0.0001\n");
+    std::fs::create_dir_all(dir.join("strict")).unwrap();
+    std::fs::write(dir.join("strict/step_surge.toml"), strict).unwrap();
     let o = cuetwin_in(&dir)
-        .args(["check", "step_surge", "--duration", "1", "--out", "failing"])
+        .args(["check", "strict", "--duration", "3", "--out", "failing"])
         .args(["--render-failures"])
         .output()
         .unwrap();
@@ -179,7 +198,11 @@ fn live_loop_from(dir: &Path) {
         &addr,
     ]));
     let o = child.wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        matches!(o.status.code(), Some(0 | 1)),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(dir.join("live/run.mcap").is_file());
 }
 
@@ -188,9 +211,10 @@ fn a_missing_file_is_named_with_the_os_error_once() {
     let dir = scratch("anywhere", "missing");
     let err = fails(cuetwin_in(&dir).args(["mechanism", "--urdf", "nope.urdf"]));
     assert_eq!(err.matches("No such file").count(), 1, "{err}");
+    // a scenario argument is a file, a bundled name or a case id: the error says all three once
     let err = fails(cuetwin_in(&dir).args(["run", "nope.toml"]));
-    assert_eq!(err.matches("No such file").count(), 1, "{err}");
-    assert!(err.contains("nope.toml"), "{err}");
+    assert_eq!(err.matches("no such file or folder").count(), 1, "{err}");
+    assert_eq!(err.matches("nope.toml").count(), 1, "{err}");
 }
 
 #[test]

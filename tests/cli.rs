@@ -3,6 +3,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+use common::judged;
+
 fn cuetwin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_cuetwin"));
     c.current_dir(env!("CARGO_MANIFEST_DIR"));
@@ -27,7 +30,7 @@ fn tmp(name: &str) -> PathBuf {
 /// must succeed; returns DIR.
 fn run_both(name: &str, extra: &[&str]) -> PathBuf {
     let out = tmp(name);
-    succeeds(
+    judged(
         cuetwin()
             .args([
                 "run",
@@ -97,7 +100,7 @@ fn run_writes_timeseries_and_summary_for_a_bundled_scenario() {
 #[test]
 fn classical_run_has_no_qp_and_reports_workspace() {
     let out = tmp("classical");
-    succeeds(
+    judged(
         cuetwin()
             .args([
                 "run",
@@ -120,7 +123,7 @@ fn malformed_scenario_is_a_clear_error_not_a_panic() {
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "name = \"bad\"\nduration_s = 5\n[vehicle]\n[[vehicle.longitudinal]]\nkind = \"accelerate\"\naccel_mps2 = 2\nduration_s = -3\n").unwrap();
     let o = cuetwin().arg("run").arg(&bad).output().unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         err.contains("bad.toml")
@@ -131,13 +134,13 @@ fn malformed_scenario_is_a_clear_error_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
 
     let o = cuetwin().args(["run", "no/such.toml"]).output().unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no/such.toml"));
 
     std::fs::write(&bad, "name = \"bad\"\nduration_s = 5\n[cueing]\nstrategy = \"magic\"\n[vehicle]\n[[vehicle.longitudinal]]\nkind = \"cruise\"\nduration_s = 5\n").unwrap();
     let o = cuetwin().arg("run").arg(&bad).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(err.contains("magic") && err.contains("braking"), "{err}");
 }
 
@@ -322,14 +325,14 @@ fn mechanism_pose_gives_legs_rates_and_violations() {
         .args(["mechanism", "--pose", "heave=0.1"])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown key `heave`"));
 }
 
 #[test]
 fn run_check_reach_counts_unreachable_ticks() {
     let out = tmp("reach");
-    succeeds(
+    judged(
         cuetwin()
             .args([
                 "run",
@@ -385,7 +388,7 @@ fn run_on_the_twin_closes_the_loop_without_breaching_table_i() {
 #[test]
 fn an_injected_fault_shows_in_events_json() {
     let out = tmp("fault");
-    succeeds(
+    judged(
         cuetwin()
             .args([
                 "run",
@@ -421,7 +424,7 @@ fn an_injected_fault_shows_in_events_json() {
         ])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown fault `leg_melt`"));
 }
 
@@ -451,7 +454,7 @@ fn small_suite(name: &str) -> PathBuf {
     let surge = std::fs::read_to_string(dir.join("step_surge.toml")).unwrap();
     let strict = surge
         .replace("name = \"step_surge\"", "name = \"strict_surge\"")
-        .replace("min_correlation_fx = 0.5", "min_correlation_fx = 0.999");
+        .replace("[check]\n", "[check]\nmax_tracking_error_m = 0.0001\n");
     std::fs::write(dir.join("strict_surge.toml"), strict).unwrap();
     std::fs::write(
         dir.join("step_surge.toml"),
@@ -475,7 +478,7 @@ fn check_exit_code_lines_and_junit_agree() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    // strict_surge cannot reach a correlation of 0.999: the only failure, so exit code 1
+    // strict_surge cannot track to 0.1 mm: the only failure, so exit code 1
     assert_eq!(
         o.status.code(),
         Some(1),
@@ -483,7 +486,7 @@ fn check_exit_code_lines_and_junit_agree() {
         String::from_utf8_lossy(&o.stderr)
     );
     assert!(
-        stdout.contains("FAIL strict_surge — min_correlation_fx:"),
+        stdout.contains("FAIL strict_surge — max_tracking_error_m:"),
         "{stdout}"
     );
     assert!(
@@ -496,9 +499,11 @@ fn check_exit_code_lines_and_junit_agree() {
     );
     let xml = std::fs::read_to_string(&junit).unwrap();
     let doc = roxmltree::Document::parse(&xml).unwrap();
+    // one testcase per case, and one skipped per criterion a case could not assess
     let cases: Vec<_> = doc
         .descendants()
         .filter(|n| n.has_tag_name("testcase"))
+        .filter(|c| !c.children().any(|n| n.has_tag_name("skipped")))
         .collect();
     assert_eq!(cases.len(), 5);
     let failed: Vec<_> = cases
@@ -513,7 +518,7 @@ fn check_exit_code_lines_and_junit_agree() {
         .find(|n| n.has_tag_name("failure"))
         .unwrap();
     assert!(
-        msg.attribute("message").unwrap().contains("< 0.999"),
+        msg.attribute("message").unwrap().contains("> 0.0001 m"),
         "{msg:?}"
     );
     let suite = doc
@@ -589,7 +594,7 @@ fn sharded_check_merged_gives_the_unsharded_verdict() {
         .arg(dir.join("s1.json"))
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("merge every shard"));
 }
 
@@ -723,7 +728,7 @@ fn a_camera_or_size_that_makes_no_sense_is_a_clear_error() {
             .args(["render", "scenarios", flag, value])
             .output()
             .unwrap();
-        assert_eq!(o.status.code(), Some(1));
+        assert_eq!(o.status.code(), Some(2));
         let e = String::from_utf8_lossy(&o.stderr);
         assert!(e.contains(needle), "{e}");
     }

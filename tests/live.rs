@@ -13,9 +13,15 @@ fn serve(args: &[&str]) -> (Child, String) {
     common::serve_in(std::path::Path::new(env!("CARGO_MANIFEST_DIR")), args)
 }
 
+/// A session's output; it must have ended with a verdict (exit 0 passed, 1 failed).
 fn finished(child: Child) -> String {
     let o = child.wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        matches!(o.status.code(), Some(0 | 1)),
+        "{:?}: {}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
@@ -26,8 +32,16 @@ fn lockstep_serve_and_send_of_a_command_file_write_the_replays_outputs() {
     let (child, addr) = serve(&["--lockstep", "--out", served.to_str().unwrap()]);
     succeeds(cuetwin().args(["send", COMMANDS, "--lockstep", "--to", &addr]));
     let stdout = finished(child);
-    assert!(stdout.contains("check: PASS"), "{stdout}");
-    succeeds(cuetwin().args(["replay", COMMANDS, "--out", replayed.to_str().unwrap()]));
+    // the external washout tilts the head past 3.05 °/s for 0.04 s: serve and replay both
+    // judge it by the built-in criteria and fail it alike
+    let tilt = "check: FAIL — max_tilt_above_threshold_s: 0.0400 s";
+    assert!(stdout.contains(tilt), "{stdout}");
+    let o = cuetwin()
+        .args(["replay", COMMANDS, "--out", replayed.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stdout).contains(tilt));
     for file in ["timeseries.csv", "events.json"] {
         let a = std::fs::read(served.join(file)).unwrap();
         let b = std::fs::read(replayed.join(file)).unwrap();

@@ -6,7 +6,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{csv_rows, cuetwin, fails, json, scratch, succeeds};
+use common::{csv_rows, cuetwin, fails, json, judged, scratch, succeeds};
 
 fn column(path: &Path, name: &str) -> Vec<f64> {
     let (h, rows) = csv_rows(path);
@@ -94,7 +94,8 @@ fn another_tools_positions_and_velocities_at_50_hz_reproduce_the_run_they_came_f
     // the washout does not read the plant back, so on the twin it commands the same
     let dir = scratch("replay", "fifty_hz");
     let (run, rep) = (dir.join("run"), dir.join("replay"));
-    succeeds(
+    // the classical washout tilts the head at 3.13 °/s for 0.05 s: its verdict fails
+    judged(
         cuetwin()
             .args([
                 "run",
@@ -107,7 +108,7 @@ fn another_tools_positions_and_velocities_at_50_hz_reproduce_the_run_they_came_f
             ])
             .arg(&run),
     );
-    succeeds(
+    judged(
         cuetwin()
             .args([
                 "replay",
@@ -158,7 +159,21 @@ fn commands_beyond_the_stroke_become_breach_events_and_the_run_goes_on_or_stops_
         0.25 * (1.0 - (std::f64::consts::PI * t.min(2.0) / 2.0).cos())
     });
     let on = dir.join("on");
-    succeeds(cuetwin().arg("replay").arg(&file).arg("--out").arg(&on));
+    // the replay's own check fails: it exits 1 (so it can gate CI), its folder complete
+    let o = cuetwin()
+        .arg("replay")
+        .arg(&file)
+        .arg("--out")
+        .arg(&on)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("check: FAIL"));
     let s = json(&on.join("summary.json"));
     assert_eq!(s["fidelity_assessed"], false);
     assert!(s["fidelity"].is_null());
@@ -196,13 +211,20 @@ fn commands_beyond_the_stroke_become_breach_events_and_the_run_goes_on_or_stops_
     }
     // with the safe stop: braking from the first breach on, at rest at the end
     let stop = dir.join("stop");
-    succeeds(
-        cuetwin()
-            .arg("replay")
-            .arg(&file)
-            .arg("--stop-on-breach")
-            .arg("--out")
-            .arg(&stop),
+    let o = cuetwin()
+        .arg("replay")
+        .arg(&file)
+        .arg("--stop-on-breach")
+        .arg("--out")
+        .arg(&stop)
+        .output()
+        .unwrap();
+    // the breach that triggered the stop still fails the verdict
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
     );
     let s = json(&stop.join("summary.json"));
     let at = s["stopped_at_s"].as_f64().unwrap();
@@ -251,7 +273,7 @@ fn a_suite_case_naming_commands_gates_the_external_mca_by_its_criteria() {
     std::fs::write(
         dir.join("bad_mca.toml"),
         format!(
-            "name = \"bad_mca\"\nduration_s = 3.0\ncommands = \"{}\"\n[vehicle]\n[[vehicle.longitudinal]]\nkind = \"cruise\"\nduration_s = 3.0\n[check]\ncollisions = 0\nbreaches = []\n",
+            "name = \"bad_mca\"\nduration_s = 3.0\ncommands = \"{}\"\n[vehicle]\n[[vehicle.longitudinal]]\nkind = \"cruise\"\nduration_s = 3.0\n[check]\ncollisions = 0\n",
             file.file_name().unwrap().to_str().unwrap()
         ),
     )
@@ -297,7 +319,7 @@ fn a_vehicle_csv_is_a_reference_for_fidelity_like_a_scenario() {
     let vehicle = dir.join("braking.csv");
     std::fs::write(&vehicle, text).unwrap();
     let out = dir.join("out");
-    succeeds(cuetwin().args([
+    judged(cuetwin().args([
         "replay",
         "scenarios/replay/washout_surge_commands.csv",
         "--vehicle",

@@ -205,7 +205,7 @@ fn case_names_that_would_share_a_folder_are_refused() {
         .arg(dir.join("out"))
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("would share the output folder `a_b`"), "{e}");
     assert!(!dir.join("out").exists());
@@ -245,7 +245,7 @@ fn a_failing_run_leaves_none_of_an_earlier_runs_outputs_in_its_folder() {
         .arg(&out)
         .output()
         .unwrap();
-    assert_eq!(bad.status.code(), Some(1));
+    assert_eq!(bad.status.code(), Some(2));
     let e = String::from_utf8_lossy(&bad.stderr);
     assert!(e.contains("starts after the run ends"), "{e}");
     // the user's own file stays; nothing of the earlier run does
@@ -253,20 +253,32 @@ fn a_failing_run_leaves_none_of_an_earlier_runs_outputs_in_its_folder() {
 }
 
 #[test]
-fn a_fault_cut_off_by_a_shortened_check_is_an_error_not_a_silent_pass() {
+fn a_fault_cut_off_by_a_shortened_check_is_not_assessed_never_passed() {
     let dir = suite("cut");
+    let junit = dir.join("j.xml");
     let o = cuetwin()
         .arg("check")
         .arg(dir.join("leg_stall.toml"))
         .args(["--duration", "2", "--out"])
         .arg(dir.join("out"))
+        .arg("--junit")
+        .arg(&junit)
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
     let s = String::from_utf8_lossy(&o.stdout);
+    // what was assessed passed; the fault's failure is listed as not assessed, not as a pass
+    assert_eq!(o.status.code(), Some(0), "{s}");
     assert!(
-        s.contains("FAIL fault_leg_stall — error:") && s.contains("starts after the run ends"),
+        s.contains("not assessed: fault_leg_stall · breaches.actuator_fault")
+            && s.contains("was not injected (it starts after the shortened run ends)")
+            && s.contains("criteria not assessed"),
         "{s}"
+    );
+    let x = std::fs::read_to_string(&junit).unwrap();
+    assert!(
+        x.contains("name=\"fault_leg_stall · breaches.actuator_fault\"")
+            && x.contains("<skipped message=\"not assessed:"),
+        "{x}"
     );
 }
 
@@ -330,7 +342,7 @@ fn a_video_onto_a_fifo_or_a_device_is_refused_and_the_file_left_alone() {
             .arg(&target)
             .output()
             .unwrap();
-        assert_eq!(o.status.code(), Some(1));
+        assert_eq!(o.status.code(), Some(2));
         let e = String::from_utf8_lossy(&o.stderr);
         assert!(e.contains("not a regular file"), "{e}");
     }
@@ -377,7 +389,7 @@ fn an_ambiguous_or_out_of_range_check_bound_names_the_field_and_the_fix() {
             .arg(dir.join("out"))
             .output()
             .unwrap();
-        assert_eq!(o.status.code(), Some(1), "{extra}");
+        assert_eq!(o.status.code(), Some(2), "{extra}");
         let e = String::from_utf8_lossy(&o.stderr);
         assert!(
             e.contains(field) && e.contains(says) && e.contains("fix:"),
@@ -411,12 +423,15 @@ fn a_failing_check_removes_the_earlier_verdict_files_and_an_errored_case_its_old
     assert!(
         json.is_file() && junit.is_file() && out.join("fault_leg_stall/summary.json").is_file()
     );
-    // now the fault falls outside the shortened run: the case errors, nothing of the first
-    // run stays in its folder, and the verdict files are this run's
+    // now the case's tuning is broken: the case errors, nothing of the first run stays in its
+    // folder, and the verdict files are this run's
+    let file = dir.join("leg_stall.toml");
+    let text = std::fs::read_to_string(&file).unwrap();
+    std::fs::write(&file, text + "\n[cueing]\nstrategy = \"magic\"\n").unwrap();
     let o = cuetwin()
         .arg("check")
-        .arg(dir.join("leg_stall.toml"))
-        .args(["--duration", "2", "--out"])
+        .arg(&file)
+        .args(["--duration", "5", "--out"])
         .arg(&out)
         .arg("--json")
         .arg(&json)
@@ -426,10 +441,7 @@ fn a_failing_check_removes_the_earlier_verdict_files_and_an_errored_case_its_old
     assert_eq!(files_under(&out), Vec::<PathBuf>::new());
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert!(v["cases"][0]["error"]
-        .as_str()
-        .unwrap()
-        .contains("starts after the run ends"));
+    assert!(v["cases"][0]["error"].as_str().unwrap().contains("magic"));
     // a check that cannot start at all leaves no verdict file behind
     let o = cuetwin()
         .args(["check", "/nonexistent-suite", "--json"])
@@ -438,7 +450,7 @@ fn a_failing_check_removes_the_earlier_verdict_files_and_an_errored_case_its_old
         .arg(&junit)
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(!json.exists() && !junit.exists());
 }
 
@@ -497,7 +509,7 @@ fn optimum_scenarios_that_would_share_a_folder_are_refused_before_any_work() {
         .arg(dir.join("out"))
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("would share the output folder `x_y`"));
     assert!(!dir.join("out").exists());
 }

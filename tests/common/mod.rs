@@ -20,6 +20,19 @@ pub fn succeeds(c: &mut Command) -> std::process::Output {
     o
 }
 
+/// Runs a judging command (`run`, `replay`, `check`, `serve`), which must complete with a
+/// verdict: exit 0 (passed) or 1 (failed), never 2 (could not run); its output.
+pub fn judged(c: &mut Command) -> std::process::Output {
+    let o = c.output().unwrap();
+    assert!(
+        matches!(o.status.code(), Some(0 | 1)),
+        "{:?}: {}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
 /// Runs the command, which must fail; its stderr.
 pub fn fails(c: &mut Command) -> String {
     let o = c.output().unwrap();

@@ -98,26 +98,18 @@ fn rebased(msgs: &[(f64, Value)]) -> Vec<f64> {
     msgs.iter().map(|(t, _)| t - t0).collect()
 }
 
-/// Safety is what a replay is for: no collision and no breach — beneath the suite's defaults
-/// and the scenario's own `[check]`, whose keys win.
-pub fn safety_criteria() -> toml::Table {
-    let mut check = toml::Table::new();
-    check.insert("collisions".into(), toml::Value::Integer(0));
-    check.insert("breaches".into(), toml::Value::Array(Vec::new()));
-    check
-}
-
-/// The criteria of a replay: with a vehicle scenario, [`safety_criteria`] beneath its suite's
-/// and its own; without one, the safety criteria alone (fidelity has no reference to be judged
-/// by, and no suite near the command file applies).
+/// The criteria of a replay: with a vehicle scenario, the scenario's as `check` judges it (the
+/// built-in criteria beneath its suite's and its own); without one, the built-in criteria
+/// alone (fidelity has no reference to be judged by, and no suite near the command file
+/// applies).
 pub fn replay_criteria(
     vehicle: Option<&Scenario>,
     commands_file: &Path,
 ) -> Result<Criteria, EvalError> {
     match vehicle {
-        Some(scen) => crate::suite::criteria_for_over(scen, safety_criteria()),
+        Some(scen) => crate::suite::criteria_for(scen),
         None => crate::suite::criteria_of(
-            &safety_criteria(),
+            &crate::check::builtin(),
             &format!("{} (replay defaults)", commands_file.display()),
         ),
     }

@@ -23,8 +23,10 @@
 pub mod check;
 pub mod commands;
 pub mod fidelity;
+pub mod reach;
 pub mod recording;
 pub mod suite;
+pub mod tilt;
 pub mod workspace;
 
 use std::path::{Path, PathBuf};
@@ -34,7 +36,7 @@ use cueing::{CueingConfig, RunResult};
 use mechanism::Mechanism;
 use twin::TwinRun;
 
-pub use check::{Criteria, Criterion, Failure, Outcome};
+pub use check::{Criteria, Criterion, Failure, NotAssessed, Outcome, Scope, Verdict};
 pub use fidelity::{Fidelity, PairMetrics, Signals, Thresholds};
 pub use suite::{discover, Case, CaseResult, Shard, SuiteResult};
 pub use workspace::{Use, Workspace};
@@ -177,23 +179,30 @@ pub fn evaluate(
     })
 }
 
-/// What the criteria judge of a run: its twin figures (zero on the ideal plant), QP counts
-/// and deadline misses, fidelity and workspace use.
+/// What the criteria judge of a run: its twin figures (zero, and `twin` false, on the ideal
+/// plant), QP counts and deadline misses, the reach of its commanded poses, the tilt rates at
+/// the head, fidelity and workspace use.
 pub fn outcome(
     result: &RunResult,
     twin: Option<&TwinRun>,
+    mech: &Mechanism,
     fidelity: Fidelity,
     workspace: Workspace,
 ) -> Outcome {
     let summary = result.summary();
+    let tilt = tilt::of(result);
     Outcome {
+        twin: twin.is_some(),
         collisions: twin.map_or(0, |r| r.collisions),
         breaches: twin.map(|r| r.breaches.clone()).unwrap_or_default(),
         solver_budget_misses: summary.solver_budget_misses,
         wall_clock_deadline_misses: summary.wall_clock_deadline_misses,
         infeasible_qps: summary.qp.infeasible,
+        unreachable_ticks: reach::check_reach(mech, result).unreachable_ticks,
         max_tracking_error_m: twin.map_or(0.0, |r| r.max_tracking_error_m),
         max_loop_closure_error_m: twin.map_or(0.0, |r| r.max_loop_closure_error_m),
+        tilt_above_threshold_s: tilt.above_threshold_s,
+        max_tilt_rate_dps: tilt.max_dps,
         realtime_factor: twin.map_or(f64::NAN, |r| r.realtime_factor),
         fidelity,
         workspace,
@@ -220,8 +229,8 @@ pub fn run_case(
         .map_err(EvalError::from)
         .and_then(|()| run_case_inner(case, mech, duration_s, out));
     match ran {
-        Ok((failures, outcome, files)) => (
-            CaseResult::judge(case, failures, outcome, start.elapsed().as_secs_f64()),
+        Ok((verdict, outcome, files)) => (
+            CaseResult::judge(case, verdict, outcome, start.elapsed().as_secs_f64()),
             files,
         ),
         Err(e) => (
@@ -231,7 +240,45 @@ pub fn run_case(
     }
 }
 
-type CaseRun = (Vec<Failure>, Outcome, Option<output::OutputSet>);
+type CaseRun = (Verdict, Outcome, Option<output::OutputSet>);
+
+/// The faults of a case's `[check]` within `trace`, and the scope they leave: on a run cut
+/// short (`shortened`) a fault that would start after its end is dropped (and what it was to
+/// cause is not assessed); on a whole run it is an error in the scenario.
+pub fn case_faults(
+    criteria: &Criteria,
+    origin: &Path,
+    trace: &scenario::VehicleTrace,
+    shortened: bool,
+) -> Result<(Vec<(twin::Fault, f64)>, Scope), EvalError> {
+    let bad = |problem: String, fix: &str| EvalError::Check {
+        origin: origin.display().to_string(),
+        field: "faults".into(),
+        problem,
+        fix: fix.into(),
+    };
+    let mut scope = Scope {
+        shortened,
+        dropped_faults: Vec::new(),
+        dropped_because: "it starts after the shortened run ends".into(),
+    };
+    let mut faults = Vec::new();
+    for text in &criteria.faults {
+        let f =
+            twin::parse_fault(text).map_err(|e| bad(e.to_string(), "see `cuetwin run --help`"))?;
+        match twin::fault_after_end(&[f], trace) {
+            None => faults.push(f),
+            Some(_) if shortened => scope.dropped_faults.push(text.clone()),
+            Some((f, t, end_s)) => {
+                return Err(bad(
+                    format!("{f:?} at {t} s starts after the run ends ({end_s:.2} s)"),
+                    "schedule the fault inside the run, or run longer (--duration)",
+                ))
+            }
+        }
+    }
+    Ok((faults, scope))
+}
 
 fn run_case_inner(
     case: &Case,
@@ -255,26 +302,10 @@ fn run_case_inner(
         }
         None => None,
     };
-    let faults: Vec<_> = case
-        .criteria
-        .faults
-        .iter()
-        .map(|f| twin::parse_fault(f))
-        .collect::<Result<_, _>>()
-        .map_err(|e| EvalError::Check {
-            origin: case.file.display().to_string(),
-            field: "faults".into(),
-            problem: e.to_string(),
-            fix: "see `cuetwin run --help`".into(),
-        })?;
-    if let Some((f, t, end_s)) = twin::fault_after_end(&faults, &trace) {
-        return Err(EvalError::Check {
-            origin: case.file.display().to_string(),
-            field: "faults".into(),
-            problem: format!("{f:?} at {t} s starts after the run ends ({end_s:.2} s)"),
-            fix: "schedule the fault inside the run, or run longer (--duration)".into(),
-        });
-    }
+    let (faults, mut scope) =
+        case_faults(&case.criteria, &case.file, &trace, duration_s.is_some())?;
+    // an external MCA's commands shorter than the vehicle motion cue only its first part
+    scope.shortened |= trace.len() < scen.vehicle.len();
     let (result, run) = match &external {
         // an external MCA's output on both plants, judged like cuetwin's own
         Some(cmds) => commands::execute(&trace, &cfg, mech, &faults, cmds, true, false)?,
@@ -299,8 +330,8 @@ fn run_case_inner(
             },
         )?;
     }
-    let outcome = outcome(&result, Some(&run), ev.fidelity, ev.workspace);
-    let failures = case.criteria.failures(&outcome);
+    let outcome = outcome(&result, Some(&run), mech, ev.fidelity, ev.workspace);
+    let verdict = case.criteria.verdict(&outcome, &scope);
     if let Some(dir) = out {
         // what `cuetwin render` and `cuetwin report` read beside run.mcap
         let dir = dir.join(&case.folder);
@@ -319,8 +350,8 @@ fn run_case_inner(
                 "summary": result.summary(),
                 "fidelity": outcome.fidelity,
                 "workspace": outcome.workspace,
-                "check": {"passed": failures.is_empty(), "criteria": case.criteria.criteria, "failures": failures,
-                          "expect_fail": case.criteria.expect_fail, "faults": case.criteria.faults},
+                "check": verdict,
+                "figures": figures(&outcome),
                 "collisions": outcome.collisions,
                 "breaches": outcome.breaches,
                 "max_tracking_error_m": outcome.max_tracking_error_m,
@@ -332,8 +363,19 @@ fn run_case_inner(
         )?;
     }
     if out.is_none() {
-        return Ok((failures, outcome, None));
+        return Ok((verdict, outcome, None));
     }
     files.seal()?;
-    Ok((failures, outcome, Some(files)))
+    Ok((verdict, outcome, Some(files)))
+}
+
+/// The judged figures a summary does not carry elsewhere (for the report's criteria table).
+pub fn figures(o: &Outcome) -> serde_json::Value {
+    serde_json::json!({
+        "unreachable_ticks": o.unreachable_ticks,
+        "max_loop_closure_error_m": o.max_loop_closure_error_m,
+        "tilt_above_threshold_s": o.tilt_above_threshold_s,
+        "max_tilt_rate_dps": o.max_tilt_rate_dps,
+        "tilt_rate_limit_dps": check::TILT_RATE_THRESHOLD_DPS + check::TILT_RATE_RIPPLE_DPS,
+    })
 }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use scenario::bundled;
 use serde::{Deserialize, Serialize};
 
-use crate::check::{Criteria, Failure, Outcome};
+use crate::check::{Criteria, Failure, NotAssessed, Outcome, Verdict};
 use crate::EvalError;
 
 /// Name of the file that holds a folder's suite defaults.
@@ -127,14 +127,16 @@ fn criteria_with(
     criteria_over(toml::Table::new(), file, scen, suite)
 }
 
-/// `base`, then the suite's defaults over it, then the scenario's `[check]` over both.
+/// The built-in criteria, `base` over them, then the suite's defaults, then the scenario's
+/// `[check]` over all: each layer changes only the keys it names.
 fn criteria_over(
     base: toml::Table,
     file: &Path,
     scen: &scenario::Scenario,
     suite: Option<&(PathBuf, SuiteFile)>,
 ) -> Result<Criteria, EvalError> {
-    let mut check = base;
+    let mut check = crate::check::builtin();
+    merge(&mut check, &base);
     if let Some((_, s)) = suite {
         merge(&mut check, &s.check);
     }
@@ -149,14 +151,6 @@ fn criteria_over(
 /// The criteria of one scenario: its `[check]` over the nearest `suite.toml`'s defaults.
 pub fn criteria_for(scen: &scenario::Scenario) -> Result<Criteria, EvalError> {
     criteria_with(&scen.path, scen, suite_for(&scen.path)?.as_ref())
-}
-
-/// The criteria of one scenario over `base` (beneath the suite's defaults and its own keys).
-pub fn criteria_for_over(
-    scen: &scenario::Scenario,
-    base: toml::Table,
-) -> Result<Criteria, EvalError> {
-    criteria_over(base, &scen.path, scen, suite_for(&scen.path)?.as_ref())
 }
 
 /// Criteria from a `[check]`-like table alone (no scenario, no suite); `source` names it.
@@ -317,10 +311,16 @@ pub struct CaseResult {
     pub folder: String,
     pub file: PathBuf,
     pub variant: Option<String>,
-    /// The test case passed: no criterion failed, or the expected one did.
+    /// The test case passed: no assessed criterion failed, or the expected one did and no
+    /// other but its declared consequences ([`Verdict::passed`]).
     pub passed: bool,
     pub expect_fail: Option<String>,
+    #[serde(default)]
+    pub also_fails: Vec<String>,
     pub failures: Vec<Failure>,
+    /// Criteria this run could not judge (a `--duration` cut, a fault after its end).
+    #[serde(default)]
+    pub not_assessed: Vec<NotAssessed>,
     /// The run could not be made (bad configuration, a diverging solver, …).
     pub error: Option<String>,
     pub wall_s: f64,
@@ -328,20 +328,18 @@ pub struct CaseResult {
 }
 
 impl CaseResult {
-    /// The verdict from the failures of a run and what the case expected.
-    pub fn judge(case: &Case, failures: Vec<Failure>, outcome: Outcome, wall_s: f64) -> Self {
-        let passed = match &case.criteria.expect_fail {
-            None => failures.is_empty(),
-            Some(want) => failures.iter().any(|f| &f.criterion == want),
-        };
+    /// The result of a case from the verdict on its run.
+    pub fn judge(case: &Case, verdict: Verdict, outcome: Outcome, wall_s: f64) -> Self {
         Self {
             id: case.id.clone(),
             folder: case.folder.clone(),
             file: case.file.clone(),
             variant: case.variant.clone(),
-            passed,
-            expect_fail: case.criteria.expect_fail.clone(),
-            failures,
+            passed: verdict.passed,
+            expect_fail: verdict.expect_fail,
+            also_fails: verdict.also_fails,
+            failures: verdict.failures,
+            not_assessed: verdict.not_assessed,
             error: None,
             wall_s,
             outcome: Some(outcome),
@@ -356,7 +354,9 @@ impl CaseResult {
             variant: case.variant.clone(),
             passed: false,
             expect_fail: case.criteria.expect_fail.clone(),
+            also_fails: case.criteria.also_fails.clone(),
             failures: Vec::new(),
+            not_assessed: Vec::new(),
             error: Some(error),
             wall_s,
             outcome: None,
@@ -366,18 +366,27 @@ impl CaseResult {
     /// One line for people: PASS/FAIL and the first failing criterion with its figures.
     pub fn line(&self) -> String {
         let verdict = if self.passed { "PASS" } else { "FAIL" };
-        let why = if let Some(e) = &self.error {
-            format!("error: {e}")
-        } else {
-            match (&self.expect_fail, self.failures.first()) {
-                (Some(want), _) if self.passed => format!("failed as expected ({want})"),
-                (Some(want), None) => format!("expected to fail `{want}`, passed every criterion"),
-                (Some(want), Some(f)) => format!("expected `{want}` to fail; got {}", f.message),
-                (None, Some(f)) => f.message.clone(),
-                (None, None) => "all criteria met".into(),
-            }
+        let why = match &self.error {
+            Some(e) => format!("error: {e}"),
+            None => self.verdict().why(),
         };
         format!("{verdict} {} — {why}", self.id)
+    }
+}
+
+impl CaseResult {
+    /// The case's verdict (its criteria as judged; the list of criteria is not kept).
+    pub fn verdict(&self) -> Verdict {
+        Verdict {
+            passed: self.passed,
+            criteria: Vec::new(),
+            failures: self.failures.clone(),
+            not_assessed: self.not_assessed.clone(),
+            expect_fail: self.expect_fail.clone(),
+            also_fails: self.also_fails.clone(),
+            faults: Vec::new(),
+            dropped_faults: Vec::new(),
+        }
     }
 }
 
@@ -457,56 +466,75 @@ impl SuiteResult {
         })
     }
 
-    /// JUnit XML: one `<testcase>` per case, failures with their figures.
+    /// Criteria not assessed, over all cases.
+    pub fn not_assessed(&self) -> usize {
+        self.cases.iter().map(|c| c.not_assessed.len()).sum()
+    }
+
+    /// JUnit XML: one `<testcase>` per case, failures with their figures; and one skipped
+    /// `<testcase>` per criterion a case could not assess (`case · criterion`).
     pub fn junit(&self) -> String {
         let failures = self.cases.iter().filter(|c| !c.passed).count();
+        let skipped = self.not_assessed();
+        let tests = self.cases.len() + skipped;
         let time: f64 = self.cases.iter().map(|c| c.wall_s).sum();
         let mut x = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
         x += &format!(
-            "<testsuites name=\"cuetwin check\" tests=\"{}\" failures=\"{failures}\" time=\"{time:.3}\">\n",
-            self.cases.len()
+            "<testsuites name=\"cuetwin check\" tests=\"{tests}\" failures=\"{failures}\" skipped=\"{skipped}\" time=\"{time:.3}\">\n"
         );
         x += &format!(
-            "  <testsuite name=\"cuetwin check\" tests=\"{}\" failures=\"{failures}\" errors=\"0\" time=\"{time:.3}\">\n",
-            self.cases.len()
+            "  <testsuite name=\"cuetwin check\" tests=\"{tests}\" failures=\"{failures}\" errors=\"0\" skipped=\"{skipped}\" time=\"{time:.3}\">\n"
         );
         for c in &self.cases {
-            x += &format!(
-                "    <testcase classname=\"cuetwin.check\" name=\"{}\" file=\"{}\" time=\"{:.3}\"",
-                escape(&c.id),
-                escape(&c.file.display().to_string()),
-                c.wall_s
-            );
-            if c.passed {
-                x += "/>\n";
-                continue;
+            x += &junit_case(c);
+            for n in &c.not_assessed {
+                x += &format!(
+                    "    <testcase classname=\"cuetwin.check\" name=\"{} · {}\" file=\"{}\" time=\"0\">\n      <skipped message=\"not assessed: {}\"/>\n    </testcase>\n",
+                    escape(&c.id),
+                    escape(&n.criterion),
+                    escape(&c.file.display().to_string()),
+                    escape(&n.reason)
+                );
             }
-            let line = c.line();
-            let body: Vec<String> = c
-                .failures
-                .iter()
-                .map(|f| {
-                    format!(
-                        "{}: measured {} bound {} — {}",
-                        f.criterion, f.measured, f.bound, f.message
-                    )
-                })
-                .chain(c.error.iter().cloned())
-                .collect();
-            x += &format!(
-                ">\n      <failure message=\"{}\" type=\"{}\">{}</failure>\n    </testcase>\n",
-                escape(&line),
-                if c.error.is_some() {
-                    "error"
-                } else {
-                    "criterion"
-                },
-                escape(&body.join("\n"))
-            );
         }
         x += "  </testsuite>\n</testsuites>\n";
         x
     }
+}
+
+/// One case's `<testcase>`.
+fn junit_case(c: &CaseResult) -> String {
+    let mut x = format!(
+        "    <testcase classname=\"cuetwin.check\" name=\"{}\" file=\"{}\" time=\"{:.3}\"",
+        escape(&c.id),
+        escape(&c.file.display().to_string()),
+        c.wall_s
+    );
+    if c.passed {
+        return x + "/>\n";
+    }
+    let body: Vec<String> = c
+        .failures
+        .iter()
+        .map(|f| {
+            format!(
+                "{}: measured {} bound {} — {}",
+                f.criterion, f.measured, f.bound, f.message
+            )
+        })
+        .chain(c.error.iter().cloned())
+        .collect();
+    x += &format!(
+        ">\n      <failure message=\"{}\" type=\"{}\">{}</failure>\n    </testcase>\n",
+        escape(&c.line()),
+        if c.error.is_some() {
+            "error"
+        } else {
+            "criterion"
+        },
+        escape(&body.join("\n"))
+    );
+    x
 }
 
 fn escape(s: &str) -> String {
@@ -514,4 +542,55 @@ fn escape(s: &str) -> String {
         .replace('<', "&lt;")
         .replace('>', "&gt;")
         .replace('"', "&quot;")
+}
+
+/// The bundled suite's cases (`cuetwin check` with no path): every bundled scenario and
+/// variant, by id.
+pub fn bundled_cases() -> Result<Vec<Case>, EvalError> {
+    discover(&[PathBuf::from(bundled::ROOT)])
+}
+
+/// The bundled case whose id (what `check` prints: `fault_leg_stall`, `urban@soft`) is `id`.
+pub fn bundled_case(id: &str) -> Result<Option<Case>, EvalError> {
+    Ok(bundled_cases()?.into_iter().find(|c| c.id == id))
+}
+
+/// The bundled scenario names and case ids closest to `name` by edit distance (at most a
+/// third of its length, and at least 2, away), nearest first: for "did you mean …".
+pub fn suggestions(name: &str) -> Vec<String> {
+    let mut names: Vec<String> = bundled::scenario_names().map(str::to_string).collect();
+    if let Ok(cases) = bundled_cases() {
+        names.extend(cases.into_iter().map(|c| c.id));
+    }
+    names.sort();
+    names.dedup();
+    // a path's last component too (`scenarios/slalon.toml` → `slalon`)
+    let stem = Path::new(name)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or(name);
+    let reach = (name.chars().count() / 3).max(2);
+    let mut near: Vec<(usize, String)> = names
+        .into_iter()
+        .map(|n| (edit_distance(name, &n).min(edit_distance(stem, &n)), n))
+        .filter(|(d, _)| *d <= reach)
+        .collect();
+    near.sort();
+    near.into_iter().map(|(_, n)| n).take(3).collect()
+}
+
+/// Levenshtein distance in characters.
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != *cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
 }

@@ -291,6 +291,44 @@ fn row_of(item: &Value, summary: &Value) -> Option<Row> {
             );
             r
         }
+        "UnreachableTicks" => {
+            let mut r = Row::new(
+                "unreachable_ticks".into(),
+                "ticks commanding a pose the mechanism cannot reach".into(),
+                Sense::AtMost,
+                v.as_f64(),
+                "ticks",
+            );
+            r.measured = summary["figures"]["unreachable_ticks"].as_f64();
+            r
+        }
+        "MaxLoopClosureErrorM" => {
+            let mut r = Row::new(
+                "max_loop_closure_error_m".into(),
+                "largest loop-closure gap of a leg on the twin".into(),
+                Sense::AtMost,
+                v.as_f64(),
+                "m",
+            );
+            r.measured = summary["figures"]["max_loop_closure_error_m"].as_f64();
+            r
+        }
+        "MaxTiltAboveThresholdS" => {
+            let limit = summary["figures"]["tilt_rate_limit_dps"].as_f64();
+            let words = match limit {
+                Some(l) => format!("time the head's roll or pitch rate is above {l:.1} °/s"),
+                None => "time the head's roll or pitch rate is above the tilt threshold".into(),
+            };
+            let mut r = Row::new(
+                "max_tilt_above_threshold_s".into(),
+                words,
+                Sense::AtMost,
+                v.as_f64(),
+                "s",
+            );
+            r.measured = summary["figures"]["tilt_above_threshold_s"].as_f64();
+            r
+        }
         _ => return None,
     };
     row.measured = row.measured.filter(|m| m.is_finite());

@@ -255,6 +255,7 @@ pub fn write_report(dir: &Path, mech: &Mechanism) -> Result<ReportStats, ReportE
     cue_plots(&mut p, &run.play)?;
     dof_plots(&mut p, &run, mech)?;
     leg_plots(&mut p, &run, mech)?;
+    tilt_plots(&mut p, &run)?;
     solve_times(&mut p, &run)?;
     let (key_frames, adapter) = events(&mut p.h, &run.events, dir, mech)?;
     let video_embedded = video(&mut p.h, dir);
@@ -322,10 +323,11 @@ fn verdict(h: &mut String, s: &Value) {
             .flatten()
             .any(|f| f["criterion"].as_str() == Some(want))
     });
+    // `passed` is the test case's verdict: an expected failure (and no other) passes it
     let (class, word) = match (passed, failed_as_expected) {
-        (true, _) => ("pass", "PASS"),
-        (false, true) => ("pass", "FAIL, as expected: the test case passes"),
-        (false, false) => ("fail", "FAIL"),
+        (true, false) => ("pass", "PASS"),
+        (true, true) => ("pass", "FAIL, as expected: the test case passes"),
+        (false, _) => ("fail", "FAIL"),
     };
     let _ = write!(
         h,
@@ -334,11 +336,29 @@ fn verdict(h: &mut String, s: &Value) {
     if let Some(want) = expect_fail {
         let _ = write!(h, "<p>expected to fail: <code>{}</code></p>", esc(want));
     }
+    let dropped: Vec<&str> = check["dropped_faults"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(Value::as_str)
+        .collect();
     if let Some(faults) = check["faults"].as_array().filter(|f| !f.is_empty()) {
-        let list: Vec<&str> = faults.iter().filter_map(Value::as_str).collect();
+        let list: Vec<&str> = faults
+            .iter()
+            .filter_map(Value::as_str)
+            .filter(|f| !dropped.contains(f))
+            .collect();
         let _ = write!(
             h,
             "<p>injected faults: <code>{}</code></p>",
+            esc(&list.join(", "))
+        );
+    }
+    if let Some(faults) = check["dropped_faults"].as_array().filter(|f| !f.is_empty()) {
+        let list: Vec<&str> = faults.iter().filter_map(Value::as_str).collect();
+        let _ = write!(
+            h,
+            "<p>faults <b>not</b> injected: <code>{}</code></p>",
             esc(&list.join(", "))
         );
     }
@@ -355,6 +375,28 @@ fn verdict(h: &mut String, s: &Value) {
             esc(&u)
         );
     }
+    not_assessed(h, check);
+}
+
+/// The criteria a run could not judge, with why (never shown as passed).
+fn not_assessed(h: &mut String, check: &Value) {
+    let Some(list) = check["not_assessed"].as_array().filter(|l| !l.is_empty()) else {
+        return;
+    };
+    let _ = write!(
+        h,
+        "<h3>Not assessed ({})</h3><table class=\"criteria\"><tr><th>criterion</th><th>why</th></tr>",
+        list.len()
+    );
+    for n in list {
+        let _ = write!(
+            h,
+            "<tr><td><code>{}</code></td><td>{}</td></tr>",
+            esc(n["criterion"].as_str().unwrap_or("-")),
+            esc(n["reason"].as_str().unwrap_or("-"))
+        );
+    }
+    h.push_str("</table>");
 }
 
 /// Perception thresholds in words: `surge 0.17 m/s², …, yaw 2.6 °/s`.
@@ -601,6 +643,55 @@ fn leg_plots(p: &mut Page, run: &Run, mech: &Mechanism) -> Result<(), ReportErro
             &traces,
             Some(stops),
         ))?;
+    }
+    p.h += "</div>";
+    Ok(())
+}
+
+/// The head's roll and pitch rates (°/s, from `timeseries.csv`) against the perceptible-tilt
+/// limit the `max_tilt_above_threshold_s` criterion judges (dashed, ±).
+fn tilt_plots(p: &mut Page, run: &Run) -> Result<(), ReportError> {
+    let Some(csv) = &run.csv else {
+        return Ok(());
+    };
+    let Some(t) = csv.col("t_s") else {
+        return Ok(());
+    };
+    let limit = run.summary["figures"]["tilt_rate_limit_dps"].as_f64();
+    let above = run.summary["figures"]["tilt_above_threshold_s"].as_f64();
+    let head = match (limit, above) {
+        (Some(l), Some(a)) => format!(
+            "<h2>Tilt rates at the head against the perceptible-tilt limit ±{l:.2} °/s (dashed): {a:.2} s above</h2>"
+        ),
+        _ => "<h2>Tilt rates at the head</h2>".into(),
+    };
+    let mut plots = Vec::new();
+    for (col, words) in [
+        ("sim_wx_radps", "roll rate"),
+        ("sim_wy_radps", "pitch rate"),
+    ] {
+        let Some(w) = csv.col(col) else {
+            continue;
+        };
+        let trace = Trace {
+            label: "head",
+            x: t,
+            y: w.iter().map(|r| r.to_degrees()).collect(),
+            color: TWIN,
+        };
+        let limits = limit.map(|l| Limits {
+            lower: -l,
+            upper: l,
+        });
+        plots.push(line_plot(&format!("head {words}"), "°/s", &[trace], limits));
+    }
+    if plots.is_empty() {
+        return Ok(());
+    }
+    p.h += &head;
+    p.h += "<div class=\"plots\">";
+    for svg in plots {
+        p.plot(svg)?;
     }
     p.h += "</div>";
     Ok(())
