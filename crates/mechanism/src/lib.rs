@@ -31,6 +31,7 @@
 //! frames). Every number in the file is finite and within the ranges below ([`MAX_EXTENT_M`],
 //! …); every joint type is one of [`JOINT_TYPES`]; the joints form one tree.
 
+mod dynamics;
 mod kinematics;
 mod model;
 mod validate;
@@ -52,6 +53,7 @@ pub const MAX_JOINT_SPEED: f64 = 100.0;
 /// Largest joint effort limit, N or N·m.
 pub const MAX_EFFORT: f64 = 1.0e7;
 
+pub use dynamics::{DynamicsError, InverseDynamics, LinkInertia, G_MPS2};
 pub use kinematics::{
     DofRange, JointAngles, LegState, Pose6, Pose8, Twist, Violation, ViolationKind, REACH_TOLERANCE,
 };
