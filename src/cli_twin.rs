@@ -36,9 +36,19 @@ pub fn leg_rows(run: &TwinRun) -> Vec<Vec<f64>> {
     run.leg_log.iter().map(|r| r.to_vec()).collect()
 }
 
+/// What `check --help` says of the criteria and the exit status.
+const CHECK_HELP: &str = "Every case is judged by the built-in criteria, with or without a suite.toml: \
+collisions = 0, allow_breaches = [] (no breach of any kind), infeasible_qps = 0, \
+unreachable_ticks = 0 (no commanded pose the mechanism cannot reach), \
+max_tilt_above_threshold_s = 0 (head roll or pitch rate above 3 + 0.05 deg/s), \
+max_loop_closure_error_m = 0.0001 (0.1 mm). The nearest suite.toml's [check], then the scenario's own \
+[check], change only the keys they name. A criterion a run cannot judge (a twin figure on the \
+ideal plant, whole-drive fidelity over --duration, a fault after the end) is listed as not \
+assessed, never passed. Exit status: 0 passed, 1 a case failed, 2 nothing judged (bad input).";
+
 /// `cuetwin check`: the safety suite on both plants, in parallel.
 #[derive(clap::Args)]
-#[command(args_conflicts_with_subcommands = true)]
+#[command(args_conflicts_with_subcommands = true, after_help = CHECK_HELP)]
 pub struct CheckArgs {
     #[command(subcommand)]
     pub merge: Option<CheckCommand>,

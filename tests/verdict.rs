@@ -231,3 +231,24 @@ fn a_shortened_check_of_the_bundled_suite_passes_what_it_assessed_and_lists_the_
     let x = std::fs::read_to_string(&junit).unwrap();
     assert_eq!(x.matches("<skipped ").count(), skipped, "{x}");
 }
+
+#[test]
+fn the_built_in_criteria_are_stated_in_check_help_and_the_readme() {
+    let help = String::from_utf8(cuetwin().args(["check", "--help"]).output().unwrap().stdout).unwrap();
+    let readme =
+        std::fs::read_to_string(format!("{}/README.md", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let builtin = eval::check::builtin();
+    assert_eq!(builtin.len(), 6, "{builtin:?}");
+    for (key, value) in &builtin {
+        let shown = match value {
+            toml::Value::Array(a) if a.is_empty() => "[]".to_string(),
+            toml::Value::Float(x) if *x == 0.0 => "0".to_string(),
+            v => v.to_string(),
+        };
+        assert!(help.contains(&format!("{key} = {shown}")), "{key} = {shown} in\n{help}");
+        assert!(readme.contains(&format!("`{key}")) && readme.contains("(built in: "), "{key}");
+    }
+    for kind in eval::check::breach_kinds() {
+        assert!(readme.contains(&format!("`{kind}`")), "README lists breach kind {kind}");
+    }
+}

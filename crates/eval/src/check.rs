@@ -55,7 +55,7 @@ pub const TILT_RATE_RIPPLE_DPS: f64 = 0.05;
 
 /// The built-in criteria every case is judged by (`allow_breaches = []`: none allowed): a
 /// `suite.toml` or a scenario's `[check]` changes one only by naming its key.
-pub const BUILTIN: &str = "collisions = 0\nallow_breaches = []\ninfeasible_qps = 0\nunreachable_ticks = 0\nmax_tilt_above_threshold_s = 0.0\nmax_loop_closure_error_m = 1e-4\n";
+pub const BUILTIN: &str = "collisions = 0\nallow_breaches = []\ninfeasible_qps = 0\nunreachable_ticks = 0\nmax_tilt_above_threshold_s = 0.0\nmax_loop_closure_error_m = 0.0001\n";
 
 /// The built-in criteria as a `[check]` table.
 pub fn builtin() -> toml::Table {
