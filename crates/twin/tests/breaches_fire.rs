@@ -165,7 +165,7 @@ fn a_rail_commanded_past_its_travel_stops_at_its_end_and_is_flagged() {
 }
 
 #[test]
-fn a_rail_released_from_its_brake_at_speed_is_flagged_over_its_speed_limit() {
+fn a_rail_stepped_to_the_end_of_its_travel_overshoots_its_speed_limit_and_is_flagged() {
     // the servo never plans over the limit; a step far beyond it overshoots the 3 Hz loop
     let m = mech();
     let mut t = twin_with(TwinConfig::default());
