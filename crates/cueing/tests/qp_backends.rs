@@ -6,7 +6,7 @@ use cueing::qp::random::{random_qp, solve_both};
 use cueing::{run_logged, CueingConfig, QpProblem, QpSolution, QpStatus, Strategy};
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
-use proptest::test_runner::{FileFailurePersistence, RngSeed};
+use proptest::test_runner::{FileFailurePersistence, RngSeed, TestCaseError};
 
 fn problem(h: DMatrix<f64>, a: DMatrix<f64>, lower: Vec<f64>, upper: Vec<f64>) -> QpProblem {
     QpProblem {
@@ -143,7 +143,7 @@ fn equality_rows_outside_the_working_set_stay_consistent() {
 }
 
 /// Property tests run a fixed seed set (the same cases on every run and machine); failures are
-/// kept in `proptest-regressions/qp_backends.txt` (this crate) and replayed first. `CUETWIN_PROPTEST_FRESH=1` explores with
+/// kept in `tests/qp_backends.proptest-regressions` (this crate) and replayed first. `CUETWIN_PROPTEST_FRESH=1` explores with
 /// fresh seeds, `PROPTEST_CASES=N` changes the count.
 fn proptest_config(default_cases: u32) -> ProptestConfig {
     let fresh = std::env::var_os("CUETWIN_PROPTEST_FRESH").is_some();
@@ -157,11 +157,60 @@ fn proptest_config(default_cases: u32) -> ProptestConfig {
         } else {
             RngSeed::Fixed(0x00C0_E7A1_5EED)
         },
-        failure_persistence: Some(Box::new(FileFailurePersistence::Direct(
-            "proptest-regressions/qp_backends.txt",
-        ))),
+        failure_persistence: Some(Box::new(FileFailurePersistence::Direct(REGRESSIONS))),
         ..ProptestConfig::default()
     }
+}
+
+/// A random feasible QP: both backends solve it, to the same objective, and the active set
+/// satisfies KKT.
+fn feasible_case(n: usize, m: usize, seed: &[f64]) -> Result<(), TestCaseError> {
+    let (p, f) = random_qp(n, m, &seed, true);
+    let ((sa, a), (sc, c)) = solve_both(&p, &f);
+    prop_assert_eq!(sa, QpStatus::Solved);
+    prop_assert_eq!(sc, QpStatus::Solved);
+    prop_assume!(c.dual.iter().all(|d| d.abs() < 1e4)); // well-posed (see below)
+    let scale = 1.0 + c.objective.abs();
+    prop_assert!((a.objective - c.objective).abs() / scale < 1e-7, "objective {} vs {}", a.objective, c.objective);
+    for i in 0..n {
+        // a sanity bound: KKT below is the exact test, clarabel's z is itself approximate
+        prop_assert!((a.z[i] - c.z[i]).abs() < 1e-3 * (1.0 + c.z[i].abs()), "z {:?} vs {:?}", a.z, c.z);
+    }
+    prop_assert!(kkt(&p, &f, &a) < 1e-8, "KKT {}", kkt(&p, &f, &a));
+    Ok(())
+}
+
+/// A random possibly infeasible QP: both backends agree on the status; a solution satisfies
+/// KKT, an infeasibility comes with a certificate.
+fn status_case(n: usize, m: usize, seed: &[f64]) -> Result<(), TestCaseError> {
+    let (p, f) = random_qp(n, m, &seed, false);
+    let ((sa, a), (sc, c)) = solve_both(&p, &f);
+    // clarabel at 1e-10 can call a nearly-empty set either way; skip its near-ties
+    prop_assume!(matches!(sc, QpStatus::Solved | QpStatus::Infeasible));
+    // and ill-posed problems: nearly parallel active rows (multipliers beyond 1e4, which
+    // shrinking towards zero seeds produces) leave neither solver more than a few digits
+    prop_assume!(sc != QpStatus::Solved || c.dual.iter().all(|d| d.abs() < 1e4));
+    prop_assert_eq!(sa, sc);
+    if sa == QpStatus::Solved {
+        // two points feasible to the solvers' tolerances (1e-9) differ in objective by up to
+        // Σ|λ|·1e-9 to first order: on nearly parallel active rows λ reaches 1e4–1e5
+        let slack: f64 = a.dual.iter().map(|d| d.abs()).sum::<f64>() * 1e-9;
+        prop_assert!((a.objective - c.objective).abs() < 1e-6 * (1.0 + c.objective.abs()) + slack, "objective {} vs {}", a.objective, c.objective);
+        prop_assert!(kkt(&p, &f, &a) < 1e-8);
+    } else {
+        // the certificate: y with Aᵀy = 0 whose bounds contradict
+        let y = DVector::from_column_slice(&a.dual);
+        let aty = p.a.transpose() * &y;
+        // a row enters as dependent when its pivot is below dependence_tol = 1e-10 (unit
+        // rows), so the certificate's residual is up to √1e-10 = 1e-5 by construction
+        prop_assert!(aty.amax() < 1e-5 * (1.0 + y.amax()), "Aᵀy = {}, max y {}", aty.amax(), y.amax());
+        let mut bound = 0.0;
+        for i in 0..m {
+            bound += if y[i] > 0.0 { y[i] * p.upper[i] } else if y[i] < 0.0 { y[i] * p.lower[i] } else { 0.0 };
+        }
+        prop_assert!(bound < 0.0, "uᵀy⁺ − lᵀy⁻ = {bound} must be negative");
+    }
+    Ok(())
 }
 
 proptest! {
@@ -171,52 +220,61 @@ proptest! {
     fn random_feasible_qps_agree_with_clarabel_and_satisfy_kkt(
         n in 1usize..8, m in 0usize..24, seed in proptest::collection::vec(-1.0f64..1.0, 64..200)
     ) {
-        let (p, f) = random_qp(n, m, &seed, true);
-        let ((sa, a), (sc, c)) = solve_both(&p, &f);
-        prop_assert_eq!(sa, QpStatus::Solved);
-        prop_assert_eq!(sc, QpStatus::Solved);
-        prop_assume!(c.dual.iter().all(|d| d.abs() < 1e4)); // well-posed (see below)
-        let scale = 1.0 + c.objective.abs();
-        prop_assert!((a.objective - c.objective).abs() / scale < 1e-7, "objective {} vs {}", a.objective, c.objective);
-        for i in 0..n {
-            // a sanity bound: KKT below is the exact test, clarabel's z is itself approximate
-            prop_assert!((a.z[i] - c.z[i]).abs() < 1e-3 * (1.0 + c.z[i].abs()), "z {:?} vs {:?}", a.z, c.z);
-        }
-        prop_assert!(kkt(&p, &f, &a) < 1e-8, "KKT {}", kkt(&p, &f, &a));
+        feasible_case(n, m, &seed)?;
     }
 
     #[test]
     fn random_possibly_infeasible_qps_agree_on_status(
         n in 1usize..5, m in 1usize..16, seed in proptest::collection::vec(-1.0f64..1.0, 64..200)
     ) {
-        let (p, f) = random_qp(n, m, &seed, false);
-        let ((sa, a), (sc, c)) = solve_both(&p, &f);
-        // clarabel at 1e-10 can call a nearly-empty set either way; skip its near-ties
-        prop_assume!(matches!(sc, QpStatus::Solved | QpStatus::Infeasible));
-        // and ill-posed problems: nearly parallel active rows (multipliers beyond 1e4, which
-        // shrinking towards zero seeds produces) leave neither solver more than a few digits
-        prop_assume!(sc != QpStatus::Solved || c.dual.iter().all(|d| d.abs() < 1e4));
-        prop_assert_eq!(sa, sc);
-        if sa == QpStatus::Solved {
-            // two points feasible to the solvers' tolerances (1e-9) differ in objective by up to
-            // Σ|λ|·1e-9 to first order: on nearly parallel active rows λ reaches 1e4–1e5
-            let slack: f64 = a.dual.iter().map(|d| d.abs()).sum::<f64>() * 1e-9;
-            prop_assert!((a.objective - c.objective).abs() < 1e-6 * (1.0 + c.objective.abs()) + slack, "objective {} vs {}", a.objective, c.objective);
-            prop_assert!(kkt(&p, &f, &a) < 1e-8);
-        } else {
-            // the certificate: y with Aᵀy = 0 whose bounds contradict
-            let y = DVector::from_column_slice(&a.dual);
-            let aty = p.a.transpose() * &y;
-            // a row enters as dependent when its pivot is below dependence_tol = 1e-10 (unit
-            // rows), so the certificate's residual is up to √1e-10 = 1e-5 by construction
-            prop_assert!(aty.amax() < 1e-5 * (1.0 + y.amax()), "Aᵀy = {}, max y {}", aty.amax(), y.amax());
-            let mut bound = 0.0;
-            for i in 0..m {
-                bound += if y[i] > 0.0 { y[i] * p.upper[i] } else if y[i] < 0.0 { y[i] * p.lower[i] } else { 0.0 };
+        status_case(n, m, &seed)?;
+    }
+}
+
+/// The committed regressions file, beside this test.
+const REGRESSIONS: &str = "tests/qp_backends.proptest-regressions";
+
+/// Every committed regression's inputs (`# shrinks to n = …, m = …, seed = […]`).
+fn regressions() -> Vec<(usize, usize, Vec<f64>)> {
+    let text = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(REGRESSIONS)).unwrap();
+    text.lines()
+        .filter_map(|l| l.split_once("# shrinks to ").map(|(_, r)| r))
+        .map(|r| {
+            let field = |name: &str| r.split(&format!("{name} = ")).nth(1).unwrap();
+            let int = |name: &str| field(name).split(',').next().unwrap().trim().parse().unwrap();
+            let list = field("seed").trim().trim_start_matches('[').trim_end_matches(']');
+            let seed = list.split(',').map(|x| x.trim().parse().unwrap()).collect();
+            (int("n"), int("m"), seed)
+        })
+        .collect()
+}
+
+#[test]
+fn the_committed_proptest_regressions_are_replayed_and_hold() {
+    let cases = regressions();
+    assert_eq!(cases.len(), 6, "the file's six regressions parse");
+    let mut ran = 0;
+    for (n, m, seed) in &cases {
+        // each regression, through every property whose domain holds it; a rejection by
+        // prop_assume is an ill-posed draw, not a pass or a failure
+        let mut checks: Vec<(&str, fn(usize, usize, &[f64]) -> Result<(), TestCaseError>)> = Vec::new();
+        if (1..8).contains(n) && (0..24).contains(m) {
+            checks.push(("feasible", feasible_case));
+        }
+        if (1..5).contains(n) && (1..16).contains(m) {
+            checks.push(("status", status_case));
+        }
+        for (name, check) in checks {
+            match check(*n, *m, seed) {
+                Ok(()) => ran += 1,
+                Err(TestCaseError::Reject(_)) => {}
+                Err(e) => panic!("{name} regression n = {n}, m = {m}: {e}"),
             }
-            prop_assert!(bound < 0.0, "uᵀy⁺ − lᵀy⁻ = {bound} must be negative");
         }
     }
+    assert!(ran >= 6, "{ran} regressions held");
+    // and proptest itself replays the same file before its fresh cases
+    assert!(format!("{:?}", proptest_config(1).failure_persistence).contains(REGRESSIONS));
 }
 
 #[test]

@@ -626,7 +626,8 @@ fn assert_bounded(s: &Scenario) -> Result<(), TestCaseError> {
 
 proptest! {
     // a fixed seed set in CI; CUETWIN_PROPTEST_FRESH=1 explores, PROPTEST_CASES=N resizes;
-    // failures are kept in proptest-regressions/hostile_inputs.txt and replayed first
+    // failures are kept in tests/hostile_inputs.proptest-regressions (commit it) and replayed
+    // first, as tests/qp_backends.proptest-regressions is in the cueing crate
     #![proptest_config(ProptestConfig {
         cases: std::env::var("PROPTEST_CASES").ok().and_then(|c| c.parse().ok()).unwrap_or(256),
         rng_seed: if std::env::var_os("CUETWIN_PROPTEST_FRESH").is_some() {
@@ -635,7 +636,7 @@ proptest! {
             RngSeed::Fixed(0x5ce7_a210)
         },
         failure_persistence: Some(Box::new(FileFailurePersistence::Direct(
-            "proptest-regressions/hostile_inputs.txt",
+            "tests/hostile_inputs.proptest-regressions",
         ))),
         ..ProptestConfig::default()
     })]
