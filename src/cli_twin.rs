@@ -149,6 +149,7 @@ pub fn run_check(args: CheckArgs) -> Result<bool> {
         .map(|c| {
             let r = eval::run_case(c, &mech, args.duration, Some(&args.out));
             pb.inc(1);
+            crate::test_interrupt("case", pb.position() as f64);
             r
         })
         .collect();

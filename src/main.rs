@@ -359,6 +359,38 @@ fn main() {
     }
 }
 
+/// A test's deterministic Ctrl-C: with `CUETWIN_TEST_SIGINT_AT=WHAT:N` in the environment, the
+/// process interrupts itself the first time `what` reaches `n` (`tick` of a run, `case`s of a
+/// check finished, `second`s of a live session) and this thread waits for the handler, so the
+/// interrupt lands at the same point of the work on any machine. Without it, nothing happens.
+pub fn test_interrupt(what: &str, n: f64) {
+    use std::sync::OnceLock;
+    static AT: OnceLock<Option<(String, f64)>> = OnceLock::new();
+    let at = AT.get_or_init(|| {
+        let v = std::env::var("CUETWIN_TEST_SIGINT_AT").ok()?;
+        let (w, k) = v.split_once(':')?;
+        Some((w.to_string(), k.parse().ok()?))
+    });
+    let Some((w, k)) = at else { return };
+    if w != what || n < *k {
+        return;
+    }
+    static FIRED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    if FIRED.swap(true, std::sync::atomic::Ordering::SeqCst) {
+        return;
+    }
+    // SAFETY: raising a signal in our own process; its handler runs on ctrlc's thread.
+    unsafe {
+        libc::raise(libc::SIGINT);
+    }
+    if what != "second" {
+        // a run or check is abandoned by the handler, which exits the process
+        loop {
+            std::thread::park();
+        }
+    }
+}
+
 /// Exit status of a command whose verdict failed (`run`, `check`, `replay`, `serve`).
 pub const EXIT_FAILED: i32 = 1;
 /// Exit status of a command that could not do its work (bad input, I/O); clap's usage errors
@@ -475,6 +507,7 @@ fn cmd_run(arg: &Path, opts: &RunOpts) -> Result<bool> {
         if k % 20 == 0 {
             pb.set_position(k as u64)
         }
+        test_interrupt("tick", k as f64);
     };
     let (result, twin_report) = match plant {
         PlantArg::Twin | PlantArg::Both => {

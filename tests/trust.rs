@@ -287,24 +287,16 @@ fn interrupting_a_run_leaves_no_output_that_looks_complete() {
     let out = tmp("sigint");
     // an earlier run's summary: cleared when the new run starts
     std::fs::write(out.join("summary.json"), "{}").unwrap();
-    let mut child = cuetwin()
+    // the run interrupts itself at its 200th tick (CUETWIN_TEST_SIGINT_AT): mid-simulation on
+    // any machine, the old summary already cleared
+    let status = cuetwin()
         .args(["run", "scenarios/urban.toml", "--plant", "both", "--out"])
         .arg(&out)
+        .env("CUETWIN_TEST_SIGINT_AT", "tick:200")
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
-        .spawn()
+        .status()
         .unwrap();
-    // wait until the run has started (it clears the old summary first), then interrupt it
-    // mid-simulation: the 50 s twin run takes seconds even in release
-    let mut waited = 0;
-    while out.join("summary.json").exists() && waited < 600 {
-        std::thread::sleep(std::time::Duration::from_millis(50));
-        waited += 1;
-    }
-    std::thread::sleep(std::time::Duration::from_millis(300));
-    // SAFETY: sending a signal to our own child process.
-    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
-    let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(130), "{status:?}");
     assert_eq!(files_under(&out), Vec::<PathBuf>::new());
 }
@@ -462,39 +454,20 @@ fn interrupting_a_check_after_a_case_finished_leaves_no_case_folder() {
         std::fs::copy(bundled(f), dir.join(f)).unwrap();
     }
     let out = dir.join("out");
-    let mut child = cuetwin()
+    // the check interrupts itself when its first case has finished (CUETWIN_TEST_SIGINT_AT):
+    // that case's files are sealed .part files, the others still running, on any machine
+    let status = cuetwin()
         .arg("check")
         .arg(&dir)
         .args(["--duration", "8", "--out"])
         .arg(&out)
+        .env("CUETWIN_TEST_SIGINT_AT", "case:1")
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
-        .spawn()
+        .status()
         .unwrap();
-    // the first finished case's files are sealed .part files until the whole suite has run
-    let mut waited = 0;
-    while !(out.exists()
-        && files_under(&out)
-            .iter()
-            .any(|f| f.to_string_lossy().ends_with(".part")))
-        && waited < 1200
-    {
-        std::thread::sleep(std::time::Duration::from_millis(25));
-        waited += 1;
-    }
-    assert!(waited < 1200, "no case finished");
-    // SAFETY: sending a signal to our own child process.
-    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
-    let status = child.wait().unwrap();
-    if status.code() == Some(130) {
-        assert_eq!(files_under(&out), Vec::<PathBuf>::new());
-    } else {
-        // the suite ended before the signal landed: then everything is there, nothing partial
-        assert_eq!(status.code(), Some(0));
-        assert!(files_under(&out)
-            .iter()
-            .all(|f| !f.to_string_lossy().ends_with(".part")));
-    }
+    assert_eq!(status.code(), Some(130), "{status:?}");
+    assert_eq!(files_under(&out), Vec::<PathBuf>::new());
 }
 
 #[test]

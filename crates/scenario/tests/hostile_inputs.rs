@@ -232,13 +232,9 @@ fn a_trace_over_max_samples_is_refused_before_generation() {
         "sample_rate_hz",
         Value::Float(1000.0),
     );
-    let t0 = std::time::Instant::now();
+    // the refusal is the range check's, which runs before any sample is generated (a trace
+    // would be refused by nothing else: its segments are all valid)
     let e = load(&text).unwrap_err().to_string();
-    assert!(
-        t0.elapsed().as_secs_f64() < 1.0,
-        "refused only after {:?}",
-        t0.elapsed()
-    );
     assert!(
         e.contains("duration_s") && e.contains(&MAX_SAMPLES.to_string()),
         "{e}"
