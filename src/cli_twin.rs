@@ -26,14 +26,22 @@ pub fn faults_inside(
     Ok(())
 }
 
+/// The twin's actuator columns of `timeseries.csv`: leg lengths, then the force each leg and
+/// rail drive applied over the tick's last physics step (N, positive pushing a leg longer or
+/// a carriage towards +x / +y).
 pub fn leg_columns() -> Vec<String> {
     let mut h: Vec<String> = (1..=6).map(|i| format!("twin_leg{i}_length_m")).collect();
     h.extend((1..=6).map(|i| format!("twin_leg{i}_force_n")));
+    h.extend(["twin_rail_x_force_n".into(), "twin_rail_y_force_n".into()]);
     h
 }
 
 pub fn leg_rows(run: &TwinRun) -> Vec<Vec<f64>> {
-    run.leg_log.iter().map(|r| r.to_vec()).collect()
+    run.leg_log
+        .iter()
+        .zip(&run.rail_log)
+        .map(|(legs, rails)| legs.iter().chain(rails).copied().collect())
+        .collect()
 }
 
 /// What `check --help` says of the criteria and the exit status.

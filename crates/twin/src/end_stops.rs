@@ -117,6 +117,20 @@ impl EndStops {
         }
     }
 
+    /// Whether a stop is armed: one that can act in the next step.
+    pub(crate) fn any_armed(&self) -> bool {
+        self.stops.iter().any(|s| s.armed)
+    }
+
+    #[cfg(test)]
+    pub(crate) fn armed_list(&self) -> Vec<(ImpulseJointHandle, JointAxis, f64, [f64; 2])> {
+        self.stops
+            .iter()
+            .filter(|s| s.armed)
+            .map(|s| (s.joint, s.axis, s.last, s.limits))
+            .collect()
+    }
+
     /// How many stops are armed now.
     #[cfg(test)]
     pub(crate) fn armed(&self) -> usize {
@@ -159,6 +173,9 @@ mod tests {
     fn arming_only_the_reachable_stops_changes_no_bit_of_the_motion() {
         let mut managed = twin();
         let mut always = twin();
+        // one stepping for both: the twin steps substep by substep while a stop is armed
+        managed.always_by_impulses = true;
+        always.always_by_impulses = true;
         // no stop registered: every limit stays in Rapier's solve as built
         always.end_stops = EndStops::default();
         let total = managed.end_stops.stops.len();

@@ -32,8 +32,24 @@
 //! tick is the velocity change over the tick divided by its length (the mean acceleration, the
 //! same zero-order-hold sense as the MPC's model), and the specific force in the head frame is
 //! `f = Rᵀ(a − g_vec)` with the exact platform rotation R.
+//!
+//! The DOF rates are the positions' change over the physics step plus half the velocity change
+//! over it: Rapier's own velocities come out of its stabilisation sweeps, which take the
+//! joints' position corrections out after the positions moved, and under load they read off
+//! (+3.3 mm/s of heave at rest, up to 15 mm/s in a 2 Hz heave).
+//!
+//! Actuator forces (`Twin::actuator_forces_n`, the monitor's force checks, the per-tick logs)
+//! are each drive's and end stop's impulse over the whole physics step divided by the step,
+//! positive pushing a leg longer or a carriage towards +x / +y: from the bodies' momentum
+//! changes over the step (Newton–Euler through the workless joints, `momentum`), or, while a
+//! contact or an end stop can act, from the drives' own impulses summed with the substeps run
+//! one Rapier step each. Against the rigid-body inverse dynamics of the measured motion
+//! (`mechanism::InverseDynamics`) they agree within 65 N on a 2 Hz heave at the legs' speed
+//! limit and 95 N per step on urban, statics to 0.01 %; Rapier's last-substep impulse, read
+//! before, was off by −7 300 N·s/m × the leg's own extension rate.
 
 mod end_stops;
+mod momentum;
 mod monitor;
 mod plant;
 mod session;

@@ -9,7 +9,7 @@ use mechanism::{Mechanism, Pose8};
 
 use crate::{Fault, Twin, TwinConfig, TwinError, TwinMeasurement};
 
-const G_MPS2: f64 = 9.806_65;
+use mechanism::G_MPS2;
 
 pub struct TwinPlant {
     pub twin: Twin,
@@ -27,8 +27,12 @@ pub struct TwinPlant {
     pub max_loop_gap_m: f64,
     /// Largest tracking error of a translation DOF (setpoint − measured), m.
     pub max_tracking_error_m: f64,
-    /// Per tick: the six leg lengths (m) then the six actuator forces (N).
+    /// Per tick: the six leg lengths (m) then the six actuator forces (N, over the tick's last
+    /// physics step, positive pushing the leg longer).
     pub leg_log: Vec<[f64; 12]>,
+    /// Per tick: the X and Y rail drives' forces (N, over the tick's last physics step, positive
+    /// driving the carriage towards +x / +y).
+    pub rail_log: Vec<[f64; 2]>,
     /// Per tick, the world pose of every link (in the order of `Twin::link_poses`).
     pub link_log: Vec<Vec<nalgebra::Isometry3<f64>>>,
     /// Twin time at which the run started (after settling), s.
@@ -84,6 +88,7 @@ impl TwinPlant {
             max_loop_gap_m: last.loop_gap_m,
             max_tracking_error_m: 0.0,
             leg_log: Vec::new(),
+            rail_log: Vec::new(),
             link_log: Vec::new(),
             start_s,
             last,
@@ -313,6 +318,7 @@ impl TwinPlant {
         row[..6].copy_from_slice(&m.leg_lengths_m);
         row[6..].copy_from_slice(&forces[2..8]);
         self.leg_log.push(row);
+        self.rail_log.push([forces[0], forces[1]]);
         self.link_log
             .push(self.twin.link_poses().into_iter().map(|(_, p)| p).collect());
         let w = m.head_angular_velocity_radps;

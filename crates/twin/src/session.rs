@@ -83,9 +83,14 @@ pub struct TwinRun {
     pub wall_s: f64,
     #[serde(skip)]
     pub events: Vec<Event>,
-    /// Per tick: the six leg lengths (m) then the six actuator forces (N).
+    /// Per tick: the six leg lengths (m) then the six actuator forces (N, over the tick's last
+    /// physics step, positive pushing the leg longer).
     #[serde(skip)]
     pub leg_log: Vec<[f64; 12]>,
+    /// Per tick: the X and Y rail drives' forces (N, over the tick's last physics step, positive
+    /// driving the carriage towards +x / +y).
+    #[serde(skip)]
+    pub rail_log: Vec<[f64; 2]>,
     /// Link names, and per tick every link's world pose (the twin's bodies).
     #[serde(skip)]
     pub link_names: Vec<String>,
@@ -277,6 +282,7 @@ pub fn package(
         realtime_factor: result.ticks.len() as f64 * plant.tick_s() / wall_s.max(1e-9),
         events,
         leg_log: std::mem::take(&mut plant.leg_log),
+        rail_log: std::mem::take(&mut plant.rail_log),
         link_names: plant
             .twin
             .link_poses()

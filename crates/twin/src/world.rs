@@ -3,11 +3,12 @@
 use mechanism::{urdf_rs, Mechanism, Pose6, Pose8, ViolationKind};
 
 use crate::end_stops::EndStops;
+use crate::momentum::Momenta;
 use crate::monitor::{BreachKind, Monitor};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
-const G_MPS2: f64 = 9.806_65;
+use mechanism::G_MPS2;
 
 /// Servo gains (SI): stiffness N/m, damping N·s/m, integral 1/s on the position error.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -121,8 +122,11 @@ pub enum TwinError {
 pub struct TwinMeasurement {
     /// Measured 8-DOF pose (platform relative to the hexapod base, rails from their carriages).
     pub pose: Pose8,
-    /// Rates of the 8 DOFs: rails m/s; platform linear m/s in the base frame; roll/pitch/yaw
-    /// rates (Euler-angle rates), rad/s.
+    /// Rates of the 8 DOFs at the end of the last physics step: rails m/s; platform linear m/s
+    /// in the base frame; roll/pitch/yaw rates (Euler-angle rates), rad/s. The positions'
+    /// change over the step plus half the velocity change over it (`Twin::measured_rates`),
+    /// not Rapier's velocities, which read +3.3 mm/s of heave at rest and up to 15 mm/s off in
+    /// a 2 Hz heave.
     pub rates: [f64; 8],
     /// Specific force at the head, head frame, m/s² (mean over the last tick).
     pub head_specific_force_mps2: Vector3<f64>,
@@ -176,6 +180,24 @@ pub struct Twin {
     pub(crate) stale_command: Option<f64>,
     head_velocity: Vector3<f64>,
     head_specific_force: Vector3<f64>,
+    /// Per servo (rails then legs), the force its drive and end stop applied over the last
+    /// physics step, N (see [`Twin::actuator_forces_n`]).
+    step_forces_n: Vec<f64>,
+    /// The measured DOF rates after the last physics step ([`Twin::measured_rates`]), and the
+    /// DOFs and Rapier's DOF rates then, where the next step starts from.
+    rates: [f64; 8],
+    last_dofs: [f64; 8],
+    last_solver_rates: [f64; 8],
+    /// The bodies' momenta at the start of the physics step, for the actuators' forces.
+    momenta: Momenta,
+    /// Whether the last narrow phase found a collider pair within Rapier's prediction
+    /// distance (2 cm): a contact may act in the next step.
+    contact_near: bool,
+    substepped_steps: usize,
+    /// The momentum-derived forces of the last step (computed in every step).
+    momentum_forces_n: [f64; 8],
+    /// Sum the substeps' impulses in every step (the unit tests' check of the momenta).
+    pub(crate) always_by_impulses: bool,
 }
 
 fn v(a: &Vector3<f64>) -> Vec3 {
@@ -512,7 +534,21 @@ impl Twin {
                 .find(|s| s.joint == h)
                 .map_or(0.0, |s| s.velocity_limit)
         });
-        let twin = Self {
+        let servo_count = servos.len();
+        let mut momentum_bodies = vec![rail_x, base, platform];
+        for [lo, up] in &leg_bodies {
+            momentum_bodies.extend([*lo, *up]);
+        }
+        let anchors = (1..=6)
+            .map(|n| {
+                m.loops
+                    .iter()
+                    .find(|l| l.name == format!("leg{n}_spherical"))
+                    .map_or(Vector3::zeros(), |l| l.child_xyz_m)
+            })
+            .collect();
+        let momenta = Momenta::new(&world.bodies, &momentum_bodies, anchors);
+        let mut twin = Self {
             mechanism: m,
             config,
             world,
@@ -533,7 +569,19 @@ impl Twin {
             stale_command: None,
             head_velocity: Vector3::zeros(),
             head_specific_force: Vector3::new(0.0, 0.0, G_MPS2),
+            step_forces_n: vec![0.0; servo_count],
+            rates: [0.0; 8],
+            last_dofs: [0.0; 8],
+            last_solver_rates: [0.0; 8],
+            momenta,
+            contact_near: false,
+            momentum_forces_n: [0.0; 8],
+            substepped_steps: 0,
+            always_by_impulses: false,
         };
+        let pose = twin.pose_now();
+        twin.last_dofs = pose.dofs();
+        twin.last_solver_rates = twin.solver_rates(&pose.hexapod);
         Ok(twin)
     }
 
@@ -587,24 +635,82 @@ impl Twin {
         self.faults.push((fault, start_s));
     }
 
-    /// Force along each servo's axis over the last physics step (rails then legs), N.
+    /// Force of each actuator over the last physics step (rails then legs), N: the impulse
+    /// its drive and its end stop applied over all the step's substeps, divided by the step
+    /// (from the bodies' momentum changes, or the impulses summed substep by substep while a
+    /// contact or an end stop can act; see `physics_step`). Positive along the joint's axis on the moving side: a
+    /// leg's pushes it longer, a rail's drives its carriage towards +x / +y. The monitor's
+    /// leg and rail force checks judge these values.
     pub fn actuator_forces_n(&self) -> Vec<f64> {
-        let dt = self.config.physics_dt_s;
-        self.servos
-            .iter()
-            .map(|s| self.axis_force_n(s.joint, dt))
-            .collect()
+        self.step_forces_n.clone()
     }
 
-    /// Motor plus end-stop force along a joint's free axis, N. Rapier runs each step as
-    /// `num_solver_iterations` substeps and keeps the last substep's impulses.
-    fn axis_force_n(&self, joint: ImpulseJointHandle, dt: f64) -> f64 {
-        let substep = dt / self.config.solver_iterations.max(1) as f64;
+    /// The impulse of a joint's motor plus end stop along its free axis in the last Rapier
+    /// step (one substep), N·s, on the joint's second body along the axis. Rapier's rows apply
+    /// `+impulse` to the first body and `−impulse` to the second.
+    fn axis_impulse_ns(&self, joint: ImpulseJointHandle) -> f64 {
         self.world.impulse_joints.get(joint).map_or(0.0, |j| {
             let motor = j.data.motor(JointAxis::LinX).map_or(0.0, |m| m.impulse);
             let stop = j.data.limits(JointAxis::LinX).map_or(0.0, |l| l.impulse);
-            (motor + stop) as f64 / substep
+            -(motor + stop) as f64
         })
+    }
+
+    /// One physics step of Rapier, each actuator's force over it and the measured rates at its
+    /// end. Rapier keeps only the last substep's joint impulses (a leg servo's spring force
+    /// changes by ~k·v·h from one substep to the next: the last substep's alone read
+    /// −7 300 N·s/m × the leg's own extension rate off), so the forces come from the bodies'
+    /// momentum changes over the step ([`Momenta`]: the drives' summed impulses to 4.5 N) —
+    /// except while a contact or an end stop can act (within Rapier's 2 cm contact prediction
+    /// distance, or armed by `end_stops`), whose impulses the momenta cannot tell from a
+    /// drive's: then the step runs as its substeps, one Rapier step of one solver iteration
+    /// each (the same motion to f32 rounding, at about twice the cost), and the drives' and end
+    /// stops' own impulses are summed. None of urban's first 30 s needs this.
+    fn physics_step(&mut self, dt: f64) {
+        let substeps = self.config.solver_iterations.max(1);
+        let by_impulses = self.always_by_impulses
+            || substeps == 1
+            || self.contact_near
+            || self.end_stops.any_armed();
+        let mut forces = std::mem::take(&mut self.step_forces_n);
+        if by_impulses {
+            self.substepped_steps += 1;
+            let whole = self.world.integration_parameters;
+            self.world.integration_parameters.dt = (dt / substeps as f64) as f32;
+            self.world.integration_parameters.num_solver_iterations = 1;
+            forces.iter_mut().for_each(|f| *f = 0.0);
+            for _ in 0..substeps {
+                self.world.step();
+                for (sum, s) in forces.iter_mut().zip(&self.servos) {
+                    *sum += self.axis_impulse_ns(s.joint) / dt;
+                }
+            }
+            self.world.integration_parameters = whole;
+            self.momentum_forces_n = self.momenta.forces_n(&self.world.bodies, dt);
+        } else {
+            self.world.step();
+            self.momentum_forces_n = self.momenta.forces_n(&self.world.bodies, dt);
+            forces.clear();
+            forces.extend_from_slice(&self.momentum_forces_n);
+        }
+        self.step_forces_n = forces;
+        self.contact_near = self
+            .world
+            .narrow_phase
+            .contact_pairs()
+            .any(|p| p.has_any_active_contact());
+        let pose = self.pose_now();
+        let q = pose.dofs();
+        let r = self.solver_rates(&pose.hexapod);
+        self.rates = Self::measured_rates(&self.last_dofs, &q, &self.last_solver_rates, &r, dt);
+        self.last_dofs = q;
+        self.last_solver_rates = r;
+    }
+
+    /// How many physics steps so far ran substep by substep (a contact or an end stop within
+    /// reach; see `physics_step`).
+    pub fn substepped_steps(&self) -> usize {
+        self.substepped_steps
     }
 
     pub(crate) fn fault_active(&self, f: Fault) -> bool {
@@ -691,7 +797,7 @@ impl Twin {
             self.end_stops
                 .update(&mut self.world.impulse_joints, &self.world.bodies, dt);
             let t1 = std::time::Instant::now();
-            self.world.step();
+            self.physics_step(dt);
             let t2 = std::time::Instant::now();
             self.time_s += dt;
             self.watch(&pose, &targets[2..], dt);
@@ -732,7 +838,7 @@ impl Twin {
         for k in 0..self.servos.len() {
             let s = &self.servos[k];
             let q = self.joint_position(s);
-            let force = self.axis_force_n(s.joint, dt);
+            let force = self.step_forces_n[k];
             let speed = m.rates_joint(k, &self.mechanism);
             let name = &s.name;
             let (stroke, speed_kind, force_kind) = if k < 2 {
@@ -964,34 +1070,48 @@ impl Twin {
         }
     }
 
-    /// The measured state now.
-    pub fn measure(&self) -> TwinMeasurement {
+    /// The 8-DOF pose now: the platform relative to the hexapod base, the rails from their
+    /// carriages.
+    fn pose_now(&self) -> Pose8 {
         let bodies = &self.world.bodies;
         let base = &bodies[self.base];
         let plat = &bodies[self.platform];
         let rail_x = nv(bodies[self.rail_x].translation()).x - self.rail_x_origin.x;
         let rail_y = nv(base.translation()).y - self.base_origin.y;
         let rb = nrot(base.rotation());
-        let rp = nrot(plat.rotation());
         let rel_t = rb.inverse() * (nv(plat.translation()) - nv(base.translation()))
             - self.mechanism.platform_neutral_m;
-        let rel_r = rb.inverse() * rp;
+        let rel_r = rb.inverse() * nrot(plat.rotation());
         let (roll, pitch, yaw) = rel_r.euler_angles();
-        let hex = Pose6 {
-            x: rel_t.x,
-            y: rel_t.y,
-            z: rel_t.z,
-            roll,
-            pitch,
-            yaw,
-        };
+        Pose8 {
+            rail_x,
+            rail_y,
+            hexapod: Pose6 {
+                x: rel_t.x,
+                y: rel_t.y,
+                z: rel_t.z,
+                roll,
+                pitch,
+                yaw,
+            },
+        }
+    }
+
+    /// The DOF rates of the bodies' velocities as Rapier leaves them after a step (those of its
+    /// last stabilisation sweep, not the velocities that moved the bodies; see
+    /// [`Twin::measured_rates`]).
+    fn solver_rates(&self, hex: &Pose6) -> [f64; 8] {
+        let bodies = &self.world.bodies;
+        let base = &bodies[self.base];
+        let plat = &bodies[self.platform];
+        let rb = nrot(base.rotation());
         // linvel() is the centre of mass's velocity: take the velocity of the frame origins
         let v_plat = nv(plat.velocity_at_point(plat.translation()));
         let v_base = nv(base.velocity_at_point(base.translation()));
         let v_rel = rb.inverse() * (v_plat - v_base);
         let w_rel = rb.inverse() * (nv(plat.angvel()) - nv(base.angvel()));
-        let euler_rates = omega_to_euler_rates(&hex, &w_rel);
-        let rates = [
+        let euler_rates = omega_to_euler_rates(hex, &w_rel);
+        [
             nv(bodies[self.rail_x].linvel()).x,
             nv(base.linvel()).y,
             v_rel.x,
@@ -1000,7 +1120,43 @@ impl Twin {
             euler_rates[0],
             euler_rates[1],
             euler_rates[2],
-        ];
+        ]
+    }
+
+    /// The DOF rates at the end of a physics step that took the DOFs from `q0` to `q1` while
+    /// Rapier's velocities went from `r0` to `r1`: the step's mean velocity (the positions'
+    /// change over the step) plus half the velocity change over it, exact for a constant
+    /// acceleration over the step. Rapier's own velocities are not the ones that moved the
+    /// bodies: each substep integrates the positions with the velocities of its biased solve
+    /// and then its stabilisation sweeps take the joints' position-correction velocities out
+    /// again, so under a steady load (the platform's weight on the soft joints) they read an
+    /// offset (+3.3 mm/s of heave at rest) that no position change follows. Their change over
+    /// a step is the impulses' exactly, offset or not.
+    fn measured_rates(
+        q0: &[f64; 8],
+        q1: &[f64; 8],
+        r0: &[f64; 8],
+        r1: &[f64; 8],
+        dt: f64,
+    ) -> [f64; 8] {
+        std::array::from_fn(|d| {
+            let mut dq = q1[d] - q0[d];
+            if d >= 5 {
+                // Euler angles across ±π
+                dq = (dq + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+                    - std::f64::consts::PI;
+            }
+            dq / dt + 0.5 * (r1[d] - r0[d])
+        })
+    }
+
+    /// The measured state now.
+    pub fn measure(&self) -> TwinMeasurement {
+        let bodies = &self.world.bodies;
+        let plat = &bodies[self.platform];
+        let rp = nrot(plat.rotation());
+        let pose = self.pose_now();
+        let rates = self.rates;
         let mut leg_lengths = [0.0; 6];
         for i in 0..6 {
             leg_lengths[i] =
@@ -1016,11 +1172,7 @@ impl Twin {
             gap = gap.max(nv(tip - pp).norm());
         }
         TwinMeasurement {
-            pose: Pose8 {
-                rail_x,
-                rail_y,
-                hexapod: hex,
-            },
+            pose,
             rates,
             head_specific_force_mps2: self.head_specific_force,
             head_angular_velocity_radps: rp.inverse() * nv(plat.angvel()),
@@ -1063,4 +1215,97 @@ fn euler_map(p: &Pose6) -> Matrix3<f64> {
     let (sy, cy) = p.yaw.sin_cos();
     let (sp, cp) = p.pitch.sin_cos();
     Matrix3::new(cp * cy, -sy, 0.0, cp * sy, cy, 0.0, -sp, 0.0, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mechanism_from(text: Option<String>) -> Mechanism {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../assets/urdf/ultimate8.urdf");
+        match text {
+            Some(t) => Mechanism::from_str(&t, &path).unwrap(),
+            None => Mechanism::load(path).unwrap(),
+        }
+    }
+
+    /// Every DOF at once, the rails at their force limits: the forces from the bodies' momentum
+    /// changes against the drives' impulses summed over the substeps, on one and the same
+    /// motion (wherever no stop or contact would have the twin sum the impulses itself).
+    #[test]
+    fn momentum_derived_forces_equal_the_drives_summed_substep_impulses() {
+        let mut t = Twin::new(&mechanism_from(None), TwinConfig::default()).unwrap();
+        t.always_by_impulses = true;
+        t.run_command(&Pose8::default(), &[0.0; 8], 0.5).unwrap();
+        let dt = t.config.physics_dt_s;
+        let mut worst = [0.0f64; 8];
+        let mut largest = [0.0f64; 8];
+        for n in 0..1500 {
+            let s = n as f64 * dt;
+            let ramp = (s / 0.5).min(1.0);
+            let w = |f: f64| 2.0 * std::f64::consts::PI * f;
+            let amp = [0.3, 0.3, 0.02, 0.02, 0.05, 0.03, 0.03, 0.03];
+            let freq = [0.7, 0.9, 1.3, 1.1, 2.0, 0.9, 1.2, 0.7];
+            let p: [f64; 8] = std::array::from_fn(|d| ramp * amp[d] * (w(freq[d]) * s).sin());
+            let v: [f64; 8] =
+                std::array::from_fn(|d| ramp * amp[d] * w(freq[d]) * (w(freq[d]) * s).cos());
+            t.run_trajectory(&p, &v, &[0.0; 8], dt).unwrap();
+            assert!(
+                !t.contact_near && !t.end_stops.any_armed(),
+                "step {n}: contact {} stops {:?}",
+                t.contact_near,
+                t.end_stops.armed_list()
+            );
+            for k in 0..8 {
+                let f = t.step_forces_n[k];
+                worst[k] = worst[k].max((t.momentum_forces_n[k] - f).abs());
+                largest[k] = largest[k].max(f.abs());
+            }
+        }
+        eprintln!("momenta − impulses: worst {worst:.2?} N of {largest:.0?} N");
+        for k in 0..8 {
+            assert!(worst[k] < 10.0, "actuator {k}: {} N apart", worst[k]);
+            assert!(
+                largest[k] > 6e3,
+                "actuator {k} was loaded ({} N)",
+                largest[k]
+            );
+        }
+    }
+
+    /// The X carriage driven into a stop moved inside its travel: pressed against it, the drive
+    /// pushes at its force limit while the bodies' momenta hardly change, so the step runs
+    /// substep by substep and reports the drive's own impulses.
+    #[test]
+    fn a_drive_pressing_against_a_collider_reports_its_own_force() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../assets/urdf/ultimate8.urdf");
+        let text = std::fs::read_to_string(path).unwrap();
+        let start = text.find("<joint name=\"x_stop_front_fixed\"").unwrap();
+        let at = start + text[start..].find("<origin xyz=\"").unwrap() + "<origin xyz=\"".len();
+        let end = at + text[at..].find(' ').unwrap();
+        let mut moved = text.clone();
+        moved.replace_range(at..end, "3.5");
+        let mut t = Twin::new(&mechanism_from(Some(moved)), TwinConfig::default()).unwrap();
+        t.run_command(&Pose8::default(), &[0.0; 8], 0.2).unwrap();
+        assert_eq!(t.substepped_steps(), 0, "nothing near a collider at rest");
+        let mut pose = Pose8::default();
+        for k in 1..=250 {
+            pose.rail_x = 0.01 * k as f64;
+            t.run_command(&pose, &[0.0; 8], 0.01).unwrap();
+        }
+        t.run_command(&pose, &[0.0; 8], 0.5).unwrap();
+        let f = t.actuator_forces_n()[0];
+        let effort = t.mechanism.rail_x.effort_n;
+        eprintln!(
+            "pressed: reported {f:.0} N, momenta {:.0} N, {} steps substepped",
+            t.momentum_forces_n[0],
+            t.substepped_steps()
+        );
+        assert!(t.substepped_steps() > 50);
+        assert!((f - effort).abs() < 0.01 * effort, "rail force {f} N");
+        // what the momenta alone would have said: the stop's push on the carriage in it
+        assert!((t.momentum_forces_n[0] - f).abs() > 0.2 * effort);
+    }
 }
