@@ -164,6 +164,7 @@ pub fn serve(args: &ServeArgs) -> Result<bool> {
         &mut |t, stats| {
             pb.set_message(format!("{t:.0} s, {} commands", stats.applied));
             pb.tick();
+            crate::test_interrupt("second", t);
         },
     );
     GRACEFUL.store(false, Ordering::SeqCst);

@@ -27,7 +27,24 @@ pub struct MechanismArgs {
     json: bool,
 }
 
-fn parse_pairs(text: &str, what: &str, keys: &[&str]) -> Result<Vec<f64>> {
+/// A number as a person reads it: `1e300`, not three hundred digits.
+fn fmt_num(x: f64) -> String {
+    let a = x.abs();
+    if a != 0.0 && !(1e-4..1e9).contains(&a) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// `key=value` pairs of `--what`; `keys[i]` takes values within ±`limits[i].0` (in the unit
+/// `limits[i].1`, as typed) and its `why`.
+fn parse_pairs(
+    text: &str,
+    what: &str,
+    keys: &[&str],
+    limits: &[(f64, &str, &str)],
+) -> Result<Vec<f64>> {
     let mut out = vec![0.0; keys.len()];
     for item in text
         .split(|c: char| c.is_whitespace() || c == ',')
@@ -48,12 +65,50 @@ fn parse_pairs(text: &str, what: &str, keys: &[&str]) -> Result<Vec<f64>> {
         let x: f64 = v
             .parse()
             .with_context(|| format!("--{what}: `{k}={v}` is not a number"))?;
+        let (limit, unit, why) = limits[i];
         if !x.is_finite() {
-            bail!("--{what}: `{k}` must be finite");
+            bail!("--{what}: `{k}` = {x} is not finite; fix: give {k} within ±{limit} {unit}");
+        }
+        if x.abs() > limit {
+            bail!(
+                "--{what}: `{k}` = {} {unit} is outside ±{limit} {unit} ({why}); fix: give {k} within ±{limit} {unit}",
+                fmt_num(x)
+            );
         }
         out[i] = x;
     }
     Ok(out)
+}
+
+/// What `--pose` takes: translations within the mechanism crate's largest extent, angles
+/// within its largest angle (in degrees, as typed).
+fn pose_limits() -> [(f64, &'static str, &'static str); 8] {
+    let m = (
+        mechanism::MAX_EXTENT_M,
+        "m",
+        "the largest extent of a mechanism",
+    );
+    let deg = (
+        mechanism::MAX_ANGLE_RAD.to_degrees().round(),
+        "°",
+        "two turns, the largest angle of a mechanism",
+    );
+    [m, m, m, deg, deg, deg, m, m]
+}
+
+/// What `--twist` takes: speeds within the mechanism crate's largest joint speed.
+fn twist_limits() -> [(f64, &'static str, &'static str); 6] {
+    let v = (
+        mechanism::MAX_JOINT_SPEED,
+        "m/s",
+        "the largest joint speed of a mechanism",
+    );
+    let w = (
+        mechanism::MAX_JOINT_SPEED.to_degrees().round(),
+        "°/s",
+        "the largest joint speed of a mechanism",
+    );
+    [v, v, v, w, w, w]
 }
 
 /// "x=… pitch=… rail_x=…" in metres and degrees.
@@ -62,6 +117,7 @@ pub fn parse_pose(text: &str) -> Result<Pose8> {
         text,
         "pose",
         &["x", "y", "z", "roll", "pitch", "yaw", "rail_x", "rail_y"],
+        &pose_limits(),
     )?;
     Ok(Pose8 {
         rail_x: v[6],
@@ -127,7 +183,12 @@ pub fn run(args: MechanismArgs) -> Result<()> {
         let legs = m.inverse(&pose.hexapod);
         let twist = match &args.twist {
             Some(t) => {
-                let v = parse_pairs(t, "twist", &["vx", "vy", "vz", "wx", "wy", "wz"])?;
+                let v = parse_pairs(
+                    t,
+                    "twist",
+                    &["vx", "vy", "vz", "wx", "wy", "wz"],
+                    &twist_limits(),
+                )?;
                 Some(Twist {
                     linear: [v[0], v[1], v[2]],
                     angular: [v[3].to_radians(), v[4].to_radians(), v[5].to_radians()],
@@ -137,6 +198,20 @@ pub fn run(args: MechanismArgs) -> Result<()> {
         };
         let rates = twist.map(|t| m.leg_velocities(&pose.hexapod, &t));
         let violations = m.violations(&pose);
+        // JSON would write a non-finite number as null: refuse it instead
+        let numbers = legs
+            .lengths_m
+            .iter()
+            .chain(&legs.actuator_m)
+            .chain(rates.iter().flatten())
+            .chain(
+                violations
+                    .iter()
+                    .flat_map(|v| [&v.value, &v.limit, &v.margin]),
+            );
+        if let Some(x) = numbers.into_iter().find(|x| !x.is_finite()) {
+            bail!("--pose: the legs at this pose are not finite ({x}); fix: give a pose nearer neutral");
+        }
         if args.json {
             let doc = serde_json::json!({
                 "pose": pose,

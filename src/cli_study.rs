@@ -223,6 +223,13 @@ pub fn run_study(cmd: StudyCommand) -> Result<()> {
         StudyCommand::Feasibility { plant_lag, opts } => {
             let base = opts.base()?;
             let mech = opts.mechanism()?;
+            // the lag is checked before any run: 0, or a lag the plant can discretise
+            CueingConfig {
+                plant_lag_s: plant_lag,
+                ..base.clone()
+            }
+            .validate()
+            .context("--plant-lag")?;
             let lags = if plant_lag > 0.0 && mech.is_none() {
                 vec![0.0, plant_lag]
             } else {

@@ -61,14 +61,44 @@ fn lockstep_serve_and_send_of_a_command_file_write_the_replays_outputs() {
 
 #[test]
 fn ctrl_c_ends_a_real_time_session_with_a_complete_recording() {
+    use std::io::BufRead;
     let dir = scratch("live", "interrupt");
-    let (child, _addr) = serve(&["--out", dir.to_str().unwrap()]);
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    // SAFETY: signalling our own child process.
-    unsafe {
-        libc::kill(child.id() as i32, libc::SIGINT);
-    }
-    finished(child);
+    // the session interrupts itself after its first simulated second (CUETWIN_TEST_SIGINT_AT),
+    // the same point of the session on any machine; its clock starts at the first command, so
+    // a sender streams the command file meanwhile
+    let mut child = cuetwin()
+        .args([
+            "serve",
+            "--listen",
+            "127.0.0.1:0",
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+        .env("CUETWIN_TEST_SIGINT_AT", "second:1")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.as_mut().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .strip_prefix("listening on ")
+        .and_then(|l| l.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no address in {line:?}"))
+        .to_string();
+    let mut sender = cuetwin()
+        .args(["send", COMMANDS, "--to", &addr])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let out = finished(child);
+    // the file runs 15 s: the sender is still streaming to a session that has ended
+    let _ = sender.kill();
+    let _ = sender.wait();
+    assert!(out.contains("session ended (Interrupted) after"), "{out}");
     let live = &json(&dir.join("summary.json"))["live"];
     assert_eq!(live["end"], "interrupted");
     for file in ["timeseries.csv", "events.json", "run.mcap"] {

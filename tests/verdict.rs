@@ -234,7 +234,8 @@ fn a_shortened_check_of_the_bundled_suite_passes_what_it_assessed_and_lists_the_
 
 #[test]
 fn the_built_in_criteria_are_stated_in_check_help_and_the_readme() {
-    let help = String::from_utf8(cuetwin().args(["check", "--help"]).output().unwrap().stdout).unwrap();
+    let help =
+        String::from_utf8(cuetwin().args(["check", "--help"]).output().unwrap().stdout).unwrap();
     let readme =
         std::fs::read_to_string(format!("{}/README.md", env!("CARGO_MANIFEST_DIR"))).unwrap();
     let builtin = eval::check::builtin();
@@ -245,10 +246,19 @@ fn the_built_in_criteria_are_stated_in_check_help_and_the_readme() {
             toml::Value::Float(x) if *x == 0.0 => "0".to_string(),
             v => v.to_string(),
         };
-        assert!(help.contains(&format!("{key} = {shown}")), "{key} = {shown} in\n{help}");
-        assert!(readme.contains(&format!("`{key}")) && readme.contains("(built in: "), "{key}");
+        assert!(
+            help.contains(&format!("{key} = {shown}")),
+            "{key} = {shown} in\n{help}"
+        );
+        assert!(
+            readme.contains(&format!("`{key}")) && readme.contains("(built in: "),
+            "{key}"
+        );
     }
     for kind in eval::check::breach_kinds() {
-        assert!(readme.contains(&format!("`{kind}`")), "README lists breach kind {kind}");
+        assert!(
+            readme.contains(&format!("`{kind}`")),
+            "README lists breach kind {kind}"
+        );
     }
 }

@@ -966,6 +966,22 @@ impl CueingConfig {
             })
         };
         self.validate_ranges()?;
+        // The plant lag is 0 (exact) or at least 0.1 ms: a tenth of the shortest sample
+        // period a trace may have (1 ms at 1 kHz), where its pole e^(−ts/lag) is below e^(−10)
+        // and the lag is none at any tick; an actuator's lag is milliseconds. Shorter lags
+        // only break the plant's exact discretisation: ts/lag of 1e300 overflows the matrix
+        // exponential to NaN (the NaN RMSE of `--plant-lag 1e-300`).
+        const MIN_PLANT_LAG_S: f64 = 1e-4;
+        if self.plant_lag_s > 0.0 && self.plant_lag_s < MIN_PLANT_LAG_S {
+            return bad(
+                "plant_lag_s",
+                format!(
+                    "{:e} s is above 0 but below {MIN_PLANT_LAG_S} s, a tenth of the fastest sample period (1 ms): no lag, and its discretisation overflows",
+                    self.plant_lag_s
+                ),
+                "give 0 for an exact plant, or a lag of at least 0.0001 s (actuator lags are milliseconds)",
+            );
+        }
         if self.horizon.is_empty() {
             return bad(
                 "horizon",

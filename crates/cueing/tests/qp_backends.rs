@@ -171,10 +171,20 @@ fn feasible_case(n: usize, m: usize, seed: &[f64]) -> Result<(), TestCaseError> 
     prop_assert_eq!(sc, QpStatus::Solved);
     prop_assume!(c.dual.iter().all(|d| d.abs() < 1e4)); // well-posed (see below)
     let scale = 1.0 + c.objective.abs();
-    prop_assert!((a.objective - c.objective).abs() / scale < 1e-7, "objective {} vs {}", a.objective, c.objective);
+    prop_assert!(
+        (a.objective - c.objective).abs() / scale < 1e-7,
+        "objective {} vs {}",
+        a.objective,
+        c.objective
+    );
     for i in 0..n {
         // a sanity bound: KKT below is the exact test, clarabel's z is itself approximate
-        prop_assert!((a.z[i] - c.z[i]).abs() < 1e-3 * (1.0 + c.z[i].abs()), "z {:?} vs {:?}", a.z, c.z);
+        prop_assert!(
+            (a.z[i] - c.z[i]).abs() < 1e-3 * (1.0 + c.z[i].abs()),
+            "z {:?} vs {:?}",
+            a.z,
+            c.z
+        );
     }
     prop_assert!(kkt(&p, &f, &a) < 1e-8, "KKT {}", kkt(&p, &f, &a));
     Ok(())
@@ -195,7 +205,12 @@ fn status_case(n: usize, m: usize, seed: &[f64]) -> Result<(), TestCaseError> {
         // two points feasible to the solvers' tolerances (1e-9) differ in objective by up to
         // Σ|λ|·1e-9 to first order: on nearly parallel active rows λ reaches 1e4–1e5
         let slack: f64 = a.dual.iter().map(|d| d.abs()).sum::<f64>() * 1e-9;
-        prop_assert!((a.objective - c.objective).abs() < 1e-6 * (1.0 + c.objective.abs()) + slack, "objective {} vs {}", a.objective, c.objective);
+        prop_assert!(
+            (a.objective - c.objective).abs() < 1e-6 * (1.0 + c.objective.abs()) + slack,
+            "objective {} vs {}",
+            a.objective,
+            c.objective
+        );
         prop_assert!(kkt(&p, &f, &a) < 1e-8);
     } else {
         // the certificate: y with Aᵀy = 0 whose bounds contradict
@@ -203,10 +218,21 @@ fn status_case(n: usize, m: usize, seed: &[f64]) -> Result<(), TestCaseError> {
         let aty = p.a.transpose() * &y;
         // a row enters as dependent when its pivot is below dependence_tol = 1e-10 (unit
         // rows), so the certificate's residual is up to √1e-10 = 1e-5 by construction
-        prop_assert!(aty.amax() < 1e-5 * (1.0 + y.amax()), "Aᵀy = {}, max y {}", aty.amax(), y.amax());
+        prop_assert!(
+            aty.amax() < 1e-5 * (1.0 + y.amax()),
+            "Aᵀy = {}, max y {}",
+            aty.amax(),
+            y.amax()
+        );
         let mut bound = 0.0;
         for i in 0..m {
-            bound += if y[i] > 0.0 { y[i] * p.upper[i] } else if y[i] < 0.0 { y[i] * p.lower[i] } else { 0.0 };
+            bound += if y[i] > 0.0 {
+                y[i] * p.upper[i]
+            } else if y[i] < 0.0 {
+                y[i] * p.lower[i]
+            } else {
+                0.0
+            };
         }
         prop_assert!(bound < 0.0, "uᵀy⁺ − lᵀy⁻ = {bound} must be negative");
     }
@@ -236,13 +262,26 @@ const REGRESSIONS: &str = "tests/qp_backends.proptest-regressions";
 
 /// Every committed regression's inputs (`# shrinks to n = …, m = …, seed = […]`).
 fn regressions() -> Vec<(usize, usize, Vec<f64>)> {
-    let text = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(REGRESSIONS)).unwrap();
+    let text =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(REGRESSIONS))
+            .unwrap();
     text.lines()
         .filter_map(|l| l.split_once("# shrinks to ").map(|(_, r)| r))
         .map(|r| {
             let field = |name: &str| r.split(&format!("{name} = ")).nth(1).unwrap();
-            let int = |name: &str| field(name).split(',').next().unwrap().trim().parse().unwrap();
-            let list = field("seed").trim().trim_start_matches('[').trim_end_matches(']');
+            let int = |name: &str| {
+                field(name)
+                    .split(',')
+                    .next()
+                    .unwrap()
+                    .trim()
+                    .parse()
+                    .unwrap()
+            };
+            let list = field("seed")
+                .trim()
+                .trim_start_matches('[')
+                .trim_end_matches(']');
             let seed = list.split(',').map(|x| x.trim().parse().unwrap()).collect();
             (int("n"), int("m"), seed)
         })
@@ -257,7 +296,8 @@ fn the_committed_proptest_regressions_are_replayed_and_hold() {
     for (n, m, seed) in &cases {
         // each regression, through every property whose domain holds it; a rejection by
         // prop_assume is an ill-posed draw, not a pass or a failure
-        let mut checks: Vec<(&str, fn(usize, usize, &[f64]) -> Result<(), TestCaseError>)> = Vec::new();
+        let mut checks: Vec<(&str, fn(usize, usize, &[f64]) -> Result<(), TestCaseError>)> =
+            Vec::new();
         if (1..8).contains(n) && (0..24).contains(m) {
             checks.push(("feasible", feasible_case));
         }

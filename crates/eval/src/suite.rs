@@ -106,6 +106,7 @@ fn suite_for(file: &Path) -> Result<Option<(PathBuf, SuiteFile)>, EvalError> {
                 path: p.clone(),
                 problem: e.to_string(),
             })?;
+            scenario::check_toml_nesting(&text, &p)?;
             let suite: SuiteFile = toml::from_str(&text).map_err(|e| EvalError::Check {
                 origin: p.display().to_string(),
                 field: "suite".into(),
@@ -197,6 +198,7 @@ pub fn discover(paths: &[PathBuf]) -> Result<Vec<Case>, EvalError> {
                     problem: "is missing".into(),
                     fix: "give every [[variant]] a name = \"…\"".into(),
                 })?;
+            scenario::check_name(&file, &format!("variant[{i}].name"), name)?;
             let mut over = v.clone();
             over.remove("name");
             let mut cueing = scen.cueing.clone();

@@ -1,6 +1,6 @@
 //! Mutations of a well-formed input, the way a hostile user or a damaged disk changes it:
-//! numbers replaced by extreme values, tokens and lines deleted, duplicated or swapped, bytes
-//! flipped, files truncated. Every choice comes from one [`SplitMix64`] stream, so input k of a
+//! numbers replaced by extreme values, tokens and lines deleted, duplicated or swapped, a
+//! nesting 100 000 levels deep inserted, bytes flipped, files truncated. Every choice comes from one [`SplitMix64`] stream, so input k of a
 //! seed is the same on every machine.
 
 pub use cueing::qp::random::SplitMix64;
@@ -31,10 +31,44 @@ pub const HOSTILE_NUMBERS: [&str; 22] = [
     "100000",
 ];
 
-/// Text fragments that break parsers: quotes, brackets, separators, control bytes.
-const HOSTILE_TOKENS: [&str; 16] = [
-    "\"", "[", "]", "{", "}", "=", ",", "\n", "\0", "../../", "/", "..", "@", ":", "\u{feff}", "é",
+/// Text fragments that break parsers: quotes, brackets, separators, control bytes (raw, and
+/// as a TOML escape: a terminal escape sequence in a name), a C1 control.
+const HOSTILE_TOKENS: [&str; 19] = [
+    "\"",
+    "[",
+    "]",
+    "{",
+    "}",
+    "=",
+    ",",
+    "\n",
+    "\0",
+    "../../",
+    "/",
+    "..",
+    "@",
+    ":",
+    "\u{feff}",
+    "é",
+    "\u{1b}[2J",
+    "\\u001b[2J",
+    "\u{9b}",
 ];
+
+/// Levels of a deep nesting (see [`deep_nesting`]): far past any format's own depth, as deep
+/// as a parser that recurses once per level cannot go on a thread's stack.
+pub const DEEP_LEVELS: usize = 100_000;
+
+/// A balanced nesting [`DEEP_LEVELS`] deep, as one line: XML elements, TOML arrays or TOML
+/// inline tables (each format's parser refuses the others' quickly).
+fn deep_nesting(rng: &mut SplitMix64) -> String {
+    let n = DEEP_LEVELS;
+    match rng.below(3) {
+        0 => format!("<x>{}{}</x>\n", "<x>".repeat(n - 1), "</x>".repeat(n - 1)),
+        1 => format!("deep = {}1{}\n", "[".repeat(n), "]".repeat(n)),
+        _ => format!("deep = {}1{}\n", "{ a = ".repeat(n / 2), "}".repeat(n / 2)),
+    }
+}
 
 /// Byte ranges of the numbers in `text` (an optional sign, digits, `.`, exponent).
 fn numbers(text: &str) -> Vec<(usize, usize)> {
@@ -113,6 +147,14 @@ fn mutate_once(s: &str, rng: &mut SplitMix64) -> String {
                     out.push_str(l);
                 }
             }
+            out
+        }
+        7 if rng.below(8) == 0 => {
+            // a deep nesting between two lines (where it keeps the file well-formed)
+            let k = rng.below(lines.len() + 1);
+            let mut out: String = lines[..k].concat();
+            out.push_str(&deep_nesting(rng));
+            out.push_str(&lines[k..].concat());
             out
         }
         7 => {

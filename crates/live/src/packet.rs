@@ -531,6 +531,7 @@ impl State {
         }
         if bytes.len() != STATE_BYTES
             || bytes[..4] != MAGIC
+            || u16::from_le_bytes([bytes[4], bytes[5]]) != VERSION
             || u16::from_le_bytes([bytes[6], bytes[7]]) != KIND_STATE
         {
             return None;
@@ -561,7 +562,7 @@ impl State {
 impl State {
     fn decode_json(bytes: &[u8]) -> Option<State> {
         let v: Value = serde_json::from_slice(bytes).ok()?;
-        if v["kind"] != "state" {
+        if v["kind"] != "state" || v["version"].as_u64() != Some(u64::from(VERSION)) {
             return None;
         }
         fn list<const N: usize>(v: &Value) -> Option<[f64; N]> {

@@ -4,8 +4,10 @@
 //!
 //! # Real time
 //!
-//! Physics step `n` is scheduled at `n · dt` after the session starts (`dt` the twin's physics
-//! step, 2 ms). Before each step the loop takes every datagram that has arrived (a receiver
+//! The session starts when its first valid packet arrives: that arrival is `t = 0`, however
+//! long the server listened before it (until then nothing is simulated or recorded, and the
+//! session's `duration_s` has not begun). Physics step `n` is scheduled at `n · dt` after it
+//! (`dt` the twin's physics step, 2 ms). Before each step the loop takes every datagram that has arrived (a receiver
 //! thread stamps each on arrival), and the servo-rate setpoint generator
 //! ([`twin::TwinPlant::step_servo`]) applies the newest valid command from that step on. A step
 //! that starts late is not skipped: simulated time stays exact and the loop catches up.
@@ -243,6 +245,7 @@ struct Run<'a> {
 struct Loop<'a> {
     socket: &'a UdpSocket,
     plant: TwinPlant,
+    /// `t = 0` of the session: the arrival of its first valid packet (until then, launch).
     start: Instant,
     stats: PacketStats,
     ticks: Vec<PlantTick>,
@@ -451,10 +454,14 @@ impl Loop<'_> {
     ) -> Result<EndReason, LiveError> {
         let dt = self.plant.twin.config.physics_dt_s;
         let steps_per_tick = (self.plant.tick_s() / dt).round().max(1.0) as u64;
-        let mut pending: Option<((Valid, f64), Instant)> = None;
         if run.realtime_priority {
             self.stats.scheduling = fifo_scheduling();
         }
+        // the clock starts at the first valid packet: physics step 0 runs on its arrival
+        let mut pending: Option<((Valid, f64), Instant)> = match self.first_packet(run)? {
+            Ok(first) => Some(first),
+            Err(end) => return Ok(end),
+        };
         for n in 0u64.. {
             if n % steps_per_tick == 0 {
                 if let Some(end) = self.ending(run) {
@@ -499,6 +506,33 @@ impl Loop<'_> {
             self.work_s.push(began.elapsed().as_secs_f64());
         }
         unreachable!("the step counter does not run out")
+    }
+
+    /// Real time, before the first step: waits for the session's first valid packet (which
+    /// sets `t = 0` to its arrival) and returns it, or how the session ended before one came.
+    #[allow(clippy::type_complexity)]
+    fn first_packet(
+        &mut self,
+        run: &Run,
+    ) -> Result<Result<((Valid, f64), Instant), EndReason>, LiveError> {
+        loop {
+            if let Some(end) = self.ending(run) {
+                return Ok(Err(end));
+            }
+            let d = match run.inbox.rx.recv_timeout(RECEIVER_POLL) {
+                Ok(d) => d,
+                Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => {
+                    return Err(LiveError::Io {
+                        what: "receiving",
+                        source: std::io::Error::other("the receiver thread ended"),
+                    })
+                }
+            };
+            if let Some(v) = self.accept(&d) {
+                return Ok(Ok((v, d.at)));
+            }
+        }
     }
 
     /// Vehicle mode in real time, each physics step: the MCA's command once it has come; at
@@ -602,6 +636,10 @@ impl Loop<'_> {
                 return None;
             }
         };
+        if self.sender.is_none() {
+            // the session's first valid packet: its arrival is t = 0
+            self.start = d.at;
+        }
         self.sender = Some(d.from);
         let (seq, sent_s, valid) = match (packet, self.mode) {
             (Incoming::End { .. }, _) => {

@@ -342,3 +342,44 @@ fn packets_from_a_second_sender_are_counted_and_ignored() {
         .iter()
         .all(|t| t.command[2].abs() < 1.0));
 }
+
+#[test]
+fn a_real_time_session_starts_its_clock_at_the_first_packet_not_at_launch() {
+    let _one = serial();
+    let (addr, server) = start_server(ServeSettings {
+        pacing: Pacing::RealTime,
+        // a stalled sender thread on a loaded machine must not trip it
+        watchdog_s: 1.0,
+        ..Default::default()
+    });
+    // the server listens for a second before the sender starts: none of it is the session's
+    let listened_s = 1.0;
+    std::thread::sleep(Duration::from_secs_f64(listened_s));
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    // half a second of one constant command, then an end
+    let acc = [[0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0]; 50];
+    let report = live::send(
+        &sock,
+        addr,
+        live::Stream::Commands(&acc),
+        TS,
+        &live::SendSettings::default(),
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    assert!(report.ended);
+    let session = server.join().unwrap();
+    assert_eq!(session.end, live::EndReason::EndPacket);
+    // t = 0 is the first command's arrival: the first tick already runs on it (a clock
+    // started at launch gave a second of ticks at rest first)
+    let first = &session.result.ticks[0];
+    assert_eq!(first.command, acc[0], "the first tick's command");
+    // the session is the sender's half second (and what a loaded machine adds at its end),
+    // not the second the server listened before it
+    let simulated_s = session.result.ticks.len() as f64 * session.tick_s;
+    assert!(
+        simulated_s < 0.5 + 0.5 * listened_s,
+        "{simulated_s} s simulated for a 0.5 s stream"
+    );
+    assert!(session.watchdog_at_s.is_none());
+}

@@ -7,7 +7,7 @@ use nalgebra::{Rotation3, Vector3};
 use crate::MechanismError;
 
 /// Local name of the loop-closure element (any namespace prefix, conventionally `cuetwin:`).
-const LOOP_TAG: &str = "loop_joint";
+pub(crate) const LOOP_TAG: &str = "loop_joint";
 const LEGS: usize = 6;
 
 /// Limits of a rail (prismatic joint): travel in m, speed in m/s, force in N.
@@ -95,6 +95,14 @@ pub const BUNDLED_URDF: &str = include_str!("../../../assets/urdf/ultimate8.urdf
 pub const BUNDLED_URDF_PATH: &str = "assets/urdf/ultimate8.urdf";
 
 impl Mechanism {
+    /// Deepest element nesting a URDF may have: the URDF's own elements nest five deep
+    /// (`<robot><link><visual><geometry><box/>`), vendor extensions a few more; deeper is
+    /// refused before the URDF reader, which recurses once per level, runs.
+    pub const MAX_XML_DEPTH: usize = crate::validate::MAX_XML_DEPTH;
+    /// Longest link, joint or other element name, characters (the bundled names are under 20;
+    /// names become recording topics, CSV columns and report text).
+    pub const MAX_NAME_CHARS: usize = crate::validate::MAX_NAME_CHARS;
+
     /// The bundled mechanism (parsed once; a test proves it valid).
     pub fn bundled() -> &'static Mechanism {
         static M: std::sync::OnceLock<Mechanism> = std::sync::OnceLock::new();
@@ -126,8 +134,11 @@ impl Mechanism {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        // every element, number, joint type and the tree, with errors that name the element
-        crate::validate::Checker { path, doc: &doc }.check()?;
+        let checker = crate::validate::Checker { path, doc: &doc };
+        // the nesting first: urdf-rs recurses once per level
+        checker.check_depth()?;
+        // every element, name, number, joint type and the tree, with errors that name the element
+        checker.check()?;
         let robot = urdf_rs::read_from_string(text).map_err(|e| MechanismError::Urdf {
             path: path.to_path_buf(),
             message: e.to_string(),

@@ -28,6 +28,28 @@ pub const JOINT_TYPES: [&str; 6] = [
 /// Tolerance on an axis' unit length.
 const UNIT_TOLERANCE: f64 = 1e-6;
 
+/// Deepest element nesting read ([`crate::Mechanism::MAX_XML_DEPTH`]).
+pub(crate) const MAX_XML_DEPTH: usize = 32;
+/// Longest name read ([`crate::Mechanism::MAX_NAME_CHARS`]).
+pub(crate) const MAX_NAME_CHARS: usize = 128;
+
+/// A name as an error shows it: control characters escaped, an absurdly long one cut short
+/// (a message must not carry a terminal escape or a megabyte of name).
+pub(crate) fn shown_name(name: &str) -> String {
+    let escaped: String = name.chars().flat_map(char::escape_debug).collect();
+    let escaped = if name.chars().any(char::is_control) {
+        escaped
+    } else {
+        name.to_string()
+    };
+    if escaped.chars().count() > MAX_NAME_CHARS {
+        let head: String = escaped.chars().take(40).collect();
+        format!("{head}…")
+    } else {
+        escaped
+    }
+}
+
 /// A number as a person reads it: `1e300`, not three hundred digits.
 fn fmt_num(x: f64) -> String {
     let a = x.abs();
@@ -57,10 +79,76 @@ impl<'a, 'input> Checker<'a, 'input> {
     /// `<joint name="x"> (line N)` for a top-level element.
     pub fn at(&self, n: Node) -> String {
         let line = self.doc.text_pos_at(n.range().start).row;
+        let tag = shown_name(n.tag_name().name());
         match n.attribute("name") {
-            Some(name) => format!("<{} name=\"{name}\"> (line {line})", n.tag_name().name()),
-            None => format!("<{}> (line {line})", n.tag_name().name()),
+            Some(name) => format!("<{tag} name=\"{}\"> (line {line})", shown_name(name)),
+            None => format!("<{tag}> (line {line})"),
         }
+    }
+
+    /// Elements nest at most [`MAX_XML_DEPTH`] deep (the URDF's own nest five: robot, link,
+    /// visual, geometry, box). Checked on the parsed tree without recursion, before urdf-rs,
+    /// whose reader recurses once per level and overflows the stack on a deep file.
+    pub fn check_depth(&self) -> Result<(), MechanismError> {
+        // in document order a parent comes before its children: each element's depth is its
+        // parent's plus one (node ids index the document's nodes)
+        let mut depth_of = vec![0usize; self.doc.descendants().count() + 1];
+        let mut deepest = 0usize;
+        let mut first_too_deep: Option<Node> = None;
+        for n in self.doc.descendants().filter(|n| n.is_element()) {
+            let parent = n.parent().map_or(0, |p| depth_of[p.id().get_usize()]);
+            let depth = parent + 1;
+            depth_of[n.id().get_usize()] = depth;
+            deepest = deepest.max(depth);
+            if depth > MAX_XML_DEPTH && first_too_deep.is_none() {
+                first_too_deep = Some(n);
+            }
+        }
+        match first_too_deep {
+            None => Ok(()),
+            Some(n) => Err(self.err(
+                self.at(n),
+                format!(
+                    "is level {} of elements that nest {deepest} levels deep, more than the {MAX_XML_DEPTH} read",
+                    MAX_XML_DEPTH + 1
+                ),
+                format!(
+                    "a URDF nests 5 deep (<robot><link><visual><geometry><box/>): remove the extra levels, at most {MAX_XML_DEPTH}"
+                ),
+            )),
+        }
+    }
+
+    /// A name (`what`, e.g. `name` or `<parent> link`) of element `top`: printable and at
+    /// most [`MAX_NAME_CHARS`] long. Names become recording topics, CSV columns, file and
+    /// report text; a control character or a megabyte of name has no place there.
+    fn check_name(&self, top: Node, what: &str, name: &str) -> Result<(), MechanismError> {
+        let len = name.chars().count();
+        if len > MAX_NAME_CHARS {
+            return Err(self.err(
+                self.at(top),
+                format!(
+                    "{what} \"{}\" is {len} characters long, more than {MAX_NAME_CHARS}",
+                    shown_name(name)
+                ),
+                format!(
+                    "use a short name (letters, digits, `_`), at most {MAX_NAME_CHARS} characters"
+                ),
+            ));
+        }
+        if let Some((i, c)) = name.chars().enumerate().find(|(_, c)| c.is_control()) {
+            return Err(self.err(
+                self.at(top),
+                format!(
+                    "{what} \"{}\" has the control character U+{:04X} at character {}",
+                    shown_name(name),
+                    u32::from(c),
+                    i + 1
+                ),
+                "names are printable text: use letters, digits and `_`",
+            ));
+        }
+        Ok(())
     }
 
     pub fn err(&self, element: String, problem: String, fix: impl Into<String>) -> MechanismError {
@@ -368,6 +456,9 @@ impl<'a, 'input> Checker<'a, 'input> {
         }
         for end in ["parent", "child"] {
             let link = child(j, end).and_then(|e| e.attribute("link"));
+            if let Some(name) = link {
+                self.check_name(j, &format!("<{end}> link"), name)?;
+            }
             match link {
                 None => {
                     return Err(self.err(
@@ -483,6 +574,20 @@ impl<'a, 'input> Checker<'a, 'input> {
                 "the root element is not <robot>".into(),
                 "a URDF file is one <robot name=\"…\"> element",
             ));
+        }
+        // every declared name, whatever the element (the robot, links, joints, materials
+        // inside visuals, loop joints, extensions)
+        for n in root.descendants().filter(|n| n.is_element()) {
+            if let Some(name) = n.attribute("name") {
+                self.check_name(n, "name", name)?;
+            }
+        }
+        for lp in children(root, crate::model::LOOP_TAG) {
+            for end in ["parent", "child"] {
+                if let Some(link) = child(lp, end).and_then(|e| e.attribute("link")) {
+                    self.check_name(lp, &format!("<{end}> link"), link)?;
+                }
+            }
         }
         let mut links: HashSet<&str> = HashSet::new();
         for l in children(root, "link") {

@@ -6,6 +6,12 @@
 //! node or a folder under an output's name is refused, never replaced. Every open `.part` is
 //! registered, so an interrupt handler can remove them all ([`abandon_all`]) before the process
 //! ends, and a commit in progress finishes first (both take the same lock).
+//!
+//! Every output has exactly one `.part` name: a file staged in an [`OutputSet`] for another
+//! writer ([`OutputSet::stage`], e.g. a recording) is `NAME.part`, and that writer's own
+//! [`PartFile::create`] of the staging path writes it in place instead of adding a second
+//! suffix — a killed process leaves `NAME.part`, which the next run clears
+//! ([`clear_outputs`]), never `NAME.part.part`.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -25,12 +31,35 @@ pub enum OutputError {
     Io { path: PathBuf, problem: String },
 }
 
-/// The `.part` files open now, process-wide.
-static OPEN: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+/// The `.part` files of the process.
+struct Registry {
+    /// Open now (an interrupt removes them all).
+    open: Vec<PathBuf>,
+    /// Staged by an [`OutputSet`] for another writer: a [`PartFile::create`] of one of these
+    /// writes it in place.
+    staged: Vec<PathBuf>,
+}
 
-fn open_parts() -> MutexGuard<'static, Vec<PathBuf>> {
-    // a panic while holding the lock leaves the list itself intact
+static OPEN: Mutex<Registry> = Mutex::new(Registry {
+    open: Vec::new(),
+    staged: Vec::new(),
+});
+
+fn open_parts() -> MutexGuard<'static, Registry> {
+    // a panic while holding the lock leaves the lists themselves intact
     OPEN.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// How a guard's `.part` came to be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    /// `path.part`, created and registered by the guard's own [`PartFile`].
+    Own,
+    /// `path.part` staged by an [`OutputSet`] for another writer.
+    Staged,
+    /// The guard's path is itself a staged `.part`: written in place, registered by its set;
+    /// commit leaves it for the set's rename.
+    InPlace,
 }
 
 /// `path` with `.part` appended to its file name.
@@ -79,6 +108,7 @@ pub struct PartGuard {
     path: PathBuf,
     /// Empty once committed.
     part: PathBuf,
+    kind: Kind,
 }
 
 impl PartGuard {
@@ -99,11 +129,14 @@ impl PartGuard {
         }
     }
 
-    /// Renames the `.part` to the final name (the caller holds the lock).
-    fn rename(&mut self, open: &mut Vec<PathBuf>) -> Result<(), OutputError> {
-        check_target(&self.path)?;
-        std::fs::rename(&self.part, &self.path).map_err(|e| self.io(e))?;
-        open.retain(|p| p != &self.part);
+    /// Renames the `.part` to the final name (the caller holds the lock); a file written in
+    /// place is already at its name (the staging path), which its set renames.
+    fn rename(&mut self, reg: &mut Registry) -> Result<(), OutputError> {
+        if self.kind != Kind::InPlace {
+            check_target(&self.path)?;
+            std::fs::rename(&self.part, &self.path).map_err(|e| self.io(e))?;
+            reg.forget(&self.part, self.kind);
+        }
         self.part.clear();
         Ok(())
     }
@@ -115,13 +148,28 @@ impl PartGuard {
     }
 }
 
+impl Registry {
+    /// `part` is gone (renamed or removed): no longer open, nor staged.
+    fn forget(&mut self, part: &Path, kind: Kind) {
+        match kind {
+            Kind::Own => self.open.retain(|p| p != part),
+            Kind::Staged => {
+                self.open.retain(|p| p != part);
+                self.staged.retain(|p| p != part);
+            }
+            // its set's entry, which the set forgets
+            Kind::InPlace => {}
+        }
+    }
+}
+
 impl Drop for PartGuard {
     fn drop(&mut self) {
         if self.part.as_os_str().is_empty() {
             return;
         }
         let _ = std::fs::remove_file(&self.part);
-        open_parts().retain(|p| p != &self.part);
+        open_parts().forget(&self.part, self.kind);
     }
 }
 
@@ -134,10 +182,18 @@ pub struct PartFile {
 
 impl PartFile {
     /// Checks `path` and its `.part` ([`check_target`]), creates the folder and `path.part`.
+    /// A `path` that an [`OutputSet`] staged (a `.part` already) is written in place: its
+    /// commit leaves it for the set, which renames it with the rest.
     pub fn create(path: &Path) -> Result<Self, OutputError> {
         check_target(path)?;
-        let part = part_path(path);
-        check_target(&part)?;
+        let in_place = open_parts().staged.iter().any(|p| p == path);
+        let (part, kind) = if in_place {
+            (path.to_path_buf(), Kind::InPlace)
+        } else {
+            let part = part_path(path);
+            check_target(&part)?;
+            (part, Kind::Own)
+        };
         let io = |p: &Path, e: std::io::Error| OutputError::Io {
             path: p.to_path_buf(),
             problem: e.to_string(),
@@ -145,13 +201,16 @@ impl PartFile {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
         }
-        let mut open = open_parts();
+        let mut reg = open_parts();
         let file = File::create(&part).map_err(|e| io(&part, e))?;
-        open.push(part.clone());
+        if kind == Kind::Own {
+            reg.open.push(part.clone());
+        }
         Ok(Self {
             guard: PartGuard {
                 path: path.to_path_buf(),
                 part,
+                kind,
             },
             writer: Some(BufWriter::new(file)),
         })
@@ -163,11 +222,14 @@ impl PartFile {
         check_target(path)?;
         let part = part_path(path);
         check_target(&part)?;
-        open_parts().push(part.clone());
+        let mut reg = open_parts();
+        reg.open.push(part.clone());
+        reg.staged.push(part.clone());
         Ok(Self {
             guard: PartGuard {
                 path: path.to_path_buf(),
                 part,
+                kind: Kind::Staged,
             },
             writer: None,
         })
@@ -207,6 +269,7 @@ impl PartFile {
             PartGuard {
                 path: PathBuf::new(),
                 part: PathBuf::new(),
+                kind: Kind::Own,
             },
         );
         guard.commit()
@@ -222,6 +285,7 @@ impl PartFile {
             PartGuard {
                 path: PathBuf::new(),
                 part: PathBuf::new(),
+                kind: Kind::Own,
             },
         );
         Ok((file, guard))
@@ -269,6 +333,7 @@ impl OutputSet {
 
     /// Reserves `path` for a file that another writer produces: returns the staging path it
     /// must write to (`path.part`, complete when that writer returns); renamed with the rest.
+    /// A writer that writes it through [`PartFile::create`] writes it in place (one `.part`).
     pub fn stage(&mut self, path: &Path) -> Result<PathBuf, OutputError> {
         let f = PartFile::staged(path)?;
         let part = f.guard.part.clone();
@@ -290,10 +355,10 @@ impl OutputSet {
         for f in &mut self.files {
             f.finish_writing()?;
         }
-        let mut open = open_parts();
+        let mut reg = open_parts();
         let mut done = Vec::new();
         for f in &mut self.files {
-            f.guard.rename(&mut open)?;
+            f.guard.rename(&mut reg)?;
             done.push(f.guard.path.clone());
         }
         Ok(done)
@@ -302,10 +367,12 @@ impl OutputSet {
 
 /// Removes `names` (and their `.part`s) from `dir`: an earlier run's outputs must not stay
 /// beside a new run's as if they were its own. Other files are left alone; a name that is not a
-/// regular file is refused ([`check_target`]).
+/// regular file is refused ([`check_target`]). (`NAME.part.part`, which a killed run of an
+/// older version left beside a recording, goes too.)
 pub fn clear_outputs(dir: &Path, names: &[&str]) -> Result<(), OutputError> {
     for name in names {
-        for p in [dir.join(name), part_path(&dir.join(name))] {
+        let p = dir.join(name);
+        for p in [p.clone(), part_path(&p), part_path(&part_path(&p))] {
             check_target(&p)?;
             match std::fs::remove_file(&p) {
                 Ok(()) => {}
@@ -326,10 +393,11 @@ pub fn clear_outputs(dir: &Path, names: &[&str]) -> Result<(), OutputError> {
 /// just before the process ends. A commit in progress finishes first.
 pub fn abandon_all() -> usize {
     let mut open = open_parts();
-    let n = open.len();
-    for p in open.drain(..) {
+    let n = open.open.len();
+    for p in open.open.drain(..) {
         let _ = std::fs::remove_file(p);
     }
+    open.staged.clear();
     // keep the lock: the process ends, and no new .part may appear meanwhile
     std::mem::forget(open);
     n

@@ -26,14 +26,15 @@ fn abandoning_removes_created_owned_staged_and_sealed_parts_and_leaves_committed
     let parts = [
         part_path(&dir.path().join("a.csv")),
         owned.part().to_path_buf(),
-        part_path(&staging),
+        // the recorder writes the staging path itself: one `.part`
+        staging.clone(),
         part_path(&dir.path().join("summary.json")),
     ];
     assert!(parts.iter().all(|p| p.exists()));
-    // staged (not yet created), the recorder's part of it, a.csv, b.mp4, summary.json
-    assert_eq!(abandon_all(), 5);
+    assert!(!part_path(&staging).exists());
+    // a.csv, b.mp4, the staged run.mcap (which the recorder writes), summary.json
+    assert_eq!(abandon_all(), 4);
     assert!(parts.iter().all(|p| !p.exists()), "{parts:?}");
-    assert!(!staging.exists());
     assert_eq!(std::fs::read(&done).unwrap(), b"{}");
     std::mem::forget((created, owned, set, inner, sealed));
 }

@@ -2,6 +2,7 @@
 
 use std::ffi::CString;
 use std::io::Write;
+use std::path::Path;
 
 use output::{check_target, clear_outputs, part_path, write_atomic, OutputSet, PartFile};
 
@@ -104,6 +105,64 @@ fn a_staged_file_is_renamed_with_the_set_or_removed_with_it() {
     std::fs::write(&staging, b"half").unwrap();
     drop(set);
     assert!(!q.exists() && !staging.exists());
+}
+
+/// The names in `dir`, sorted.
+fn listing(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn a_staged_output_written_through_its_writers_own_part_file_has_exactly_one_part_suffix() {
+    // what `run` and `check` do with a recording: the set stages run.mcap, the recorder
+    // creates its own part file at the staging path and owns the File
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("run.mcap");
+    let mut set = OutputSet::new();
+    set.add(&dir.path().join("summary.json"), b"{}").unwrap();
+    let staging = set.stage(&p).unwrap();
+    assert_eq!(staging, dir.path().join("run.mcap.part"));
+    let (mut file, guard) = PartFile::create(&staging).unwrap().into_file().unwrap();
+    file.write_all(b"mcap half").unwrap();
+    // a SIGKILL now leaves what is on disk now: one `.part` per output, none doubled
+    assert_eq!(listing(dir.path()), ["run.mcap.part", "summary.json.part"]);
+    file.write_all(b" and whole").unwrap();
+    drop(file);
+    assert_eq!(guard.commit().unwrap(), staging);
+    assert_eq!(listing(dir.path()), ["run.mcap.part", "summary.json.part"]);
+    set.commit().unwrap();
+    assert_eq!(listing(dir.path()), ["run.mcap", "summary.json"]);
+    assert_eq!(std::fs::read(&p).unwrap(), b"mcap half and whole");
+}
+
+#[test]
+fn a_staged_output_whose_writer_fails_leaves_no_part_of_any_suffix() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut set = OutputSet::new();
+    let staging = set.stage(&dir.path().join("run.mcap")).unwrap();
+    let mut inner = PartFile::create(&staging).unwrap();
+    inner.writer().write_all(b"half").unwrap();
+    assert_eq!(listing(dir.path()), ["run.mcap.part"]);
+    // the recorder fails: its part goes, and the set's with it
+    drop(inner);
+    assert!(listing(dir.path()).is_empty());
+    drop(set);
+    assert!(listing(dir.path()).is_empty());
+}
+
+#[test]
+fn clearing_removes_a_doubled_part_an_older_version_left() {
+    let dir = tempfile::tempdir().unwrap();
+    for n in ["run.mcap.part.part", "run.mcap.part", "notes.txt"] {
+        std::fs::write(dir.path().join(n), b"x").unwrap();
+    }
+    clear_outputs(dir.path(), &["run.mcap"]).unwrap();
+    assert_eq!(listing(dir.path()), ["notes.txt"]);
 }
 
 #[test]

@@ -241,7 +241,9 @@ fn a_case_that_fails_the_criterion_it_must_fail_is_headed_as_a_passing_test_case
     let sp = dir.path().join("summary.json");
     let mut s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&sp).unwrap()).unwrap();
+    // `passed` is the test case's verdict: the expected criterion failed, and no other
     s["check"]["expect_fail"] = json!("max_rmse_fx");
+    s["check"]["passed"] = json!(true);
     std::fs::write(&sp, s.to_string()).unwrap();
     write_report(dir.path(), &mech()).unwrap();
     let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
@@ -251,6 +253,7 @@ fn a_case_that_fails_the_criterion_it_must_fail_is_headed_as_a_passing_test_case
     assert!(html.contains("<td class=\"pass\">fail (as expected)</td><td>no figure</td>"));
     // expecting another criterion to fail: a plain FAIL
     s["check"]["expect_fail"] = json!("collisions");
+    s["check"]["passed"] = json!(false);
     std::fs::write(&sp, s.to_string()).unwrap();
     write_report(dir.path(), &mech()).unwrap();
     let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();

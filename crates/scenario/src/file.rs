@@ -77,6 +77,7 @@ impl ScenarioFile {
                 "give the scenario a name, e.g. name = \"urban\"",
             ));
         }
+        crate::toml_text::check_name(path, "name", &self.name)?;
         check::field(
             path,
             "sample_rate_hz",

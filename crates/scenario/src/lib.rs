@@ -20,12 +20,16 @@ mod csv_lines;
 mod csv_trace;
 mod file;
 mod manoeuvre;
+mod toml_text;
 
 use std::path::{Path, PathBuf};
 
 pub use commands::{CommandForm, CommandSamples, CommandTrace};
 pub use csv_lines::MAX_LINE_BYTES;
 pub use file::ScenarioFile;
+pub use toml_text::{
+    check_name, check_nesting as check_toml_nesting, MAX_NAME_CHARS, MAX_TOML_NESTING,
+};
 
 /// Standard gravity, m/s².
 pub const STANDARD_GRAVITY_MPS2: f64 = 9.806_65;
@@ -337,9 +341,11 @@ impl Scenario {
 
     /// Parses scenario text; `path` names the file in errors and anchors relative CSV paths.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        // the nesting before the parser, which recurses once per level
+        toml_text::check_nesting(text, path)?;
         let raw: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
             path: path.to_path_buf(),
-            message: e.to_string().trim_end().replace('\n', "\n  "),
+            message: toml_text::parse_message(&e, text),
         })?;
         raw.build(path)
     }
