@@ -61,33 +61,15 @@ fn lockstep_serve_and_send_of_a_command_file_write_the_replays_outputs() {
 
 #[test]
 fn ctrl_c_ends_a_real_time_session_with_a_complete_recording() {
-    use std::io::BufRead;
     let dir = scratch("live", "interrupt");
     // the session interrupts itself after its first simulated second (CUETWIN_TEST_SIGINT_AT),
     // the same point of the session on any machine; its clock starts at the first command, so
     // a sender streams the command file meanwhile
-    let mut child = cuetwin()
-        .args([
-            "serve",
-            "--listen",
-            "127.0.0.1:0",
-            "--out",
-            dir.to_str().unwrap(),
-        ])
-        .env("CUETWIN_TEST_SIGINT_AT", "second:1")
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    std::io::BufReader::new(child.stdout.as_mut().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let addr = line
-        .strip_prefix("listening on ")
-        .and_then(|l| l.split_whitespace().next())
-        .unwrap_or_else(|| panic!("no address in {line:?}"))
-        .to_string();
+    let (child, addr) = common::serve_with_env(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")),
+        &["--out", dir.to_str().unwrap()],
+        &[("CUETWIN_TEST_SIGINT_AT", "second:1")],
+    );
     let mut sender = cuetwin()
         .args(["send", COMMANDS, "--to", &addr])
         .stdout(std::process::Stdio::null())

@@ -75,11 +75,17 @@ pub fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
 /// Starts `cuetwin serve ARGS` in `dir` on a free loopback port; the child and the address it
 /// listens on (from its first line of output).
 pub fn serve_in(dir: &Path, args: &[&str]) -> (Child, String) {
+    serve_with_env(dir, args, &[])
+}
+
+/// [`serve_in`] with `env` variables set for the server.
+pub fn serve_with_env(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> (Child, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_cuetwin"))
         .current_dir(dir)
         .arg("serve")
         .args(["--listen", "127.0.0.1:0"])
         .args(args)
+        .envs(env.iter().copied())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
