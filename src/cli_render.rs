@@ -405,6 +405,6 @@ fn record_bench_run(
 }
 
 #[cfg(not(feature = "render"))]
-pub fn bench_render(_: &Path, _: usize, _: &Path, _: bool) -> Result<()> {
+pub fn bench_render(_: &Path, _: usize, _: Option<&Path>, _: bool) -> Result<()> {
     bail!("this cuetwin was built without the `render` feature; fix: build with default features")
 }
