@@ -113,15 +113,15 @@ pub fn judge_and_write(
         ..
     } = *run;
     let ev = eval::evaluate(result, Some(twin), cfg, mech, criteria.thresholds)?;
+    let reach = crate::cli_mechanism::check_reach(mech, result);
     let outcome = eval::outcome(
         result,
         Some(twin),
-        mech,
+        &reach,
         ev.fidelity.clone(),
         ev.workspace.clone(),
     );
     let verdict = criteria.verdict(&outcome, &run.scope);
-    let reach = crate::cli_mechanism::check_reach(mech, result);
     let mut summary = serde_json::to_value(result.summary())?;
     if mca == "external" {
         // no cuetwin MCA made these commands: no strategy, no QP backend

@@ -528,7 +528,9 @@ fn cmd_run(arg: &Path, opts: &RunOpts) -> Result<bool> {
     };
     pb.finish_and_clear();
     let summary = result.summary();
-    let reach = check_reach.then(|| cli_mechanism::check_reach(&mech, &result));
+    // the unreachable_ticks criterion counts them on every run; --check-reach reports them
+    let reach_report = cli_mechanism::check_reach(&mech, &result);
+    let reach = check_reach.then_some(&reach_report);
     let ev = eval::evaluate(
         &result,
         twin_report.as_ref(),
@@ -539,7 +541,7 @@ fn cmd_run(arg: &Path, opts: &RunOpts) -> Result<bool> {
     let outcome = eval::outcome(
         &result,
         twin_report.as_ref(),
-        &mech,
+        &reach_report,
         ev.fidelity.clone(),
         ev.workspace.clone(),
     );

@@ -224,16 +224,7 @@ fn status_case(n: usize, m: usize, seed: &[f64]) -> Result<(), TestCaseError> {
             aty.amax(),
             y.amax()
         );
-        let mut bound = 0.0;
-        for i in 0..m {
-            bound += if y[i] > 0.0 {
-                y[i] * p.upper[i]
-            } else if y[i] < 0.0 {
-                y[i] * p.lower[i]
-            } else {
-                0.0
-            };
-        }
+        let bound = certificate_bound(&p, &y);
         prop_assert!(bound < 0.0, "uᵀy⁺ − lᵀy⁻ = {bound} must be negative");
     }
     Ok(())
@@ -362,22 +353,28 @@ fn mpc_qps_of_the_paper_scenarios_agree_with_clarabel() {
     );
 }
 
+/// uᵀy⁺ − lᵀy⁻ of a candidate Farkas certificate y of `p` (negative: the bounds contradict).
+fn certificate_bound(p: &QpProblem, y: &DVector<f64>) -> f64 {
+    (0..p.n_rows())
+        .map(|i| {
+            if y[i] > 0.0 {
+                y[i] * p.upper[i]
+            } else if y[i] < 0.0 {
+                y[i] * p.lower[i]
+            } else {
+                0.0
+            }
+        })
+        .sum()
+}
+
 /// Checks a Farkas certificate y of `p`: Aᵀy ≈ 0 (to the dependence tolerance) and bounds that
 /// contradict (uᵀy⁺ − lᵀy⁻ < 0).
 fn assert_certificate(p: &QpProblem, y: &[f64]) {
     let y = DVector::from_column_slice(y);
     let aty = p.a.transpose() * &y;
     assert!(aty.amax() < 1e-5 * (1.0 + y.amax()), "Aᵀy = {}", aty.amax());
-    let mut bound = 0.0;
-    for i in 0..p.n_rows() {
-        bound += if y[i] > 0.0 {
-            y[i] * p.upper[i]
-        } else if y[i] < 0.0 {
-            y[i] * p.lower[i]
-        } else {
-            0.0
-        };
-    }
+    let bound = certificate_bound(p, &y);
     assert!(bound < 0.0, "uᵀy⁺ − lᵀy⁻ = {bound} must be negative");
 }
 

@@ -185,7 +185,7 @@ pub fn evaluate(
 pub fn outcome(
     result: &RunResult,
     twin: Option<&TwinRun>,
-    mech: &Mechanism,
+    reach: &reach::ReachReport,
     fidelity: Fidelity,
     workspace: Workspace,
 ) -> Outcome {
@@ -198,7 +198,7 @@ pub fn outcome(
         solver_budget_misses: summary.solver_budget_misses,
         wall_clock_deadline_misses: summary.wall_clock_deadline_misses,
         infeasible_qps: summary.qp.infeasible,
-        unreachable_ticks: reach::check_reach(mech, result).unreachable_ticks,
+        unreachable_ticks: reach.unreachable_ticks,
         max_tracking_error_m: twin.map_or(0.0, |r| r.max_tracking_error_m),
         max_loop_closure_error_m: twin.map_or(0.0, |r| r.max_loop_closure_error_m),
         tilt_above_threshold_s: tilt.above_threshold_s,
@@ -330,7 +330,8 @@ fn run_case_inner(
             },
         )?;
     }
-    let outcome = outcome(&result, Some(&run), mech, ev.fidelity, ev.workspace);
+    let reach = reach::check_reach(mech, &result);
+    let outcome = outcome(&result, Some(&run), &reach, ev.fidelity, ev.workspace);
     let verdict = case.criteria.verdict(&outcome, &scope);
     if let Some(dir) = out {
         // what `cuetwin render` and `cuetwin report` read beside run.mcap

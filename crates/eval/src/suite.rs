@@ -120,24 +120,14 @@ fn suite_for(file: &Path) -> Result<Option<(PathBuf, SuiteFile)>, EvalError> {
     Ok(None)
 }
 
+/// The built-in criteria, then the suite's defaults, then the scenario's `[check]` over all:
+/// each layer changes only the keys it names.
 fn criteria_with(
     file: &Path,
     scen: &scenario::Scenario,
     suite: Option<&(PathBuf, SuiteFile)>,
 ) -> Result<Criteria, EvalError> {
-    criteria_over(toml::Table::new(), file, scen, suite)
-}
-
-/// The built-in criteria, `base` over them, then the suite's defaults, then the scenario's
-/// `[check]` over all: each layer changes only the keys it names.
-fn criteria_over(
-    base: toml::Table,
-    file: &Path,
-    scen: &scenario::Scenario,
-    suite: Option<&(PathBuf, SuiteFile)>,
-) -> Result<Criteria, EvalError> {
     let mut check = crate::check::builtin();
-    merge(&mut check, &base);
     if let Some((_, s)) = suite {
         merge(&mut check, &s.check);
     }

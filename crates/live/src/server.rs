@@ -519,15 +519,8 @@ impl Loop<'_> {
             if let Some(end) = self.ending(run) {
                 return Ok(Err(end));
             }
-            let d = match run.inbox.rx.recv_timeout(RECEIVER_POLL) {
-                Ok(d) => d,
-                Err(RecvTimeoutError::Timeout) => continue,
-                Err(RecvTimeoutError::Disconnected) => {
-                    return Err(LiveError::Io {
-                        what: "receiving",
-                        source: std::io::Error::other("the receiver thread ended"),
-                    })
-                }
+            let Some(d) = next_datagram(run)? else {
+                continue;
             };
             if let Some(v) = self.accept(&d) {
                 return Ok(Ok((v, d.at)));
@@ -574,15 +567,8 @@ impl Loop<'_> {
             if let Some(end) = self.ending(run) {
                 return Ok(end);
             }
-            let d = match run.inbox.rx.recv_timeout(RECEIVER_POLL) {
-                Ok(d) => d,
-                Err(RecvTimeoutError::Timeout) => continue,
-                Err(RecvTimeoutError::Disconnected) => {
-                    return Err(LiveError::Io {
-                        what: "receiving",
-                        source: std::io::Error::other("the receiver thread ended"),
-                    })
-                }
+            let Some(d) = next_datagram(run)? else {
+                continue;
             };
             let newest = self.newest_seq;
             match self.accept(&d) {
@@ -907,5 +893,18 @@ impl Plant for Recorded<'_> {
 
     fn name(&self) -> &'static str {
         "twin"
+    }
+}
+
+/// The receiver's next datagram within one poll (`None`: none came, look at the session's end
+/// conditions again), or an error once the receiver thread is gone.
+fn next_datagram(run: &Run) -> Result<Option<Datagram>, LiveError> {
+    match run.inbox.rx.recv_timeout(RECEIVER_POLL) {
+        Ok(d) => Ok(Some(d)),
+        Err(RecvTimeoutError::Timeout) => Ok(None),
+        Err(RecvTimeoutError::Disconnected) => Err(LiveError::Io {
+            what: "receiving",
+            source: std::io::Error::other("the receiver thread ended"),
+        }),
     }
 }
