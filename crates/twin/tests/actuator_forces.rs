@@ -402,6 +402,7 @@ fn measured_velocities_at_rest_are_below_ten_micrometres_per_second() {
     let n = 500;
     let mut mean = [0.0f64; 8];
     let mut rms = [0.0f64; 8];
+    let mut peak = [0.0f64; 8];
     for _ in 0..n {
         let rates = t
             .run_command(&Pose8::default(), &[0.0; 8], 0.002)
@@ -410,16 +411,20 @@ fn measured_velocities_at_rest_are_below_ten_micrometres_per_second() {
         for d in 0..8 {
             mean[d] += rates[d] / n as f64;
             rms[d] += rates[d] * rates[d] / n as f64;
+            peak[d] = peak[d].max(rates[d].abs());
         }
     }
     let rms = rms.map(f64::sqrt);
     let e = |v: &[f64; 8]| v.map(|x| format!("{x:.1e}")).join(" ");
-    eprintln!("at rest over 1 s: mean {}\n  rms {}", e(&mean), e(&rms));
+    eprintln!("at rest over 1 s: mean {}\n  rms {}\n  peak {}", e(&mean), e(&rms), e(&peak));
     for d in 0..8 {
         assert!(mean[d].abs() <= 1e-5, "{}: mean {:e}", NAMES[d], mean[d]);
     }
-    // the heave rate sample by sample (the others jitter by a few 1e-5 from f32 rounding of
-    // the platform's orientation, Rapier's own velocities alike)
+    // the heave rate sample by sample. Single samples peak at one f32 quantum of the
+    // positions over the 2 ms step (heave 1.1e-4 m/s: the platform sits 2 m up, x / y
+    // 2.4e-5–2.9e-5 from the orientation's rounding); rapier3d-f64 removes that at 1.75× the
+    // cost of a step (137 µs against 77 µs, measured side by side), so the twin stays f32.
+    // Reported rates are not filtered: a filter would add the lag the MPC's observer avoids.
     assert!(rms[4] <= 1e-5, "heave rate rms {:e}", rms[4]);
 }
 
