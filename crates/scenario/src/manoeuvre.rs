@@ -476,6 +476,14 @@ pub(crate) fn generate(
             speed += 0.5 * (a_prev + a_x) * ts_s;
         }
         a_prev = a_x;
+        // a stop rarely falls on a sample: the trapezoid then misses the kinks of the
+        // acceleration profile between samples by up to jerk·ts²/8 each, which leaves a
+        // standing car a few 1e-5 m/s below zero once it no longer decelerates; that is a
+        // car at rest, not reversing (a deceleration that goes on still fails below)
+        let kink_residue = 0.25 * MAX_JERK_MPS3 * ts_s * ts_s;
+        if speed < 0.0 && a_x >= 0.0 && speed >= -kink_residue {
+            speed = 0.0;
+        }
         if speed < -1e-6 {
             let i = long.iter().rposition(|p| p.t0 <= t).unwrap_or(0);
             return Err(ScenarioError::invalid(

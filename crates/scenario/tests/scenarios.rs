@@ -165,6 +165,21 @@ fn decelerating_past_zero_is_rejected() {
     );
 }
 
+/// A stop between two samples leaves the sampled integration a few 1e-5 m/s below zero (the
+/// trapezoid misses the profile's kinks there); the car then stands, it does not reverse.
+#[test]
+fn a_stop_between_samples_stands_the_car_at_exactly_zero() {
+    // 5.6 m/s at 2.2 m/s², jerk 4: the stop lands at an odd time, 11.21 s here
+    let text = "name = \"x\"\nduration_s = 20\n[vehicle]\n[[vehicle.longitudinal]]\nkind = \"cruise\"\nduration_s = 2\n[[vehicle.longitudinal]]\nkind = \"accelerate\"\naccel_mps2 = 1.6\nduration_s = 3.5\njerk_mps3 = 3\n[[vehicle.longitudinal]]\nkind = \"cruise\"\nduration_s = 3\n[[vehicle.longitudinal]]\nkind = \"brake_to_stop\"\ndecel_mps2 = 2.2\njerk_mps3 = 4\n[[vehicle.longitudinal]]\nkind = \"cruise\"\nduration_s = 2\n[[vehicle.longitudinal]]\nkind = \"accelerate\"\naccel_mps2 = 1\nduration_s = 2\n";
+    let s = Scenario::from_toml_str(text, Path::new("queue.toml")).unwrap();
+    let trace = s.trace_for(None).unwrap();
+    let speeds = &trace.speed_mps;
+    let standing: Vec<f64> = speeds[1150..1250].to_vec();
+    assert!(standing.iter().all(|&v| v == 0.0), "{:?}", &standing[..5]);
+    // and pulls away by the accelerate pulse's area, 2 m/s less its ramps
+    assert!(speeds.last().is_some_and(|&v| v > 1.0 && v < 2.0), "{:?}", speeds.last());
+}
+
 #[test]
 fn csv_trace_loads_and_nan_is_reported_with_line_and_column() {
     let dir = tempdir();
