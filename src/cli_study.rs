@@ -531,9 +531,11 @@ fn run_crosscheck(args: &BenchArgs) -> Result<()> {
     for scen in &scens {
         for strategy in cueing::Strategy::ALL {
             for lag in [0.0, 0.1] {
+                // the MCA's own QPs: the safety filter would change the states they start from
                 let mut cfg = CueingConfig {
                     strategy,
                     plant_lag_s: lag,
+                    safety_filter: false,
                     ..CueingConfig::default()
                 };
                 cfg.qp = cueing::QpBackend::ActiveSet;

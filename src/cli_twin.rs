@@ -48,6 +48,7 @@ pub fn leg_rows(run: &TwinRun) -> Vec<Vec<f64>> {
 const CHECK_HELP: &str = "Every case is judged by the built-in criteria, with or without a suite.toml: \
 collisions = 0, allow_breaches = [] (no breach of any kind), infeasible_qps = 0, \
 unreachable_ticks = 0 (no commanded pose the mechanism cannot reach), \
+filter_interventions = 0 (the safety filter changed no command of the MCA), \
 max_tilt_above_threshold_s = 0 (head roll or pitch rate above 3 + 0.05 deg/s), \
 max_loop_closure_error_m = 0.0001 (0.1 mm). The nearest suite.toml's [check], then the scenario's own \
 [check], change only the keys they name. A criterion a run cannot judge (a twin figure on the \

@@ -331,20 +331,23 @@ fn mechanism_pose_gives_legs_rates_and_violations() {
 
 #[test]
 fn run_check_reach_counts_unreachable_ticks() {
-    let out = tmp("reach");
-    judged(
-        cuetwin()
-            .args([
-                "run",
-                "scenarios/slalom.toml",
-                "--strategy",
-                "normal",
-                "--check-reach",
-                "--out",
-            ])
-            .arg(&out),
-    );
-    let s = json(&out.join("summary.json"));
+    // the per-axis `normal` MPC alone (no safety filter) on slalom leaves the legs' workspace
+    let dir = tmp("reach");
+    let raw = dir.join("slalom_raw.toml");
+    let text = std::fs::read_to_string("scenarios/slalom.toml").unwrap();
+    std::fs::write(&raw, format!("{text}\n[cueing]\nsafety_filter = false\n")).unwrap();
+    let reach_of = |scenario: &Path, name: &str| {
+        let out = dir.join(name);
+        judged(
+            cuetwin()
+                .arg("run")
+                .arg(scenario)
+                .args(["--strategy", "normal", "--check-reach", "--out"])
+                .arg(&out),
+        );
+        json(&out.join("summary.json"))
+    };
+    let s = reach_of(&raw, "raw");
     let reach = &s["reach"];
     assert_eq!(reach["ticks"], 5001);
     assert!(
@@ -352,6 +355,21 @@ fn run_check_reach_counts_unreachable_ticks() {
         "the per-axis MPC does command unreachable poses: {reach}"
     );
     assert!(reach["worst_leg_overshoot_m"].as_f64().unwrap() > 0.0);
+    assert!(s["summary"]["safety_filter"].is_null(), "no filter ran");
+    // behind the safety filter none reaches the plant, and the filter says how often it acted
+    let s = reach_of(Path::new("scenarios/slalom.toml"), "filtered");
+    assert_eq!(s["reach"]["unreachable_ticks"], 0, "{}", s["reach"]);
+    let acted = s["summary"]["safety_filter"]["interventions"].as_u64().unwrap();
+    assert!(acted > 0, "{}", s["summary"]["safety_filter"]);
+    assert!(
+        s["check"]["failures"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|f| f["criterion"] == "filter_interventions"),
+        "{}",
+        s["check"]
+    );
 }
 
 #[test]

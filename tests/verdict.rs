@@ -208,7 +208,7 @@ fn a_shortened_check_of_the_bundled_suite_passes_what_it_assessed_and_lists_the_
         .unwrap();
     let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(0), "{text}");
-    assert!(text.contains("11 of 11 cases passed"), "{text}");
+    assert!(text.contains("15 of 15 cases passed"), "{text}");
     // every fault case's expected failure, and the correlations a second cannot define
     for id in [
         "fault_leg_stall · breaches.actuator_fault",
@@ -239,7 +239,7 @@ fn the_built_in_criteria_are_stated_in_check_help_and_the_readme() {
     let readme =
         std::fs::read_to_string(format!("{}/README.md", env!("CARGO_MANIFEST_DIR"))).unwrap();
     let builtin = eval::check::builtin();
-    assert_eq!(builtin.len(), 6, "{builtin:?}");
+    assert_eq!(builtin.len(), 7, "{builtin:?}");
     for (key, value) in &builtin {
         let shown = match value {
             toml::Value::Array(a) if a.is_empty() => "[]".to_string(),

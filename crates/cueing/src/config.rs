@@ -570,6 +570,9 @@ pub struct CueingConfig {
     pub tick_iteration_budget: u32,
     /// How the MPC's initial state is taken from the plant's measurement.
     pub feedback: Feedback,
+    /// Pass every command through [`crate::safety_filter`] before the plant (false: the MCA's
+    /// raw commands, for studies of the MCA alone; the paper's MCA has no filter).
+    pub safety_filter: bool,
 }
 
 /// The MPC's state feedback: each tick the initial state is the one-tick prediction of the
@@ -636,6 +639,7 @@ impl Default for CueingConfig {
             tick_budget_s: 0.01,
             tick_iteration_budget: TICK_ITERATION_BUDGET,
             feedback: Feedback::default(),
+            safety_filter: true,
         }
     }
 }
@@ -872,6 +876,7 @@ impl CueingConfig {
     pub fn paper() -> Self {
         Self {
             preview: Preview::Constant,
+            safety_filter: false,
             ..Self::default()
         }
     }

@@ -31,6 +31,8 @@
 //!   leg-space braking law along the horizon (`constraints = "legs"`).
 //! * [`preview`]: the reference the MPC expects over its horizon (`--preview`).
 //! * [`qp`]: the [`QpSolver`] trait and its backends.
+//! * [`safety_filter`]: between every MCA and the plant, each command admitted only if the
+//!   mechanism can reach the pose it leads to and every pose of the stop after it.
 //! * [`sim`]: the closed loop on the ideal plant, the replay of given commands, the run
 //!   summary; [`study`]: the paper's studies.
 //! * [`optimum`]: the whole-drive offline optimum (one sparse clarabel QP per channel);
@@ -50,6 +52,7 @@ pub mod plant;
 pub mod preview;
 pub mod qp;
 pub mod riccati;
+pub mod safety_filter;
 pub mod sim;
 pub mod study;
 

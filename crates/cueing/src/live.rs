@@ -124,6 +124,7 @@ impl LiveMca {
     /// The run so far, on `plant`, and the vehicle motion it was fed.
     pub fn finish(self, plant: &'static str) -> (RunResult, VehicleTrace) {
         let qp_sizes = self.stepper.qp_sizes();
+        let safety_filter = self.cfg.safety_filter;
         let mut trace = self.trace;
         let n = self.ticks.len();
         trace.specific_force_mps2.truncate(n);
@@ -135,6 +136,7 @@ impl LiveMca {
                 plant,
                 ticks: self.ticks,
                 qp_sizes,
+                safety_filter,
             },
             trace,
         )

@@ -20,6 +20,7 @@ use crate::metrics::{correlation, max_abs_error, rmse, Percentiles};
 use crate::mpc::{ChannelMpc, ChannelOutput, Fallback};
 use crate::plant::{IdealPlant, Plant, PlantTick, PlatformState};
 use crate::preview::Predictor;
+use crate::safety_filter::{Admission, SafetyFilter};
 use crate::qp::QpStatus;
 use crate::CueingError;
 
@@ -32,7 +33,10 @@ pub struct TickRecord {
     pub sim_cue: [f64; 6],
     pub sim_perceived: [f64; 6],
     pub platform: PlatformState,
+    /// The command the plant ran (after the safety filter).
     pub command: [f64; 8],
+    /// What the safety filter did with the MCA's command (`Passed` when no filter ran).
+    pub admission: Admission,
     /// Per channel in [`ChannelKind::ALL`] order; empty for the classical MCA.
     pub channels: Vec<ChannelOutput>,
 }
@@ -55,6 +59,9 @@ pub struct RunResult {
     pub plant: &'static str,
     pub ticks: Vec<TickRecord>,
     pub qp_sizes: Vec<QpSize>,
+    /// The safety filter judged every command (false: an external MCA's commands, or
+    /// `safety_filter = false`).
+    pub safety_filter: bool,
 }
 
 /// The 8-DOF simulator cue from the platform state, through the same channel maps the MPC uses.
@@ -264,6 +271,7 @@ pub fn run_observed(
             plant: plant.name(),
             ticks,
             qp_sizes,
+            safety_filter: cfg.safety_filter,
         },
         log,
     ))
@@ -277,6 +285,9 @@ pub(crate) struct Stepper {
     /// Per channel, the cue axes its references are asked for.
     axes: Vec<Vec<CueAxis>>,
     sim_perception: Perception,
+    filter: Option<SafetyFilter>,
+    /// What the filter did with the last command (recorded with its tick).
+    admission: Admission,
 }
 
 impl Stepper {
@@ -296,6 +307,10 @@ impl Stepper {
             observer: Observer::new(cfg.feedback, ts),
             axes,
             sim_perception: Perception::new(&cfg.vestibular.model(), ts)?,
+            filter: cfg
+                .safety_filter
+                .then(|| SafetyFilter::new(machine, &cfg.limits, ts)),
+            admission: Admission::Passed,
         })
     }
 
@@ -365,6 +380,9 @@ impl Stepper {
                 }
             }
         }
+        if let Some(filter) = &self.filter {
+            (command, self.admission) = filter.admit(&measured, &command);
+        }
         self.observer.predict(&command);
         (command, channels)
     }
@@ -379,7 +397,7 @@ impl Stepper {
         command: [f64; 8],
         channels: Vec<ChannelOutput>,
     ) -> TickRecord {
-        record_tick(
+        let mut record = record_tick(
             t,
             vehicle_cue,
             vehicle_perceived,
@@ -387,7 +405,9 @@ impl Stepper {
             &mut self.sim_perception,
             command,
             channels,
-        )
+        );
+        record.admission = std::mem::replace(&mut self.admission, Admission::Passed);
+        record
     }
 }
 
@@ -443,6 +463,7 @@ fn record_tick(
         sim_perceived: join(fh, wh),
         platform: tick.state,
         command,
+        admission: Admission::Passed,
         channels,
     }
 }
@@ -483,6 +504,7 @@ pub fn replay(
         plant: plant.name(),
         ticks,
         qp_sizes: Vec::new(),
+        safety_filter: false,
     })
 }
 
@@ -633,6 +655,33 @@ pub struct RunSummary {
     /// Wall-clock µs per solver iteration over the ticks (tick solve time / tick iterations):
     /// what the iteration budget is calibrated with (varies with load).
     pub tick_us_per_iteration: Percentiles,
+    /// What the safety filter did (`None`: no filter judged the commands).
+    #[serde(default)]
+    pub safety_filter: Option<FilterCounts>,
+}
+
+/// The safety filter's interventions over a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct FilterCounts {
+    /// Ticks whose command the filter changed (blended towards braking, or recovering).
+    pub interventions: usize,
+    /// Of those, ticks where even braking was inadmissible (the state was outside the
+    /// workspace) and the filter walked the platform back towards neutral.
+    pub recovering: usize,
+    /// The first intervention's time, s.
+    pub first_t_s: Option<f64>,
+}
+
+impl FilterCounts {
+    fn of(ticks: &[TickRecord]) -> Self {
+        let mut c = Self::default();
+        for t in ticks.iter().filter(|t| t.admission.intervened()) {
+            c.interventions += 1;
+            c.recovering += usize::from(t.admission == Admission::Recovering);
+            c.first_t_s.get_or_insert(t.t_s);
+        }
+        c
+    }
 }
 
 impl RunResult {
@@ -786,6 +835,7 @@ impl RunResult {
                     .map(|(ms, n)| ms * 1e3 / n)
                     .collect::<Vec<_>>(),
             ),
+            safety_filter: self.safety_filter.then(|| FilterCounts::of(&self.ticks)),
         }
     }
 
@@ -835,6 +885,10 @@ impl RunResult {
             header.push(format!("{}_status", c.name()));
             header.push(format!("{}_fallback", c.name()));
         }
+        if self.safety_filter {
+            // the share of the MCA's command that reached the plant: 1 passed, 0 recovering
+            header.push("safety_filter_kept".into());
+        }
         header.extend(extra_header.iter().cloned());
         writeln!(out, "{}", header.join(","))?;
         for (k, t) in self.ticks.iter().enumerate() {
@@ -856,6 +910,13 @@ impl RunResult {
                 row.push(format!("{:.4}", c.solve_time_s * 1e3));
                 row.push(c.status.name().to_string());
                 row.push(c.fallback.name().to_string());
+            }
+            if self.safety_filter {
+                row.push(match t.admission {
+                    Admission::Passed => "1".into(),
+                    Admission::Blended { kept } => format!("{kept:.6}"),
+                    Admission::Recovering => "0".into(),
+                });
             }
             if let Some(x) = extra.get(k) {
                 row.extend(x.iter().map(|v| format!("{v:.6e}")));

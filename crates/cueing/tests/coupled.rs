@@ -18,9 +18,15 @@ fn trace(name: &str, seconds: f64) -> VehicleTrace {
     Scenario::load(p).unwrap().trace_for(Some(seconds)).unwrap()
 }
 
+/// The MPC alone on the ideal plant: no safety filter, so what is asserted of the poses is
+/// the MPC's own doing.
 fn run_ideal(trace: &VehicleTrace, cfg: &CueingConfig, m: &Mechanism) -> RunResult {
     let mut plant = IdealPlant::new(0.0, trace.ts_s).unwrap();
-    run_on(trace, cfg, &mut plant, m, 0, &mut |_, _| {})
+    let cfg = CueingConfig {
+        safety_filter: false,
+        ..cfg.clone()
+    };
+    run_on(trace, &cfg, &mut plant, m, 0, &mut |_, _| {})
         .unwrap()
         .0
 }

@@ -34,6 +34,8 @@ pub enum Criterion {
     MaxPeakUse(f64),
     /// At most this many ticks whose commanded 8-DOF pose the mechanism cannot reach.
     UnreachableTicks(usize),
+    /// At most this many ticks whose MCA command the safety filter changed.
+    FilterInterventions(usize),
     /// Largest gap of a leg's loop closure on the twin, m.
     MaxLoopClosureErrorM(f64),
     /// Longest time the head's roll or pitch rate spends above the tilt-rate threshold
@@ -55,7 +57,7 @@ pub const TILT_RATE_RIPPLE_DPS: f64 = 0.05;
 
 /// The built-in criteria every case is judged by (`allow_breaches = []`: none allowed): a
 /// `suite.toml` or a scenario's `[check]` changes one only by naming its key.
-pub const BUILTIN: &str = "collisions = 0\nallow_breaches = []\ninfeasible_qps = 0\nunreachable_ticks = 0\nmax_tilt_above_threshold_s = 0.0\nmax_loop_closure_error_m = 0.0001\n";
+pub const BUILTIN: &str = "collisions = 0\nallow_breaches = []\ninfeasible_qps = 0\nunreachable_ticks = 0\nfilter_interventions = 0\nmax_tilt_above_threshold_s = 0.0\nmax_loop_closure_error_m = 0.0001\n";
 
 /// The built-in criteria as a `[check]` table.
 pub fn builtin() -> toml::Table {
@@ -126,6 +128,10 @@ pub struct Outcome {
     /// Ticks whose commanded 8-DOF pose the mechanism cannot reach.
     #[serde(default)]
     pub unreachable_ticks: usize,
+    /// Ticks whose MCA command the safety filter changed (`None`: no filter judged the
+    /// commands, e.g. an external MCA's).
+    #[serde(default)]
+    pub filter_interventions: Option<usize>,
     pub max_tracking_error_m: f64,
     pub max_loop_closure_error_m: f64,
     /// Time the head's roll or pitch rate spent above the tilt-rate threshold plus ripple, s.
@@ -182,7 +188,7 @@ pub fn breach_kinds() -> Vec<&'static str> {
 }
 
 /// The `[check]` keys, for errors that name the accepted ones.
-pub const KEYS: &str = "collisions, allow_breaches, solver_budget_misses, wall_clock_deadline_misses, infeasible_qps, unreachable_ticks, max_tracking_error_m, max_loop_closure_error_m, max_tilt_above_threshold_s, max_peak_use, min_correlation_AXIS, max_rmse_AXIS, max_rmse_twin_vs_ideal_AXIS, max_false_cue_s_AXIS (AXIS: fx fy fz wx wy wz), faults, expect_fail, also_fails, thresholds";
+pub const KEYS: &str = "collisions, allow_breaches, solver_budget_misses, wall_clock_deadline_misses, infeasible_qps, unreachable_ticks, filter_interventions, max_tracking_error_m, max_loop_closure_error_m, max_tilt_above_threshold_s, max_peak_use, min_correlation_AXIS, max_rmse_AXIS, max_rmse_twin_vs_ideal_AXIS, max_false_cue_s_AXIS (AXIS: fx fy fz wx wy wz), faults, expect_fail, also_fails, thresholds";
 
 impl Criterion {
     /// The failure ids this criterion can produce.
@@ -205,6 +211,7 @@ impl Criterion {
             Criterion::MaxFalseCueS(a, _) => axis("max_false_cue_s_", a),
             Criterion::MaxPeakUse(_) => vec!["max_peak_use".into()],
             Criterion::UnreachableTicks(_) => vec!["unreachable_ticks".into()],
+            Criterion::FilterInterventions(_) => vec!["filter_interventions".into()],
             Criterion::MaxLoopClosureErrorM(_) => vec!["max_loop_closure_error_m".into()],
             Criterion::MaxTiltAboveThresholdS(_) => vec!["max_tilt_above_threshold_s".into()],
         }
@@ -325,6 +332,7 @@ impl Criteria {
             }
             "infeasible_qps" => Criterion::InfeasibleQps(count(v)?),
             "unreachable_ticks" => Criterion::UnreachableTicks(count(v)?),
+            "filter_interventions" => Criterion::FilterInterventions(count(v)?),
             "max_tracking_error_m" => Criterion::MaxTrackingErrorM(number(v)?),
             "max_loop_closure_error_m" => Criterion::MaxLoopClosureErrorM(number(v)?),
             "max_tilt_above_threshold_s" => Criterion::MaxTiltAboveThresholdS(number(v)?),
@@ -456,6 +464,13 @@ impl Criteria {
                 }
                 continue;
             }
+            if matches!(c, Criterion::FilterInterventions(_)) && o.filter_interventions.is_none() {
+                a.not_assessed.push(NotAssessed {
+                    criterion: c.ids().remove(0),
+                    reason: "no safety filter judged the commands (an external MCA's, or [cueing] safety_filter = false)".into(),
+                });
+                continue;
+            }
             if let Criterion::MaxRmseTwinVsIdeal(axis, _) = c {
                 let beside = o
                     .fidelity
@@ -564,6 +579,12 @@ fn judge(c: &Criterion, o: &Outcome) -> Vec<Failure> {
             "unreachable_ticks",
             "ticks commanded a pose the mechanism cannot reach ",
             o.unreachable_ticks,
+            *max,
+        ),
+        Criterion::FilterInterventions(max) => at_most(
+            "filter_interventions",
+            "ticks the safety filter changed the MCA's command ",
+            o.filter_interventions.unwrap_or(usize::MAX),
             *max,
         ),
         Criterion::MaxTrackingErrorM(max) => upper(

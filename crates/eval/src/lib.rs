@@ -199,6 +199,7 @@ pub fn outcome(
         wall_clock_deadline_misses: summary.wall_clock_deadline_misses,
         infeasible_qps: summary.qp.infeasible,
         unreachable_ticks: reach.unreachable_ticks,
+        filter_interventions: summary.safety_filter.map(|f| f.interventions),
         max_tracking_error_m: twin.map_or(0.0, |r| r.max_tracking_error_m),
         max_loop_closure_error_m: twin.map_or(0.0, |r| r.max_loop_closure_error_m),
         tilt_above_threshold_s: tilt.above_threshold_s,
@@ -374,6 +375,7 @@ fn run_case_inner(
 pub fn figures(o: &Outcome) -> serde_json::Value {
     serde_json::json!({
         "unreachable_ticks": o.unreachable_ticks,
+        "filter_interventions": o.filter_interventions,
         "max_loop_closure_error_m": o.max_loop_closure_error_m,
         "tilt_above_threshold_s": o.tilt_above_threshold_s,
         "max_tilt_rate_dps": o.max_tilt_rate_dps,

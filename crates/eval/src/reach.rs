@@ -3,8 +3,8 @@
 
 use std::path::PathBuf;
 
-use cueing::{Dof, RunResult};
-use mechanism::{Mechanism, Pose6, Pose8, ViolationKind};
+use cueing::RunResult;
+use mechanism::{Mechanism, ViolationKind};
 
 /// Reachability of every tick's commanded 8-DOF pose of a run.
 #[derive(Debug, serde::Serialize)]
@@ -29,19 +29,7 @@ pub fn check_reach(m: &Mechanism, result: &RunResult) -> ReachReport {
         first_unreachable_t_s: None,
     };
     for t in &result.ticks {
-        let p = &t.platform.pos;
-        let pose = Pose8 {
-            rail_x: p[Dof::RailX.index()],
-            rail_y: p[Dof::RailY.index()],
-            hexapod: Pose6 {
-                x: p[Dof::X.index()],
-                y: p[Dof::Y.index()],
-                z: p[Dof::Z.index()],
-                roll: p[Dof::Roll.index()],
-                pitch: p[Dof::Pitch.index()],
-                yaw: p[Dof::Yaw.index()],
-            },
-        };
+        let pose = cueing::safety_filter::pose_of(&t.platform.pos);
         let v = m.violations(&pose);
         if v.is_empty() {
             continue;

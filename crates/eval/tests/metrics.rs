@@ -75,6 +75,7 @@ fn outcome(breaches: &[(&str, usize)], collisions: usize) -> Outcome {
     Outcome {
         twin: true,
         unreachable_ticks: 0,
+        filter_interventions: Some(0),
         tilt_above_threshold_s: 0.0,
         max_tilt_rate_dps: 1.0,
         collisions,
@@ -205,6 +206,9 @@ fn mutations() -> Vec<(&'static str, &'static str, fn(&mut Outcome))> {
         }),
         ("unreachable_ticks = 0", "unreachable_ticks", |o| {
             o.unreachable_ticks = 1
+        }),
+        ("filter_interventions = 0", "filter_interventions", |o| {
+            o.filter_interventions = Some(1)
         }),
         ("solver_budget_misses = 0", "solver_budget_misses", |o| {
             o.solver_budget_misses = 1
@@ -340,6 +344,7 @@ fn the_built_in_criteria_judge_collisions_breaches_qps_reach_tilt_and_loop_closu
         ids,
         [
             "collisions",
+            "filter_interventions",
             "infeasible_qps",
             "max_loop_closure_error_m",
             "max_tilt_above_threshold_s",
@@ -476,4 +481,22 @@ fn twin_figures_are_not_assessed_on_the_ideal_plant_never_passed() {
         .not_assessed
         .iter()
         .any(|n| n.criterion == "unreachable_ticks"));
+}
+
+/// Where no safety filter judged the commands (an external MCA's), `filter_interventions` is
+/// not assessed: neither a pass nor a failure.
+#[test]
+fn filter_interventions_without_a_filter_are_not_assessed() {
+    let c = Criteria::parse(&eval::check::builtin(), "builtin").unwrap();
+    let mut o = outcome(&[], 0);
+    o.filter_interventions = None;
+    let a = c.assess(&o, false);
+    assert!(a.failures.is_empty(), "{:?}", a.failures);
+    assert!(
+        a.not_assessed
+            .iter()
+            .any(|n| n.criterion == "filter_interventions" && n.reason.contains("no safety filter")),
+        "{:?}",
+        a.not_assessed
+    );
 }

@@ -302,6 +302,17 @@ fn row_of(item: &Value, summary: &Value) -> Option<Row> {
             r.measured = summary["figures"]["unreachable_ticks"].as_f64();
             r
         }
+        "FilterInterventions" => {
+            let mut r = Row::new(
+                "filter_interventions".into(),
+                "ticks the safety filter changed the MCA's command".into(),
+                Sense::AtMost,
+                v.as_f64(),
+                "ticks",
+            );
+            r.measured = summary["figures"]["filter_interventions"].as_f64();
+            r
+        }
         "MaxLoopClosureErrorM" => {
             let mut r = Row::new(
                 "max_loop_closure_error_m".into(),

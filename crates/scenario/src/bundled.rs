@@ -25,6 +25,10 @@ macro_rules! bundled {
 
 /// Every bundled file, sorted by path.
 pub const FILES: &[BundledFile] = bundled![
+    "drives/country_road.toml",
+    "drives/motorway_lane_changes.toml",
+    "drives/roundabout_exit.toml",
+    "drives/stop_and_go.toml",
     "emergency_braking.toml",
     "faults/command_freeze.toml",
     "faults/leg_runaway.toml",

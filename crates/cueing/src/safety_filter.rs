@@ -1,0 +1,200 @@
+//! The safety filter between every cuetwin MCA and the plant.
+//!
+//! A tick's 8-DOF acceleration command is *admissible* from a state (DOF positions and
+//! velocities) when the pose it leads to at the end of the tick, and every tick's pose of the
+//! braking that follows it, are poses the mechanism can reach with a margin for the servos'
+//! overshoot: exact inverse kinematics (leg strokes, U-joint and spherical-joint cones, rails;
+//! [`Mechanism::violations`], the test the `unreachable_ticks` criterion applies, on limits
+//! moved [`STROKE_MARGIN_M`] and [`JOINT_MARGIN_RAD`] inwards). Braking is, per DOF and tick, the acceleration
+//! that stops the DOF soonest within its Table I acceleration limit ([`braking_command`]).
+//!
+//! Checking the stop as well as the next pose is what makes the filter recursive: a command
+//! whose next pose is reachable can still leave the platform moving so fast towards a limit
+//! that nothing within Table I stops it inside, while an admitted command leaves a state from
+//! which braking is admissible (its poses are the checked ones), so an admissible command
+//! exists at every later tick.
+//!
+//! An inadmissible command is replaced by the admissible one nearest to it on the segment from
+//! the braking command to it (bisection, [`BISECTIONS`] halvings). When even braking is
+//! inadmissible the state is already outside (a plant that strayed, a fault): the filter then
+//! stops the platform and walks it back towards neutral, the workspace's centre, at
+//! [`RECOVERY_RATE_PER_S`] of its offset — the way the MPC's own braking fallback creeps back
+//! into its boxes — until a command is admissible again. Both are interventions, counted per
+//! run. The state the filter judges is the one the MCA
+//! planned from (the observer's estimate) and the motion its model predicts (the double
+//! integrators of the ideal plant), so a lagged or physical plant can still stray: what it did
+//! is judged by `unreachable_ticks` and the twin's monitor, not here.
+
+use mechanism::{Mechanism, Pose6, Pose8};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Dof, Limits};
+use crate::plant::PlatformState;
+
+/// How far inside each leg's stroke ends the filter keeps the legs, m. The twin's servos
+/// overshoot a pose planned onto a stroke end by up to 37 µm (country_road, roundabout_exit:
+/// `leg_stroke` breaches of 37 and 18 µm with no margin); a millimetre is 27 times that and
+/// 0.3 % of the 360 mm stroke.
+pub const STROKE_MARGIN_M: f64 = 1e-3;
+
+/// How far inside the U-joint limits and the spherical cones the filter keeps the joints,
+/// rad (0.057°: at the legs' 1.2–1.5 m length, the angle a millimetre of stroke margin makes).
+pub const JOINT_MARGIN_RAD: f64 = 1e-3;
+
+/// The speed of the walk back towards neutral from outside the workspace, per second of the
+/// offset (the MPC's braking fallback creeps back into its boxes at the same rate).
+pub const RECOVERY_RATE_PER_S: f64 = 0.5;
+
+/// Halvings of the segment from braking to the MCA's command: the command kept to 1/4 096.
+pub const BISECTIONS: usize = 12;
+
+/// Most ticks of braking checked after the command's tick. At Table I's limits the slowest
+/// stop (rail Y, 3 m/s at 5 m/s²) takes 60 ticks of 10 ms; a state that needs more is treated
+/// as inadmissible rather than checked without end.
+pub const MAX_STOP_TICKS: usize = 2_000;
+
+/// What the filter did with one tick's command.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "action", rename_all = "snake_case")]
+pub enum Admission {
+    /// The MCA's command was admissible and went to the plant unchanged.
+    Passed,
+    /// Replaced by braking + `kept` × (command − braking), the admissible command nearest the
+    /// MCA's on that segment (0 ≤ kept < 1).
+    Blended { kept: f64 },
+    /// Even braking was inadmissible (the state was outside): the stop and walk back towards
+    /// neutral went to the plant.
+    Recovering,
+}
+
+impl Admission {
+    /// Whether the filter changed the command.
+    pub fn intervened(self) -> bool {
+        self != Admission::Passed
+    }
+}
+
+/// The 8-DOF pose of DOF positions in [`Dof::ALL`] order.
+pub fn pose_of(pos: &[f64; 8]) -> Pose8 {
+    Pose8 {
+        rail_x: pos[Dof::RailX.index()],
+        rail_y: pos[Dof::RailY.index()],
+        hexapod: Pose6 {
+            x: pos[Dof::X.index()],
+            y: pos[Dof::Y.index()],
+            z: pos[Dof::Z.index()],
+            roll: pos[Dof::Roll.index()],
+            pitch: pos[Dof::Pitch.index()],
+            yaw: pos[Dof::Yaw.index()],
+        },
+    }
+}
+
+/// Per DOF, the acceleration that stops the DOF soonest within `max_acc` over a tick of `ts_s`.
+pub fn braking_command(vel: &[f64; 8], max_acc: &[f64; 8], ts_s: f64) -> [f64; 8] {
+    std::array::from_fn(|d| (-vel[d] / ts_s).clamp(-max_acc[d], max_acc[d]))
+}
+
+/// The filter: the mechanism, the DOFs' acceleration limits and the tick.
+#[derive(Debug, Clone)]
+pub struct SafetyFilter {
+    machine: Mechanism,
+    max_acc: [f64; 8],
+    ts_s: f64,
+}
+
+impl SafetyFilter {
+    /// A filter for `machine` braking within `limits`' accelerations at ticks of `ts_s`,
+    /// keeping the legs [`STROKE_MARGIN_M`] and the joints [`JOINT_MARGIN_RAD`] inside their
+    /// limits (the rails none: the MCA's boxes plan them onto the URDF's travel, and the
+    /// twin's rail stops are judged by its own monitor).
+    pub fn new(machine: &Mechanism, limits: &Limits, ts_s: f64) -> Self {
+        let mut inner = machine.clone();
+        for leg in &mut inner.legs {
+            let (lo, hi) = leg.stroke_m;
+            leg.stroke_m = (lo + STROKE_MARGIN_M, hi - STROKE_MARGIN_M);
+            for (alo, ahi) in &mut leg.ujoint_limits_rad {
+                *alo += JOINT_MARGIN_RAD;
+                *ahi -= JOINT_MARGIN_RAD;
+            }
+            leg.spherical_cone_limit_rad -= JOINT_MARGIN_RAD;
+        }
+        Self {
+            machine: inner,
+            max_acc: Dof::ALL.map(|d| limits.get(d).acceleration),
+            ts_s,
+        }
+    }
+
+    /// The command that goes to the plant from `state` when the MCA commands `cmd`, and what
+    /// the filter did.
+    pub fn admit(&self, state: &PlatformState, cmd: &[f64; 8]) -> ([f64; 8], Admission) {
+        if self.admissible(state, cmd) {
+            return (*cmd, Admission::Passed);
+        }
+        let brake = braking_command(&state.vel, &self.max_acc, self.ts_s);
+        if !self.admissible(state, &brake) {
+            return (self.recovery_command(state), Admission::Recovering);
+        }
+        let blend = |kept: f64| -> [f64; 8] {
+            std::array::from_fn(|d| brake[d] + kept * (cmd[d] - brake[d]))
+        };
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..BISECTIONS {
+            let mid = 0.5 * (lo + hi);
+            if self.admissible(state, &blend(mid)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        // braking itself when nothing of the command can be kept (0 × a NaN command is NaN)
+        let out = if lo == 0.0 { brake } else { blend(lo) };
+        (out, Admission::Blended { kept: lo })
+    }
+
+    /// From outside the workspace: per DOF, the acceleration within its limit towards the
+    /// velocity that walks it back to neutral at [`RECOVERY_RATE_PER_S`].
+    pub fn recovery_command(&self, state: &PlatformState) -> [f64; 8] {
+        std::array::from_fn(|d| {
+            let wanted = -RECOVERY_RATE_PER_S * state.pos[d];
+            ((wanted - state.vel[d]) / self.ts_s).clamp(-self.max_acc[d], self.max_acc[d])
+        })
+    }
+
+    /// Whether `cmd` is admissible from `state`: the tick's end pose and each tick's pose of the
+    /// braking after it are reachable.
+    pub fn admissible(&self, state: &PlatformState, cmd: &[f64; 8]) -> bool {
+        if cmd.iter().any(|a| !a.is_finite()) {
+            return false;
+        }
+        let (mut pos, mut vel) = (state.pos, state.vel);
+        let mut acc = *cmd;
+        for _ in 0..=MAX_STOP_TICKS {
+            self.advance(&mut pos, &mut vel, &acc);
+            if !self.reachable(&pos) {
+                return false;
+            }
+            if vel.iter().all(|&v| v == 0.0) {
+                return true;
+            }
+            acc = braking_command(&vel, &self.max_acc, self.ts_s);
+        }
+        false
+    }
+
+    /// One tick of the MCA's model: double integrators under a zero-order-held acceleration.
+    fn advance(&self, pos: &mut [f64; 8], vel: &mut [f64; 8], acc: &[f64; 8]) {
+        let ts = self.ts_s;
+        for d in 0..8 {
+            pos[d] += vel[d] * ts + 0.5 * acc[d] * ts * ts;
+            // braking by −v/ts must leave exactly 0, not a rounding residue
+            let v = vel[d] + acc[d] * ts;
+            vel[d] = if acc[d] == -vel[d] / ts { 0.0 } else { v };
+        }
+    }
+
+    fn reachable(&self, pos: &[f64; 8]) -> bool {
+        pos.iter().all(|p| p.is_finite()) && self.machine.violations(&pose_of(pos)).is_empty()
+    }
+}
