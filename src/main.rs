@@ -197,6 +197,8 @@ enum PlantArg {
 enum McaArg {
     Mpc,
     Classical,
+    /// The whole-drive optimum inside the workspace, planned before the drive (not causal).
+    Scripted,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -223,6 +225,7 @@ impl Tuning {
             cfg.mca = match m {
                 McaArg::Mpc => Mca::Mpc,
                 McaArg::Classical => Mca::Classical,
+                McaArg::Scripted => Mca::Scripted,
             };
         }
         if let Some(q) = self.qp {
@@ -732,6 +735,7 @@ fn print_summary(name: &str, s: &RunSummary) {
     let mca = match s.mca {
         Mca::Mpc => "mpc",
         Mca::Classical => "classical",
+        Mca::Scripted => "scripted",
     };
     println!(
         "{name}: {mca} / {strategy}, plant lag {} s, {:.1} s, {} ticks",

@@ -153,6 +153,9 @@ pub enum Mca {
     #[default]
     Mpc,
     Classical,
+    /// The whole-drive optimum inside the workspace, planned before the drive
+    /// ([`crate::scripted`]): not causal.
+    Scripted,
 }
 
 /// The feasibility strategies of Section IV of the paper.

@@ -36,7 +36,9 @@
 //! * [`sim`]: the closed loop on the ideal plant, the replay of given commands, the run
 //!   summary; [`study`]: the paper's studies.
 //! * [`optimum`]: the whole-drive offline optimum (one sparse clarabel QP per channel);
-//!   [`bound`]: from it, a lower bound on any resting MCA's perceived error.
+//!   [`bound`]: from it, a lower bound on any resting MCA's perceived error; [`scripted`]: the
+//!   optimum inside the workspace, planned before the drive and played as an MCA;
+//!   [`workspace`]: the mechanism's limits as the optimum sees them.
 
 pub mod bound;
 pub mod channel;
@@ -53,8 +55,10 @@ pub mod preview;
 pub mod qp;
 pub mod riccati;
 pub mod safety_filter;
+pub mod scripted;
 pub mod sim;
 pub mod study;
+pub mod workspace;
 
 pub use channel::{ChannelKind, CueAxis};
 pub use config::{Constraints, CueingConfig, Dof, Mca, Preview, QpBackend, Strategy};

@@ -513,8 +513,8 @@ pub struct NonlinearLimit {
 }
 
 /// The machine's workspace as nonlinear limits of the hexapod pose (leg strokes, passive
-/// joint angles) — the interface through which the optimum learns it (the mechanism crate
-/// implements it in the CLI).
+/// joint angles) — the interface through which the optimum learns it
+/// ([`crate::workspace::MechanismWorkspace`] for the mechanism).
 pub trait WorkspaceModel: Sync {
     /// Every limit at a hexapod pose `[x, y, z, roll, pitch, yaw]` (m, rad), in a fixed order.
     fn limits(&self, pose: &[f64; 6]) -> Vec<NonlinearLimit>;

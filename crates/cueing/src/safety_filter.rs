@@ -109,16 +109,7 @@ impl SafetyFilter {
     /// limits (the rails none: the MCA's boxes plan them onto the URDF's travel, and the
     /// twin's rail stops are judged by its own monitor).
     pub fn new(machine: &Mechanism, limits: &Limits, ts_s: f64) -> Self {
-        let mut inner = machine.clone();
-        for leg in &mut inner.legs {
-            let (lo, hi) = leg.stroke_m;
-            leg.stroke_m = (lo + STROKE_MARGIN_M, hi - STROKE_MARGIN_M);
-            for (alo, ahi) in &mut leg.ujoint_limits_rad {
-                *alo += JOINT_MARGIN_RAD;
-                *ahi -= JOINT_MARGIN_RAD;
-            }
-            leg.spherical_cone_limit_rad -= JOINT_MARGIN_RAD;
-        }
+        let inner = machine.with_margins(STROKE_MARGIN_M, JOINT_MARGIN_RAD);
         Self {
             machine: inner,
             max_acc: Dof::ALL.map(|d| limits.get(d).acceleration),

@@ -121,6 +121,8 @@ enum Controller {
     Mpc(Vec<ChannelMpc>),
     Coupled(Box<HexapodMpc>),
     Classical(Box<ClassicalWashout>),
+    /// The planned commands and the next tick's index.
+    Scripted(Vec<[f64; 8]>, usize),
 }
 
 impl Controller {
@@ -140,6 +142,15 @@ impl Controller {
                 cfg.tilt_rate_limit_radps(),
                 ts,
             )?)),
+            (Mca::Scripted, _) => {
+                return Err(CueingError::Config {
+                    field: "mca".into(),
+                    problem: "`scripted` plans the whole drive before it starts, which a live \
+                              loop does not have"
+                        .into(),
+                    fix: "use mpc or classical".into(),
+                })
+            }
         })
     }
 
@@ -147,7 +158,7 @@ impl Controller {
         match self {
             Controller::Mpc(chs) => chs,
             Controller::Coupled(h) => h.channels(),
-            Controller::Classical(_) => &[],
+            Controller::Classical(_) | Controller::Scripted(..) => &[],
         }
     }
 
@@ -155,7 +166,7 @@ impl Controller {
         match self {
             Controller::Mpc(chs) => chs,
             Controller::Coupled(h) => h.channels_mut(),
-            Controller::Classical(_) => &mut [],
+            Controller::Classical(_) | Controller::Scripted(..) => &mut [],
         }
     }
 }
@@ -233,7 +244,12 @@ pub fn run_observed(
     check_tick(cfg, ts)?;
     let reference = perceive_vehicle(trace, cfg)?;
     let predictor = Predictor::new(cfg.preview, &reference, trace);
-    let mut mca = Stepper::new(cfg, machine, ts)?;
+    let mut mca = if cfg.mca == Mca::Scripted {
+        let plan = crate::scripted::plan(trace, cfg, machine)?;
+        Stepper::with(Controller::Scripted(plan.commands, 0), cfg, machine, ts)?
+    } else {
+        Stepper::new(cfg, machine, ts)?
+    };
     let qp_sizes = mca.qp_sizes();
     let mut log = QpLog::default();
     if let Controller::Mpc(chs) = &mca.controller {
@@ -258,7 +274,7 @@ pub fn run_observed(
                 }
             }
         }
-        if !matches!(mca.controller, Controller::Classical(_)) {
+        if matches!(mca.controller, Controller::Mpc(_) | Controller::Coupled(_)) {
             observe(k, mca.controller.channels());
         }
         let tick = plant.step(&command)?;
@@ -296,7 +312,15 @@ impl Stepper {
         machine: &Mechanism,
         ts: f64,
     ) -> Result<Self, CueingError> {
-        let controller = Controller::build(cfg, machine, ts)?;
+        Self::with(Controller::build(cfg, machine, ts)?, cfg, machine, ts)
+    }
+
+    fn with(
+        controller: Controller,
+        cfg: &CueingConfig,
+        machine: &Mechanism,
+        ts: f64,
+    ) -> Result<Self, CueingError> {
         let axes = controller
             .channels()
             .iter()
@@ -351,6 +375,10 @@ impl Stepper {
         let mut channels = Vec::new();
         if let Controller::Classical(c) = &mut self.controller {
             command = c.tick(veh);
+        } else if let Controller::Scripted(plan, next) = &mut self.controller {
+            // a run is as long as its plan; past it (a live loop never gets here) stand still
+            command = plan.get(*next).copied().unwrap_or([0.0; 8]);
+            *next += 1;
         } else {
             for mpc in self.controller.channels_mut() {
                 let dofs = &mpc.channel.dofs;
@@ -372,7 +400,7 @@ impl Stepper {
                     }
                 }
                 Controller::Coupled(h) => channels = h.solve(t, &r),
-                Controller::Classical(_) => {}
+                Controller::Classical(_) | Controller::Scripted(..) => {}
             }
             for (mpc, out) in self.controller.channels().iter().zip(&channels) {
                 for (d, a) in mpc.channel.dofs.iter().zip(&out.accel) {

@@ -23,13 +23,10 @@ fn reachable(pos: &[f64; 8]) -> bool {
     Mechanism::bundled().violations(&pose_of(pos)).is_empty()
 }
 
-/// The bundled mechanism with every leg stroke `margin_m` shorter at both ends.
+/// The bundled mechanism with every leg stroke `margin_m` shorter at both ends (the joints'
+/// limits as they are).
 fn shrunk(margin_m: f64) -> Mechanism {
-    let mut m = Mechanism::bundled().clone();
-    for leg in &mut m.legs {
-        leg.stroke_m = (leg.stroke_m.0 + margin_m, leg.stroke_m.1 - margin_m);
-    }
-    m
+    Mechanism::bundled().with_margins(margin_m, 0.0)
 }
 
 /// The highest pure-heave position the legs reach, by bisection on the inverse kinematics.

@@ -112,6 +112,22 @@ impl Mechanism {
         })
     }
 
+    /// This mechanism with every leg's stroke `stroke_m` shorter at both ends and its U-joint
+    /// limits and spherical cone `joint_rad` narrower: a workspace that keeps a margin from
+    /// the real one (what a planner or a safety filter aims inside).
+    pub fn with_margins(&self, stroke_m: f64, joint_rad: f64) -> Mechanism {
+        let mut m = self.clone();
+        for leg in &mut m.legs {
+            leg.stroke_m = (leg.stroke_m.0 + stroke_m, leg.stroke_m.1 - stroke_m);
+            for (lo, hi) in &mut leg.ujoint_limits_rad {
+                *lo += joint_rad;
+                *hi -= joint_rad;
+            }
+            leg.spherical_cone_limit_rad -= joint_rad;
+        }
+        m
+    }
+
     /// Loads and validates a URDF file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, MechanismError> {
         let path = path.as_ref();
