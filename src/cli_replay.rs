@@ -126,6 +126,7 @@ pub fn judge_and_write(
     if mca == "external" {
         // no cuetwin MCA made these commands: no strategy, no QP backend
         summary["mca"] = "external".into();
+        summary["knowledge"] = "external".into();
         summary["strategy"] = serde_json::Value::Null;
         summary["qp_backend"] = serde_json::Value::Null;
     }
@@ -134,6 +135,7 @@ pub fn judge_and_write(
         "scenario_file": scen.path,
         "plant": if twin.ideal_ticks.is_some() { "both" } else { "twin" },
         "mca": mca,
+        "knowledge": summary["knowledge"].clone(),
         "fidelity_assessed": assessed,
         "summary": summary,
         "reach": reach,

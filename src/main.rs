@@ -737,8 +737,12 @@ fn print_summary(name: &str, s: &RunSummary) {
         Mca::Classical => "classical",
         Mca::Scripted => "scripted",
     };
+    let knowledge = serde_json::to_value(s.knowledge)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default();
     println!(
-        "{name}: {mca} / {strategy}, plant lag {} s, {:.1} s, {} ticks",
+        "{name}: {mca} / {strategy} ({knowledge}), plant lag {} s, {:.1} s, {} ticks",
         s.plant_lag_s, s.duration_s, s.ticks
     );
     println!("| cue | RMSE | max err | corr |");

@@ -949,3 +949,29 @@ fn study_margin_reports_small_nonzero_linearisation_errors_for_each_paper_scenar
         assert!(p99 <= max && first <= max, "{r}");
     }
 }
+
+/// Every run says what its MCA knew of the drive: the causal default, the oracle preview, the
+/// scripted plan.
+#[test]
+fn a_runs_summary_names_what_its_mca_knew_of_the_drive() {
+    let dir = tmp("knowledge");
+    for (args, knowledge) in [
+        (&[][..], "causal"),
+        (&["--preview", "oracle"][..], "oracle"),
+        (&["--mca", "scripted"][..], "scripted"),
+        (&["--mca", "classical"][..], "causal"),
+    ] {
+        let out = dir.join(knowledge).join(args.join("_"));
+        let o = cuetwin()
+            .args(["run", "urban", "--duration", "2"])
+            .args(args)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(text.contains(&format!("({knowledge})")), "{args:?}: {text}");
+        let s = json(&out.join("summary.json"));
+        assert_eq!(s["summary"]["knowledge"], knowledge, "{args:?}");
+    }
+}

@@ -84,6 +84,7 @@ fn replaying_a_twin_runs_recorded_commands_reproduces_its_twin_outputs_bit_for_b
     assert!(compared > 50, "{compared} columns compared");
     let s = json(&rep.join("summary.json"));
     assert_eq!(s["mca"], "external");
+    assert_eq!(s["knowledge"], "external");
     assert_eq!(s["commands"]["form"], "accelerations");
     assert_eq!(s["fidelity_assessed"], true);
 }

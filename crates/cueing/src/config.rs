@@ -158,6 +158,19 @@ pub enum Mca {
     Scripted,
 }
 
+/// What an MCA knows of the drive when it commands a tick: the label on every run's outputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Knowledge {
+    /// The past and the present only: what a live simulator has.
+    #[default]
+    Causal,
+    /// The drive's future, read by the MPC's preview (`preview = "oracle"`): validation only.
+    Oracle,
+    /// The whole drive, planned before it starts (`mca = "scripted"`).
+    Scripted,
+}
+
 /// The feasibility strategies of Section IV of the paper.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -876,6 +889,15 @@ fn ranges(c: &CueingConfig) -> Vec<(String, f64, f64, f64, bool)> {
 impl CueingConfig {
     /// The paper's formulation: the defaults with the constant reference (16) — what Tables II
     /// and III and the paper's studies are reproduced with.
+    /// What this MCA knows of the drive (the washout and the causal previews: the present).
+    pub fn knowledge(&self) -> Knowledge {
+        match (self.mca, self.preview) {
+            (Mca::Scripted, _) => Knowledge::Scripted,
+            (Mca::Mpc, Preview::Oracle) => Knowledge::Oracle,
+            _ => Knowledge::Causal,
+        }
+    }
+
     pub fn paper() -> Self {
         Self {
             preview: Preview::Constant,

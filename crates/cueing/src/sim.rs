@@ -654,6 +654,10 @@ pub struct ChannelSummary {
 pub struct RunSummary {
     pub plant: String,
     pub mca: Mca,
+    /// What the MCA knew of the drive: `causal`, `oracle` or `scripted` (`external` in a
+    /// replay's summary.json).
+    #[serde(default)]
+    pub knowledge: crate::config::Knowledge,
     pub strategy: Option<crate::Strategy>,
     pub qp_backend: Option<String>,
     pub plant_lag_s: f64,
@@ -835,6 +839,7 @@ impl RunResult {
         RunSummary {
             plant: self.plant.to_string(),
             mca: cfg.mca,
+            knowledge: cfg.knowledge(),
             strategy: is_mpc.then_some(cfg.strategy),
             qp_backend: is_mpc.then(|| cfg.qp.name().to_string()),
             plant_lag_s: cfg.plant_lag_s,
