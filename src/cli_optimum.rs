@@ -63,7 +63,6 @@ pub fn solve(
     Ok(assemble(solved, trace.len()))
 }
 
-
 /// One row of `--json`.
 #[derive(Serialize)]
 struct Row {

@@ -359,7 +359,9 @@ fn run_check_reach_counts_unreachable_ticks() {
     // behind the safety filter none reaches the plant, and the filter says how often it acted
     let s = reach_of(Path::new("scenarios/slalom.toml"), "filtered");
     assert_eq!(s["reach"]["unreachable_ticks"], 0, "{}", s["reach"]);
-    let acted = s["summary"]["safety_filter"]["interventions"].as_u64().unwrap();
+    let acted = s["summary"]["safety_filter"]["interventions"]
+        .as_u64()
+        .unwrap();
     assert!(acted > 0, "{}", s["summary"]["safety_filter"]);
     assert!(
         s["check"]["failures"]

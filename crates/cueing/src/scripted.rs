@@ -72,12 +72,8 @@ pub fn plan(
     inner.tilt_rate_limit_dps *= 1.0 - TILT_RATE_MARGIN;
     let shrunk = machine.with_margins(STROKE_MARGIN_M, JOINT_MARGIN_RAD);
     let problems = problems(trace, &inner)?;
-    let (optimum, iterations) = solve_in_workspace(
-        &problems,
-        &MechanismWorkspace(&shrunk),
-        EPS,
-        MAX_ITERATIONS,
-    )?;
+    let (optimum, iterations) =
+        solve_in_workspace(&problems, &MechanismWorkspace(&shrunk), EPS, MAX_ITERATIONS)?;
     if iterations.ticks_outside.last().is_some_and(|&n| n > 0) {
         return Err(CueingError::Model(format!(
             "the scripted plan left the workspace on {} ticks after {MAX_ITERATIONS} iterations (worst {:.2e}); fix: a gentler drive, or mca = \"mpc\"",

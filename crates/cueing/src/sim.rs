@@ -20,8 +20,8 @@ use crate::metrics::{correlation, max_abs_error, rmse, Percentiles};
 use crate::mpc::{ChannelMpc, ChannelOutput, Fallback};
 use crate::plant::{IdealPlant, Plant, PlantTick, PlatformState};
 use crate::preview::Predictor;
-use crate::safety_filter::{Admission, SafetyFilter};
 use crate::qp::QpStatus;
+use crate::safety_filter::{Admission, SafetyFilter};
 use crate::CueingError;
 
 /// Everything recorded at one tick. Cue vectors are `[f_x, f_y, f_z − g, ω_x, ω_y, ω_z]`.

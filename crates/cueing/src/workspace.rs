@@ -77,4 +77,3 @@ impl WorkspaceModel for MechanismWorkspace<'_> {
         out
     }
 }
-

@@ -107,7 +107,10 @@ fn heading_for_the_top_of_the_strokes_is_blended_to_the_edge_of_what_stops_insid
         panic!("{what:?}");
     };
     assert!((0.0..1.0).contains(&kept), "kept {kept}");
-    assert!(stops_inside(&state, &out), "the filtered command stops inside");
+    assert!(
+        stops_inside(&state, &out),
+        "the filtered command stops inside"
+    );
     assert!(
         stops_inside_of(&shrunk(STROKE_MARGIN_M), &state, &out),
         "and keeps its margin"
@@ -133,7 +136,10 @@ fn a_state_already_past_the_margin_is_stopped_and_walked_back_towards_neutral() 
     assert_eq!(what, Admission::Recovering);
     // rising at 0.1 m/s, the walk back wants −0.5/s × its height: it decelerates at the limit
     assert_eq!(out[Z], -max_acc()[Z]);
-    assert!(out.iter().enumerate().all(|(d, a)| d == Z || *a == 0.0), "{out:?}");
+    assert!(
+        out.iter().enumerate().all(|(d, a)| d == Z || *a == 0.0),
+        "{out:?}"
+    );
     // and once stopped, it heads back down towards half its offset per second, within the limit
     state.vel[Z] = 0.0;
     let (out, _) = f.admit(&state, &[0.0; 8]);
@@ -199,7 +205,10 @@ fn drive(name: &str) -> scenario::VehicleTrace {
 }
 
 fn unreachable_ticks(r: &RunResult) -> usize {
-    r.ticks.iter().filter(|t| !reachable(&t.platform.pos)).count()
+    r.ticks
+        .iter()
+        .filter(|t| !reachable(&t.platform.pos))
+        .count()
 }
 
 /// On a country road the default MCA's per-axis boxes command poses past the leg strokes;
@@ -213,15 +222,25 @@ fn the_default_mca_on_a_country_road_stays_reachable_only_behind_the_filter() {
             ..CueingConfig::default()
         };
         let mut plant = IdealPlant::new(0.0, trace.ts_s).unwrap();
-        run_on(&trace, &cfg, &mut plant, Mechanism::bundled(), 0, &mut |_, _| {})
-            .unwrap()
-            .0
+        run_on(
+            &trace,
+            &cfg,
+            &mut plant,
+            Mechanism::bundled(),
+            0,
+            &mut |_, _| {},
+        )
+        .unwrap()
+        .0
     };
     let raw = run(false);
     let filtered = run(true);
     assert!(unreachable_ticks(&raw) > 50, "{}", unreachable_ticks(&raw));
     assert_eq!(unreachable_ticks(&filtered), 0);
     let counts = filtered.summary().safety_filter.unwrap();
-    assert!(counts.interventions > 0 && counts.recovering == 0, "{counts:?}");
+    assert!(
+        counts.interventions > 0 && counts.recovering == 0,
+        "{counts:?}"
+    );
     assert!(raw.summary().safety_filter.is_none());
 }

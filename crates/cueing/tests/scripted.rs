@@ -47,10 +47,17 @@ fn the_scripted_mca_plays_its_plan_inside_the_workspace_by_its_margins() {
     for (t, c) in scripted.ticks.iter().zip(&planned.commands) {
         assert_eq!(&t.command, c, "t = {} s", t.t_s);
         assert_eq!(t.admission, Admission::Passed);
-        assert!(inner.violations(&pose_of(&t.platform.pos)).is_empty(), "t = {} s", t.t_s);
+        assert!(
+            inner.violations(&pose_of(&t.platform.pos)).is_empty(),
+            "t = {} s",
+            t.t_s
+        );
         for d in Dof::ALL {
             let p = t.platform.pos[d.index()].abs();
-            assert!(p <= (1.0 - BOX_MARGIN) * limits.get(d).position + 1e-7, "{d:?} {p}");
+            assert!(
+                p <= (1.0 - BOX_MARGIN) * limits.get(d).position + 1e-7,
+                "{d:?} {p}"
+            );
         }
     }
     let rmse = |r: &RunResult| r.summary().fidelity[0].rmse;
@@ -74,5 +81,8 @@ fn a_live_loop_refuses_the_scripted_mca() {
         .err()
         .expect("refused")
         .to_string();
-    assert!(e.contains("`mca`") && e.contains("scripted") && e.contains("fix:"), "{e}");
+    assert!(
+        e.contains("`mca`") && e.contains("scripted") && e.contains("fix:"),
+        "{e}"
+    );
 }

@@ -23,6 +23,7 @@
 pub mod check;
 pub mod commands;
 pub mod fidelity;
+pub mod fidelity_study;
 pub mod reach;
 pub mod recording;
 pub mod suite;

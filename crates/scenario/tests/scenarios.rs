@@ -177,7 +177,11 @@ fn a_stop_between_samples_stands_the_car_at_exactly_zero() {
     let standing: Vec<f64> = speeds[1150..1250].to_vec();
     assert!(standing.iter().all(|&v| v == 0.0), "{:?}", &standing[..5]);
     // and pulls away by the accelerate pulse's area, 2 m/s less its ramps
-    assert!(speeds.last().is_some_and(|&v| v > 1.0 && v < 2.0), "{:?}", speeds.last());
+    assert!(
+        speeds.last().is_some_and(|&v| v > 1.0 && v < 2.0),
+        "{:?}",
+        speeds.last()
+    );
 }
 
 #[test]

@@ -416,7 +416,12 @@ fn measured_velocities_at_rest_are_below_ten_micrometres_per_second() {
     }
     let rms = rms.map(f64::sqrt);
     let e = |v: &[f64; 8]| v.map(|x| format!("{x:.1e}")).join(" ");
-    eprintln!("at rest over 1 s: mean {}\n  rms {}\n  peak {}", e(&mean), e(&rms), e(&peak));
+    eprintln!(
+        "at rest over 1 s: mean {}\n  rms {}\n  peak {}",
+        e(&mean),
+        e(&rms),
+        e(&peak)
+    );
     for d in 0..8 {
         assert!(mean[d].abs() <= 1e-5, "{}: mean {:e}", NAMES[d], mean[d]);
     }

@@ -1,0 +1,237 @@
+//! `study fidelity`: per drive, the perceived specific-force fidelity of the MCAs side by side —
+//! the offline optimum, the scripted MCA, the default, `normal`, the default with the oracle
+//! preview and the classical washout — on one plant, with the rest-start bound
+//! (`cueing::bound`) no MCA at rest before the first cue can beat. Each row says what its MCA
+//! knew of the drive and how often the safety filter changed its commands. Every cuetwin MCA
+//! runs as its drive configures it (behind the filter); the classical washout, the reference of
+//! the ratios, runs unfiltered.
+
+use cueing::config::Knowledge;
+use cueing::optimum::{assemble, problems, solve_channel, ChannelProblem};
+use cueing::plant::IdealPlant;
+use cueing::{CueAxis, CueingConfig, Mca, Preview, RunResult, Strategy};
+use mechanism::Mechanism;
+use rayon::prelude::*;
+use scenario::VehicleTrace;
+use serde::Serialize;
+
+use crate::EvalError;
+
+/// The MCAs compared, by their names in the rows.
+pub const MCAS: [&str; 6] = [
+    "optimum",
+    "scripted",
+    "default",
+    "normal",
+    "default_oracle",
+    "classical",
+];
+
+/// One drive of the study: its name, its vehicle motion and its own `[cueing]` configuration.
+#[derive(Debug, Clone)]
+pub struct StudyDrive {
+    pub name: String,
+    pub trace: VehicleTrace,
+    pub cfg: CueingConfig,
+}
+
+/// One scenario, axis and MCA.
+#[derive(Debug, Serialize, Clone)]
+pub struct FidelityRow {
+    pub scenario: String,
+    pub axis: &'static str,
+    pub mca: &'static str,
+    /// What the MCA knew of the drive (`None`: the rest-start bound, no MCA).
+    pub knowledge: Option<Knowledge>,
+    pub plant: &'static str,
+    pub rmse: f64,
+    pub correlation: Option<f64>,
+    pub unreachable_ticks: usize,
+    /// Ticks whose command the safety filter changed (`None`: no filter ran, as for the
+    /// optimum's replayed commands).
+    pub filter_interventions: Option<usize>,
+    pub breaches: usize,
+    pub collisions: usize,
+    pub infeasible_qps: usize,
+    /// RMSE over the optimum's and over the classical washout's on the same scenario and axis.
+    pub ratio_to_optimum: f64,
+    pub ratio_to_classical: f64,
+    /// Cost (14) of the run's commands over the whole drive (the optimum's own measure; the
+    /// four channels together), and over the optimum's cost.
+    pub cost: f64,
+    pub cost_ratio_to_optimum: f64,
+}
+
+fn config(base: &CueingConfig, mca: &str) -> CueingConfig {
+    let mut c = base.clone();
+    match mca {
+        "scripted" => c.mca = Mca::Scripted,
+        "normal" => c.strategy = Strategy::Normal,
+        "default_oracle" => c.preview = Preview::Oracle,
+        // the reference of every "× classical" figure, as the literature runs it: unfiltered
+        // (behind the filter it is another MCA: on slalom 2 564 interventions)
+        "classical" => {
+            c.mca = Mca::Classical;
+            c.safety_filter = false;
+        }
+        _ => {}
+    }
+    c
+}
+
+/// A run of one MCA on one drive, and the twin's breach and collision counts (0 on the ideal
+/// plant).
+fn run_one(
+    drive: &StudyDrive,
+    mca: &str,
+    mech: &Mechanism,
+    on_twin: bool,
+) -> Result<(RunResult, usize, usize), EvalError> {
+    let cfg = config(&drive.cfg, mca);
+    let trace = &drive.trace;
+    if mca == "optimum" {
+        let solved = problems(trace, &cfg)?
+            .into_iter()
+            .map(|p| solve_channel(&p, 1e-8).map(|(u, rep)| (p, u, rep)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let commands = assemble(solved, trace.len()).commands;
+        if on_twin {
+            let (r, t) = twin::replay_commands(trace, &cfg, mech, &[], &commands, None, false)?;
+            return Ok((r, t.breaches.values().sum(), t.collisions));
+        }
+        let mut plant = IdealPlant::new(0.0, trace.ts_s)?;
+        return Ok((cueing::replay(trace, &cfg, &commands, &mut plant)?, 0, 0));
+    }
+    if on_twin {
+        let (r, t) = twin::run_closed_loop(trace, &cfg, mech, &[], false, &mut |_, _| {})?;
+        return Ok((r, t.breaches.values().sum(), t.collisions));
+    }
+    let mut plant = IdealPlant::new(cfg.plant_lag_s, trace.ts_s)?;
+    let r = cueing::run_on(trace, &cfg, &mut plant, mech, 0, &mut |_, _| {})?.0;
+    Ok((r, 0, 0))
+}
+
+/// Cost (14) of a run's 8-DOF commands under the whole-drive problems of its drive.
+fn cost_of(problems: &[ChannelProblem], result: &RunResult) -> f64 {
+    problems
+        .iter()
+        .map(|p| {
+            let u: Vec<Vec<f64>> = result
+                .ticks
+                .iter()
+                .map(|t| {
+                    p.channel
+                        .dofs
+                        .iter()
+                        .map(|d| t.command[d.index()])
+                        .collect()
+                })
+                .collect();
+            p.cost(&u)
+        })
+        .sum()
+}
+
+/// Per drive, f̂x and f̂y rows of the rest-start bound (ideal plant, Table I boxes): the
+/// lowest RMSE of any MCA that rests in neutral until the drive's first cue.
+fn rest_bounds(drives: &[StudyDrive]) -> Result<Vec<FidelityRow>, EvalError> {
+    let jobs: Vec<(usize, CueAxis)> = (0..drives.len())
+        .flat_map(|i| [CueAxis::Fx, CueAxis::Fy].map(|a| (i, a)))
+        .collect();
+    jobs.par_iter()
+        .map(|&(i, axis)| {
+            let d = &drives[i];
+            let problems = problems(&d.trace, &d.cfg)?;
+            let b = cueing::bound::rest_start_bound(&problems, axis, d.trace.ts_s, 1e-8)?;
+            Ok(FidelityRow {
+                scenario: d.name.clone(),
+                axis: axis.name(),
+                mca: "rest_bound",
+                knowledge: None,
+                plant: "ideal",
+                rmse: b.rmse,
+                correlation: None,
+                unreachable_ticks: 0,
+                filter_interventions: None,
+                breaches: 0,
+                collisions: 0,
+                infeasible_qps: 0,
+                ratio_to_optimum: f64::NAN,
+                ratio_to_classical: f64::NAN,
+                cost: f64::NAN,
+                cost_ratio_to_optimum: f64::NAN,
+            })
+        })
+        .collect()
+}
+
+/// The study: every MCA of [`MCAS`] on every drive, on the twin or the ideal plant, on all the
+/// caller's threads (`done` after each run), then the rest-start bounds and the ratios.
+pub fn study(
+    drives: &[StudyDrive],
+    mech: &Mechanism,
+    on_twin: bool,
+    done: &(dyn Fn() + Sync),
+) -> Result<Vec<FidelityRow>, EvalError> {
+    let jobs: Vec<(usize, &'static str)> = (0..drives.len())
+        .flat_map(|i| MCAS.map(|m| (i, m)))
+        .collect();
+    let runs = jobs
+        .par_iter()
+        .map(|&(i, mca)| {
+            let r = run_one(&drives[i], mca, mech, on_twin)?;
+            done();
+            Ok((i, mca, r))
+        })
+        .collect::<Result<Vec<_>, EvalError>>()?;
+    let plant = if on_twin { "twin" } else { "ideal" };
+    let mut rows = Vec::new();
+    for (i, mca, (result, breaches, collisions)) in &runs {
+        let d = &drives[*i];
+        let cost = cost_of(&problems(&d.trace, &d.cfg)?, result);
+        let s = result.summary();
+        let reach = crate::reach::check_reach(mech, result);
+        let knowledge = match *mca {
+            "optimum" => Knowledge::Scripted,
+            _ => config(&d.cfg, mca).knowledge(),
+        };
+        for f in s.fidelity.iter().take(2) {
+            rows.push(FidelityRow {
+                scenario: d.name.clone(),
+                axis: f.axis.name(),
+                mca,
+                knowledge: Some(knowledge),
+                plant,
+                rmse: f.rmse,
+                correlation: f.correlation,
+                unreachable_ticks: reach.unreachable_ticks,
+                filter_interventions: s.safety_filter.map(|c| c.interventions),
+                breaches: *breaches,
+                collisions: *collisions,
+                infeasible_qps: s.qp.infeasible,
+                ratio_to_optimum: f64::NAN,
+                ratio_to_classical: f64::NAN,
+                cost,
+                cost_ratio_to_optimum: f64::NAN,
+            });
+        }
+    }
+    rows.extend(rest_bounds(drives)?);
+    let all = rows.clone();
+    let rmse_of = |scen: &str, axis: &str, mca: &str| {
+        all.iter()
+            .find(|r| r.scenario == scen && r.axis == axis && r.mca == mca)
+            .map_or(f64::NAN, |r| r.rmse)
+    };
+    let cost_of_optimum = |scen: &str| {
+        all.iter()
+            .find(|r| r.scenario == scen && r.mca == "optimum")
+            .map_or(f64::NAN, |r| r.cost)
+    };
+    for r in &mut rows {
+        r.ratio_to_optimum = r.rmse / rmse_of(&r.scenario, r.axis, "optimum");
+        r.ratio_to_classical = r.rmse / rmse_of(&r.scenario, r.axis, "classical");
+        r.cost_ratio_to_optimum = r.cost / cost_of_optimum(&r.scenario);
+    }
+    Ok(rows)
+}

@@ -1,0 +1,56 @@
+//! `eval::fidelity_study`: every MCA's rows say what it knew of the drive and whether a safety
+//! filter judged its commands; the optimum is the floor the ratios are taken to.
+
+use std::path::PathBuf;
+
+use cueing::config::Knowledge;
+use eval::fidelity_study::{study, StudyDrive, MCAS};
+use mechanism::Mechanism;
+use scenario::Scenario;
+
+#[test]
+fn fidelity_rows_carry_knowledge_filter_counts_and_ratios_to_the_optimum() {
+    let scen = Scenario::load(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/urban.toml"),
+    )
+    .unwrap();
+    let drives = [StudyDrive {
+        name: "urban".into(),
+        trace: scen.trace_for(Some(8.0)).unwrap(),
+        cfg: cueing::CueingConfig::from_table(&scen.cueing).unwrap(),
+    }];
+    let rows = study(&drives, Mechanism::bundled(), false, &|| {}).unwrap();
+    assert_eq!(rows.len(), 2 * MCAS.len() + 2);
+    for r in &rows {
+        let (knowledge, filtered) = match r.mca {
+            "optimum" => (Some(Knowledge::Scripted), false),
+            "scripted" => (Some(Knowledge::Scripted), true),
+            "default_oracle" => (Some(Knowledge::Oracle), true),
+            "classical" => (Some(Knowledge::Causal), false),
+            "rest_bound" => (None, false),
+            _ => (Some(Knowledge::Causal), true),
+        };
+        assert_eq!(r.knowledge, knowledge, "{} {}", r.mca, r.axis);
+        assert_eq!(
+            r.filter_interventions.is_some(),
+            filtered,
+            "{} {}",
+            r.mca,
+            r.axis
+        );
+        assert!(r.rmse.is_finite(), "{} {}", r.mca, r.axis);
+        // the first 8 s of urban brake straight: f̂y is 0 for the optimum, its ratios undefined
+        if r.mca == "optimum" && r.axis == "fx" {
+            assert_eq!(r.ratio_to_optimum, 1.0);
+        } else if r.mca != "rest_bound" {
+            // nothing on the ideal plant beats the optimum of its own cost, by more than
+            // clarabel's tolerance
+            assert!(
+                r.cost_ratio_to_optimum >= 1.0 - 1e-6,
+                "{} {}",
+                r.mca,
+                r.cost_ratio_to_optimum
+            );
+        }
+    }
+}
