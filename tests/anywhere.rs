@@ -76,7 +76,12 @@ const INVOCATIONS: &[(&str, &[&str])] = &[
     ("cuetwin study horizon", &["study horizon --duration 0.3 --json"]),
     ("cuetwin study moves", &["study moves --duration 0.3"]),
     ("cuetwin study fidelity", &["study fidelity --duration 0.5 --json"]),
-    ("cuetwin study tune", &["study tune --duration 0.2 --json"]),
+    ("cuetwin study tune", &[
+        "study tune --duration 0.2 --json",
+        "study tune --duration 0.2 --shard 1/2 --out tune1.json",
+        "study tune --duration 0.2 --shard 2/2 --out tune2.json",
+    ]),
+    ("cuetwin study tune merge FILES…", &["study tune merge tune1.json tune2.json --json"]),
     ("cuetwin study margin", &["study margin --constraints legs --duration 0.3 --json"]),
     ("cuetwin study optimum", &["study optimum step_surge --duration 1 --plant both --out optimum"]),
     ("cuetwin bench", &[

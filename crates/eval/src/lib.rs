@@ -28,6 +28,7 @@ pub mod reach;
 pub mod recording;
 pub mod suite;
 pub mod tilt;
+pub mod tune;
 pub mod workspace;
 
 use std::path::{Path, PathBuf};
