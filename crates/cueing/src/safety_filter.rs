@@ -25,7 +25,7 @@
 //! integrators of the ideal plant), so a lagged or physical plant can still stray: what it did
 //! is judged by `unreachable_ticks` and the twin's monitor, not here.
 
-use mechanism::{Mechanism, Pose6, Pose8};
+use mechanism::{Mechanism, Pose8};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Dof, Limits};
@@ -71,22 +71,6 @@ impl Admission {
     /// Whether the filter changed the command.
     pub fn intervened(self) -> bool {
         self != Admission::Passed
-    }
-}
-
-/// The 8-DOF pose of DOF positions in [`Dof::ALL`] order.
-pub fn pose_of(pos: &[f64; 8]) -> Pose8 {
-    Pose8 {
-        rail_x: pos[Dof::RailX.index()],
-        rail_y: pos[Dof::RailY.index()],
-        hexapod: Pose6 {
-            x: pos[Dof::X.index()],
-            y: pos[Dof::Y.index()],
-            z: pos[Dof::Z.index()],
-            roll: pos[Dof::Roll.index()],
-            pitch: pos[Dof::Pitch.index()],
-            yaw: pos[Dof::Yaw.index()],
-        },
     }
 }
 
@@ -186,6 +170,7 @@ impl SafetyFilter {
     }
 
     fn reachable(&self, pos: &[f64; 8]) -> bool {
-        pos.iter().all(|p| p.is_finite()) && self.machine.violations(&pose_of(pos)).is_empty()
+        pos.iter().all(|p| p.is_finite())
+            && self.machine.violations(&Pose8::from_dofs(pos)).is_empty()
     }
 }

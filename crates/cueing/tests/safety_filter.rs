@@ -7,9 +7,9 @@ use std::path::PathBuf;
 
 use cueing::config::{Dof, Limits};
 use cueing::plant::{IdealPlant, PlatformState};
-use cueing::safety_filter::{braking_command, pose_of, Admission, SafetyFilter, STROKE_MARGIN_M};
+use cueing::safety_filter::{braking_command, Admission, SafetyFilter, STROKE_MARGIN_M};
 use cueing::{run_on, CueingConfig, RunResult};
-use mechanism::Mechanism;
+use mechanism::{Mechanism, Pose8};
 use scenario::Scenario;
 
 const TS: f64 = 0.01;
@@ -20,7 +20,9 @@ fn filter() -> SafetyFilter {
 }
 
 fn reachable(pos: &[f64; 8]) -> bool {
-    Mechanism::bundled().violations(&pose_of(pos)).is_empty()
+    Mechanism::bundled()
+        .violations(&Pose8::from_dofs(pos))
+        .is_empty()
 }
 
 /// The bundled mechanism with every leg stroke `margin_m` shorter at both ends (the joints'
@@ -63,7 +65,7 @@ fn stops_inside_of(m: &Mechanism, state: &PlatformState, cmd: &[f64; 8]) -> bool
     let mut s = *state;
     step(&mut s, cmd);
     for _ in 0..200 {
-        if !m.violations(&pose_of(&s.pos)).is_empty() {
+        if !m.violations(&Pose8::from_dofs(&s.pos)).is_empty() {
             return false;
         }
         if s.vel.iter().all(|v| v.abs() < 1e-12) {

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 
 use cueing::config::{Dof, Limits};
 use cueing::plant::IdealPlant;
-use cueing::safety_filter::{pose_of, Admission};
+use cueing::safety_filter::Admission;
 use cueing::{run_on, CueingConfig, RunResult};
-use mechanism::Mechanism;
+use mechanism::{Mechanism, Pose8};
 use scenario::Scenario;
 
 /// The bundled mechanism with every leg stroke `margin_m` shorter at both ends (the joints'
@@ -48,7 +48,9 @@ fn the_scripted_mca_plays_its_plan_inside_the_workspace_by_its_margins() {
         assert_eq!(&t.command, c, "t = {} s", t.t_s);
         assert_eq!(t.admission, Admission::Passed);
         assert!(
-            inner.violations(&pose_of(&t.platform.pos)).is_empty(),
+            inner
+                .violations(&Pose8::from_dofs(&t.platform.pos))
+                .is_empty(),
             "t = {} s",
             t.t_s
         );

@@ -29,7 +29,7 @@ pub fn check_reach(m: &Mechanism, result: &RunResult) -> ReachReport {
         first_unreachable_t_s: None,
     };
     for t in &result.ticks {
-        let pose = cueing::safety_filter::pose_of(&t.platform.pos);
+        let pose = mechanism::Pose8::from_dofs(&t.platform.pos);
         let v = m.violations(&pose);
         if v.is_empty() {
             continue;
