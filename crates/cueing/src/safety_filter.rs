@@ -3,7 +3,7 @@
 //! A tick's 8-DOF acceleration command is *admissible* from a state (DOF positions and
 //! velocities) when the pose it leads to at the end of the tick, and every tick's pose of the
 //! braking that follows it, are poses the mechanism can reach with a margin for the servos'
-//! overshoot: exact inverse kinematics (leg strokes, U-joint and spherical-joint cones, rails;
+//! overshoot, with every leg within its URDF speed limit there: exact inverse kinematics (leg strokes, U-joint and spherical-joint cones, rails;
 //! [`Mechanism::violations`], the test the `unreachable_ticks` criterion applies, on limits
 //! moved [`STROKE_MARGIN_M`] and [`JOINT_MARGIN_RAD`] inwards). Braking is, per DOF and tick, the acceleration
 //! that stops the DOF soonest within its Table I acceleration limit ([`braking_command`]).
@@ -147,7 +147,7 @@ impl SafetyFilter {
         let mut acc = *cmd;
         for _ in 0..=MAX_STOP_TICKS {
             self.advance(&mut pos, &mut vel, &acc);
-            if !self.reachable(&pos) {
+            if !self.reachable(&pos) || !self.legs_within_speed(&pos, &vel) {
                 return false;
             }
             if vel.iter().all(|&v| v == 0.0) {
@@ -167,6 +167,16 @@ impl SafetyFilter {
             let v = vel[d] + acc[d] * ts;
             vel[d] = if acc[d] == -vel[d] / ts { 0.0 } else { v };
         }
+    }
+
+    /// Every leg's extension rate within its URDF velocity limit (the twin's monitor allows
+    /// 5 % more, for its servos' ripple).
+    fn legs_within_speed(&self, pos: &[f64; 8], vel: &[f64; 8]) -> bool {
+        let speeds = self.machine.leg_velocities_of_dofs(pos, vel);
+        speeds
+            .iter()
+            .zip(&self.machine.legs)
+            .all(|(v, leg)| v.abs() <= leg.velocity_limit_mps)
     }
 
     fn reachable(&self, pos: &[f64; 8]) -> bool {

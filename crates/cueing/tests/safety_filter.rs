@@ -246,3 +246,26 @@ fn the_default_mca_on_a_country_road_stays_reachable_only_behind_the_filter() {
     );
     assert!(raw.summary().safety_filter.is_none());
 }
+
+/// A command that would drive the legs faster than their URDF speed limit is cut back until
+/// the fastest leg is at most at its limit, leg speeds computed here from the pose Jacobian.
+#[test]
+fn a_command_that_overspeeds_the_legs_is_cut_to_their_speed_limit() {
+    let f = filter();
+    let m = Mechanism::bundled();
+    let state = PlatformState::default();
+    let mut cmd = [0.0; 8];
+    cmd[Z] = 150.0; // 1.5 m/s of heave after one tick
+    let (out, what) = f.admit(&state, &cmd);
+    assert!(matches!(what, Admission::Blended { .. }), "{what:?}");
+    let mut s = state;
+    step(&mut s, &out);
+    let speeds = m.leg_velocities_of_dofs(&s.pos, &s.vel);
+    let limit = m.legs[0].velocity_limit_mps;
+    let fastest = speeds.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    assert!(fastest <= limit, "{fastest} m/s over {limit}");
+    assert!(
+        fastest > 0.95 * limit,
+        "{fastest} m/s: cut further than the limit needs"
+    );
+}

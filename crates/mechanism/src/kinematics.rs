@@ -36,6 +36,30 @@ pub struct Pose6 {
 impl Pose6 {
     pub const NAMES: [&'static str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
 
+    /// The angular velocity (base frame, rad/s) of roll / pitch / yaw rates at this pose (the
+    /// ZYX Euler angles' map).
+    pub fn omega_of_euler_rates(&self, rates: [f64; 3]) -> [f64; 3] {
+        let w = self.euler_map() * Vector3::new(rates[0], rates[1], rates[2]);
+        [w.x, w.y, w.z]
+    }
+
+    /// The roll / pitch / yaw rates of an angular velocity (base frame) at this pose (zero at
+    /// the map's singularity, pitch ±90°, far outside any motion platform's range).
+    pub fn euler_rates_of_omega(&self, w: &Vector3<f64>) -> [f64; 3] {
+        let r = self
+            .euler_map()
+            .lu()
+            .solve(w)
+            .unwrap_or_else(Vector3::zeros);
+        [r.x, r.y, r.z]
+    }
+
+    fn euler_map(&self) -> Matrix3<f64> {
+        let (sy, cy) = self.yaw.sin_cos();
+        let (sp, cp) = self.pitch.sin_cos();
+        Matrix3::new(cp * cy, -sy, 0.0, cp * sy, cy, 0.0, -sp, 0.0, 1.0)
+    }
+
     pub fn to_vector(self) -> Vector6<f64> {
         Vector6::new(self.x, self.y, self.z, self.roll, self.pitch, self.yaw)
     }
@@ -183,6 +207,17 @@ impl Mechanism {
     }
 
     /// Leg extension rates for a platform twist, m/s.
+    /// The legs' extension rates, m/s, of DOF positions and velocities (Euler-angle rates) in
+    /// the order of [`Pose8::from_dofs`].
+    pub fn leg_velocities_of_dofs(&self, pos: &[f64; 8], vel: &[f64; 8]) -> [f64; 6] {
+        let h = Pose8::from_dofs(pos).hexapod;
+        let twist = Twist {
+            linear: [vel[2], vel[3], vel[4]],
+            angular: h.omega_of_euler_rates([vel[5], vel[6], vel[7]]),
+        };
+        self.leg_velocities(&h, &twist)
+    }
+
     pub fn leg_velocities(&self, pose: &Pose6, twist: &Twist) -> [f64; 6] {
         let tw = Vector6::new(
             twist.linear[0],

@@ -783,7 +783,7 @@ impl Twin {
                 let legs = self.mechanism.inverse(&h);
                 let twist = mechanism::Twist {
                     linear: [v[2], v[3], v[4]],
-                    angular: euler_rates_to_omega(&h, [v[5], v[6], v[7]]),
+                    angular: h.omega_of_euler_rates([v[5], v[6], v[7]]),
                 };
                 let leg_rates = self.mechanism.leg_velocities(&h, &twist);
                 targets = [p[0], p[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -1110,7 +1110,7 @@ impl Twin {
         let v_base = nv(base.velocity_at_point(base.translation()));
         let v_rel = rb.inverse() * (v_plat - v_base);
         let w_rel = rb.inverse() * (nv(plat.angvel()) - nv(base.angvel()));
-        let euler_rates = omega_to_euler_rates(hex, &w_rel);
+        let euler_rates = hex.euler_rates_of_omega(&w_rel);
         [
             nv(bodies[self.rail_x].linvel()).x,
             nv(base.linvel()).y,
@@ -1190,31 +1190,13 @@ impl TwinMeasurement {
             return self.rates[k];
         }
         let h = self.pose.hexapod;
-        let w = euler_rates_to_omega(&h, [self.rates[5], self.rates[6], self.rates[7]]);
+        let w = h.omega_of_euler_rates([self.rates[5], self.rates[6], self.rates[7]]);
         let tw = mechanism::Twist {
             linear: [self.rates[2], self.rates[3], self.rates[4]],
             angular: w,
         };
         m.leg_velocities(&h, &tw)[k - 2]
     }
-}
-
-/// ω (base frame) from ZYX Euler-angle rates.
-fn euler_rates_to_omega(p: &Pose6, rates: [f64; 3]) -> [f64; 3] {
-    let e = euler_map(p);
-    let w = e * Vector3::new(rates[0], rates[1], rates[2]);
-    [w.x, w.y, w.z]
-}
-
-fn omega_to_euler_rates(p: &Pose6, w: &Vector3<f64>) -> [f64; 3] {
-    let r = euler_map(p).lu().solve(w).unwrap_or_else(Vector3::zeros);
-    [r.x, r.y, r.z]
-}
-
-fn euler_map(p: &Pose6) -> Matrix3<f64> {
-    let (sy, cy) = p.yaw.sin_cos();
-    let (sp, cp) = p.pitch.sin_cos();
-    Matrix3::new(cp * cy, -sy, 0.0, cp * sy, cy, 0.0, -sp, 0.0, 1.0)
 }
 
 #[cfg(test)]
