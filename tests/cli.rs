@@ -960,6 +960,7 @@ fn a_runs_summary_names_what_its_mca_knew_of_the_drive() {
     for (args, knowledge) in [
         (&[][..], "causal"),
         (&["--preview", "oracle"][..], "oracle"),
+        (&["--preview", "route"][..], "road"),
         (&["--mca", "scripted"][..], "scripted"),
         (&["--mca", "classical"][..], "causal"),
     ] {

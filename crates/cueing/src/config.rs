@@ -165,6 +165,9 @@ pub enum Knowledge {
     /// The past and the present only: what a live simulator has.
     #[default]
     Causal,
+    /// The present and the road ahead (`preview = "route"`): what a simulator with the
+    /// scenario's map has.
+    Road,
     /// The drive's future, read by the MPC's preview (`preview = "oracle"`): validation only.
     Oracle,
     /// The whole drive, planned before it starts (`mca = "scripted"`).
@@ -243,6 +246,11 @@ pub enum Preview {
     /// The scenario's own future perceived motion. Not causal: only for offline validation,
     /// where the whole drive is known in advance.
     Oracle,
+    /// The road ahead ([`scenario::Route`]: bends, stop lines) and the vehicle's speed now:
+    /// f̂x and f̂y forecast from them, the rest of the current cue (what the driver does that
+    /// the road does not explain) fading with `tau_s`, the other axes `decay`. Knows the road,
+    /// never the drive's motion; `stop` where the drive has no road.
+    Route { tau_s: f64 },
 }
 
 /// The default preview's decay time constant, s (see [`CueingConfig::default`]).
@@ -256,7 +264,7 @@ impl std::str::FromStr for Preview {
     fn from_str(s: &str) -> Result<Self, String> {
         let bad = || {
             format!(
-                "preview `{s}`: write constant, oracle, decay:TAU or stop:TAU with TAU in (0, {MAX_DECAY_TAU_S}] s, e.g. decay:2.5"
+                "preview `{s}`: write constant, oracle, route, decay:TAU, stop:TAU or route:TAU with TAU in (0, {MAX_DECAY_TAU_S}] s, e.g. decay:2.5"
             )
         };
         let tau = |t: &str| -> Result<f64, String> {
@@ -268,9 +276,13 @@ impl std::str::FromStr for Preview {
         match s.trim() {
             "constant" => Ok(Preview::Constant),
             "oracle" => Ok(Preview::Oracle),
+            "route" => Ok(Preview::Route {
+                tau_s: DEFAULT_PREVIEW_TAU_S,
+            }),
             other => match other.split_once(':') {
                 Some(("decay", t)) => Ok(Preview::Decay { tau_s: tau(t)? }),
                 Some(("stop", t)) => Ok(Preview::Stop { tau_s: tau(t)? }),
+                Some(("route", t)) => Ok(Preview::Route { tau_s: tau(t)? }),
                 _ => Err(bad()),
             },
         }
@@ -297,6 +309,7 @@ impl std::fmt::Display for Preview {
             Preview::Decay { tau_s } => write!(f, "decay:{tau_s}"),
             Preview::Stop { tau_s } => write!(f, "stop:{tau_s}"),
             Preview::Oracle => write!(f, "oracle"),
+            Preview::Route { tau_s } => write!(f, "route:{tau_s}"),
         }
     }
 }
@@ -308,7 +321,7 @@ impl Preview {
         match self {
             Preview::Constant => Some(1.0),
             Preview::Decay { tau_s } => Some((-t_s / tau_s).exp()),
-            Preview::Stop { .. } | Preview::Oracle => None,
+            Preview::Stop { .. } | Preview::Oracle | Preview::Route { .. } => None,
         }
     }
 }
@@ -863,7 +876,8 @@ fn ranges(c: &CueingConfig) -> Vec<(String, f64, f64, f64, bool)> {
     for (i, s) in c.horizon.iter().enumerate() {
         r.push((format!("horizon[{i}].step_s"), s.step_s, 0.0, 10.0, false));
     }
-    if let Preview::Decay { tau_s } | Preview::Stop { tau_s } = c.preview {
+    if let Preview::Decay { tau_s } | Preview::Stop { tau_s } | Preview::Route { tau_s } = c.preview
+    {
         r.push((
             "preview (decay tau)".into(),
             tau_s,
@@ -894,6 +908,7 @@ impl CueingConfig {
         match (self.mca, self.preview) {
             (Mca::Scripted, _) => Knowledge::Scripted,
             (Mca::Mpc, Preview::Oracle) => Knowledge::Oracle,
+            (Mca::Mpc, Preview::Route { .. }) => Knowledge::Road,
             _ => Knowledge::Causal,
         }
     }

@@ -578,7 +578,7 @@ impl ChannelMpc {
                     self.r[c] = buf[c];
                 }
             }
-            Preview::Stop { .. } | Preview::Oracle => {
+            Preview::Stop { .. } | Preview::Oracle | Preview::Route { .. } => {
                 for (i, &t) in self.step_end_s.iter().enumerate() {
                     reference(t, buf);
                     for c in 0..ny {

@@ -18,6 +18,38 @@ pub const MIN_BRAKING_MPS2: f64 = 0.3;
 /// Below this speed the vehicle is taken as standing, m/s.
 pub const STANDING_MPS: f64 = 0.1;
 
+/// The deceleration a `route` preview expects a driver to stop at when not braking yet, m/s²:
+/// a comfortable service brake (chosen before any drive was run with it, not fitted to one).
+pub const COMFORT_DECEL_MPS2: f64 = 2.0;
+
+/// The vehicle's longitudinal motion a `route` preview expects from now: cruising at the
+/// present speed, braking to the next stop line (at the deceleration it already brakes with,
+/// or from the comfortable point on), standing after it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoutePlan {
+    /// Where the car is along the road now, m, and its speed, m/s.
+    pub distance_m: f64,
+    pub speed_mps: f64,
+    /// When braking starts and the deceleration it brakes with (`None`: no stop ahead).
+    pub brake: Option<(f64, f64)>,
+}
+
+impl RoutePlan {
+    /// Acceleration, speed and distance along the road `t` seconds from now.
+    pub fn at(&self, t: f64) -> (f64, f64, f64) {
+        let (v0, s0) = (self.speed_mps, self.distance_m);
+        match self.brake {
+            Some((t_b, decel)) if t > t_b => {
+                let s_b = s0 + v0 * t_b;
+                let tt = (t - t_b).min(v0 / decel);
+                let a = if t - t_b < v0 / decel { -decel } else { 0.0 };
+                (a, v0 - decel * tt, s_b + v0 * tt - 0.5 * decel * tt * tt)
+            }
+            _ => (0.0, v0, s0 + v0 * t),
+        }
+    }
+}
+
 /// The perceived reference and the vehicle motion behind it, and how to extend them.
 pub struct Predictor<'a> {
     preview: Preview,
@@ -45,12 +77,68 @@ impl<'a> Predictor<'a> {
                 let ahead = (dt_s / self.trace.ts_s).round() as usize;
                 self.reference[(k + ahead).min(self.reference.len() - 1)][axis.index()]
             }
-            Preview::Stop { tau_s } => match (axis, self.time_to_stop_s(k)) {
-                // a braking car stands still after its time to stop and then cues nothing
-                (CueAxis::Fx, Some(t_stop)) if dt_s >= t_stop => 0.0,
-                _ => now * (-dt_s / tau_s).exp(),
+            Preview::Stop { tau_s } => self.stop_at(k, dt_s, axis, tau_s),
+            Preview::Route { tau_s } => match (axis, self.route_plan(k)) {
+                (CueAxis::Fx | CueAxis::Fy, Some(plan)) => {
+                    let road = |t: f64| {
+                        let (a, v, s) = plan.at(t);
+                        let kappa = self.route().map_or(0.0, |r| r.curvature_at(s));
+                        if axis == CueAxis::Fx {
+                            a
+                        } else {
+                            v * v * kappa
+                        }
+                    };
+                    // what the road explains follows the road; the rest fades
+                    road(dt_s) + (now - road(0.0)) * (-dt_s / tau_s).exp()
+                }
+                _ => self.stop_at(k, dt_s, axis, tau_s),
             },
         }
+    }
+
+    fn stop_at(&self, k: usize, dt_s: f64, axis: CueAxis, tau_s: f64) -> f64 {
+        let now = self.reference[k][axis.index()];
+        match (axis, self.time_to_stop_s(k)) {
+            // a braking car stands still after its time to stop and then cues nothing
+            (CueAxis::Fx, Some(t_stop)) if dt_s >= t_stop => 0.0,
+            _ => now * (-dt_s / tau_s).exp(),
+        }
+    }
+
+    fn route(&self) -> Option<&scenario::Route> {
+        self.trace.route.as_ref()
+    }
+
+    /// What a `route` preview expects of the vehicle from tick `k`: from the road (its stop
+    /// lines) and the speed and deceleration now only. `None` without a road or a speed.
+    pub fn route_plan(&self, k: usize) -> Option<RoutePlan> {
+        let route = self.route()?;
+        let distance_m = *route.distance_m.get(k)?;
+        let speed_mps = self.trace.speed_mps[k];
+        if !speed_mps.is_finite() {
+            return None;
+        }
+        let brake = route
+            .next_stop_m(distance_m)
+            .filter(|_| speed_mps > STANDING_MPS)
+            .map(|line| {
+                let d = line - distance_m;
+                let needed = speed_mps * speed_mps / (2.0 * d);
+                let braking = self.trace.specific_force_mps2[k][0] < -MIN_BRAKING_MPS2;
+                if braking || needed >= COMFORT_DECEL_MPS2 {
+                    (0.0, needed)
+                } else {
+                    // cruise to where a comfortable stop begins
+                    let d_brake = speed_mps * speed_mps / (2.0 * COMFORT_DECEL_MPS2);
+                    ((d - d_brake) / speed_mps, COMFORT_DECEL_MPS2)
+                }
+            });
+        Some(RoutePlan {
+            distance_m,
+            speed_mps,
+            brake,
+        })
     }
 
     /// How long until the vehicle stands still if it keeps braking as it does at tick `k`, s;
@@ -87,6 +175,7 @@ mod tests {
             } else {
                 vec![f64::NAN; n]
             },
+            route: None,
         }
     }
 
@@ -129,6 +218,69 @@ mod tests {
                 assert!((p.at(100, dt, CueAxis::Fx) - want).abs() < 1e-12);
             }
         }
+    }
+
+    /// A straight road with a stop line 100 m ahead of a car cruising at 10 m/s, then a left
+    /// bend of radius 50 m beyond it: closed forms of the `route` forecast.
+    fn road(stop_m: Option<f64>, bend_from_m: f64) -> VehicleTrace {
+        let mut t = braking(10.0, 0.0, true);
+        let n = t.len();
+        t.speed_mps = vec![10.0; n];
+        t.specific_force_mps2 = vec![[0.0, 0.0, 9.81]; n];
+        let distance_m: Vec<f64> = (0..n).map(|k| k as f64 * 0.1).collect();
+        let curvature_per_m = distance_m
+            .iter()
+            .map(|&d| if d >= bend_from_m { 1.0 / 50.0 } else { 0.0 })
+            .collect();
+        t.route = Some(scenario::Route {
+            distance_m,
+            curvature_per_m,
+            stop_lines_m: stop_m.into_iter().collect(),
+        });
+        t
+    }
+
+    #[test]
+    fn the_route_forecasts_a_comfortable_stop_at_the_line_ahead() {
+        let trace = road(Some(100.0), 1e9);
+        let r = vec![[0.0; 6]; trace.len()];
+        let p = Predictor::new(Preview::Route { tau_s: 2.5 }, &r, &trace);
+        // 100 m at 10 m/s, braking at 2 m/s² takes 25 m: cruise 7.5 s, brake 5 s, stand
+        let plan = p.route_plan(0).unwrap();
+        let (t_b, decel) = plan.brake.unwrap();
+        assert!(
+            (t_b - 7.5).abs() < 1e-12 && decel == COMFORT_DECEL_MPS2,
+            "{plan:?}"
+        );
+        assert_eq!(p.at(0, 7.0, CueAxis::Fx), 0.0);
+        assert_eq!(p.at(0, 8.0, CueAxis::Fx), -2.0);
+        assert_eq!(p.at(0, 13.0, CueAxis::Fx), 0.0);
+        let (_, v, s) = plan.at(12.5);
+        assert!(v.abs() < 1e-12 && (s - 100.0).abs() < 1e-9, "{v} {s}");
+        // already braking, it keeps the deceleration that stops at the line: 10²/(2·100)
+        let mut braking = trace.clone();
+        braking.specific_force_mps2[0][0] = -1.0;
+        let p = Predictor::new(Preview::Route { tau_s: 2.5 }, &r, &braking);
+        assert_eq!(p.route_plan(0).unwrap().brake, Some((0.0, 0.5)));
+    }
+
+    #[test]
+    fn the_route_forecasts_the_bend_ahead_and_fades_what_the_road_does_not_explain() {
+        let trace = road(None, 30.0);
+        // the driver is swerving now (1 m/s² the straight road does not explain)
+        let mut r = vec![[0.0; 6]; trace.len()];
+        r[0][1] = 1.0;
+        let p = Predictor::new(Preview::Route { tau_s: 2.5 }, &r, &trace);
+        assert_eq!(p.at(0, 0.0, CueAxis::Fy), 1.0);
+        // the bend starts 3 s ahead at 10 m/s: v²/R = 2 m/s² there, plus the faded swerve
+        let fade = (-4.0f64 / 2.5).exp();
+        assert!((p.at(0, 4.0, CueAxis::Fy) - (2.0 + fade)).abs() < 1e-12);
+        assert!((p.at(0, 2.0, CueAxis::Fy) - (-2.0f64 / 2.5).exp()).abs() < 1e-12);
+        // without a road it is the stop preview
+        let mut no_road = trace.clone();
+        no_road.route = None;
+        let q = Predictor::new(Preview::Route { tau_s: 2.5 }, &r, &no_road);
+        assert!((q.at(0, 4.0, CueAxis::Fy) - fade).abs() < 1e-12);
     }
 
     #[test]

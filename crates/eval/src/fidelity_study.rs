@@ -1,6 +1,6 @@
 //! `study fidelity`: per drive, the perceived specific-force fidelity of the MCAs side by side —
-//! the offline optimum, the scripted MCA, the default, `normal`, the default with the oracle
-//! preview and the classical washout — on one plant, with the rest-start bound
+//! the offline optimum, the scripted MCA, the default, `normal`, the default with the road
+//! ahead (`route`) and with the oracle preview, and the classical washout — on one plant, with the rest-start bound
 //! (`cueing::bound`) no MCA at rest before the first cue can beat. Each row says what its MCA
 //! knew of the drive and how often the safety filter changed its commands. Every cuetwin MCA
 //! runs as its drive configures it (behind the filter); the classical washout, the reference of
@@ -18,11 +18,12 @@ use serde::Serialize;
 use crate::EvalError;
 
 /// The MCAs compared, by their names in the rows.
-pub const MCAS: [&str; 6] = [
+pub const MCAS: [&str; 7] = [
     "optimum",
     "scripted",
     "default",
     "normal",
+    "default_route",
     "default_oracle",
     "classical",
 ];
@@ -67,6 +68,11 @@ fn config(base: &CueingConfig, mca: &str) -> CueingConfig {
     match mca {
         "scripted" => c.mca = Mca::Scripted,
         "normal" => c.strategy = Strategy::Normal,
+        "default_route" => {
+            c.preview = Preview::Route {
+                tau_s: cueing::config::DEFAULT_PREVIEW_TAU_S,
+            }
+        }
         "default_oracle" => c.preview = Preview::Oracle,
         // the reference of every "× classical" figure, as the literature runs it: unfiltered
         // (behind the filter it is another MCA: on slalom 2 564 interventions)

@@ -26,6 +26,7 @@ fn fidelity_rows_carry_knowledge_filter_counts_and_ratios_to_the_optimum() {
             "optimum" => (Some(Knowledge::Scripted), false),
             "scripted" => (Some(Knowledge::Scripted), true),
             "default_oracle" => (Some(Knowledge::Oracle), true),
+            "default_route" => (Some(Knowledge::Road), true),
             "classical" => (Some(Knowledge::Causal), false),
             "rest_bound" => (None, false),
             _ => (Some(Knowledge::Causal), true),

@@ -250,6 +250,7 @@ fn lockstep_vehicle_mode_runs_cuetwins_mca_as_the_closed_loop_on_the_twin_does()
             .map(|k| [0.0, 0.0, 0.2 * (std::f64::consts::PI * k as f64 * TS).sin()])
             .collect(),
         speed_mps: (0..ticks).map(|k| 20.0 - 3.0 * k as f64 * TS).collect(),
+        route: None,
     };
     let (addr, server) = start_server(ServeSettings {
         mode: live::Mode::Vehicle,

@@ -65,6 +65,7 @@ pub(crate) fn read(
         specific_force_mps2: Vec::new(),
         angular_rate_radps: Vec::new(),
         speed_mps: Vec::new(),
+        route: None,
     };
     while let Some(ln) = next_line(&mut buf)? {
         let k = trace.specific_force_mps2.len();

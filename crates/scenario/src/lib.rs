@@ -144,6 +144,54 @@ pub struct VehicleTrace {
     pub angular_rate_radps: Vec<[f64; 3]>,
     /// Forward speed, m/s (NaN when the source is a CSV trace without speed).
     pub speed_mps: Vec<f64>,
+    /// The road the drive follows, as a map would give it (`None`: not known, as for a CSV
+    /// trace). What a `route` preview may read of the future: never the trace's motion.
+    pub route: Option<Route>,
+}
+
+/// The road of a drive, as a navigation map knows it: where the car is along it at each
+/// sample (its odometer), the road's curvature there, and where the stop lines are. Derived
+/// from the manoeuvre segments: turns are the road's bends; lane changes, slaloms and the
+/// speed the driver chooses are driving, not road, and are not in it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Route {
+    /// Per sample, the distance driven since the start, m (non-decreasing).
+    pub distance_m: Vec<f64>,
+    /// Per sample, the road's curvature at that distance, 1/m (positive: bending left).
+    pub curvature_per_m: Vec<f64>,
+    /// Where the drive's stops are, m along the road (each `brake_to_stop` ends at one).
+    pub stop_lines_m: Vec<f64>,
+}
+
+impl Route {
+    /// The road's curvature at `distance_m` along it (linear between the samples; straight
+    /// beyond the last one).
+    pub fn curvature_at(&self, distance_m: f64) -> f64 {
+        let d = &self.distance_m;
+        let i = d.partition_point(|&x| x <= distance_m);
+        if i == 0 || i >= d.len() {
+            return if i == 0 {
+                self.curvature_per_m.first().copied().unwrap_or(0.0)
+            } else {
+                0.0
+            };
+        }
+        let (d0, d1) = (d[i - 1], d[i]);
+        let (k0, k1) = (self.curvature_per_m[i - 1], self.curvature_per_m[i]);
+        if d1 - d0 <= 0.0 {
+            return k1;
+        }
+        k0 + (k1 - k0) * (distance_m - d0) / (d1 - d0)
+    }
+
+    /// The first stop line strictly ahead of `distance_m` (beyond a centimetre), m along the
+    /// road.
+    pub fn next_stop_m(&self, distance_m: f64) -> Option<f64> {
+        self.stop_lines_m
+            .iter()
+            .copied()
+            .find(|&s| s > distance_m + 0.01)
+    }
 }
 
 impl VehicleTrace {
@@ -155,6 +203,7 @@ impl VehicleTrace {
             specific_force_mps2: vec![[0.0, 0.0, STANDARD_GRAVITY_MPS2]; n],
             angular_rate_radps: vec![[0.0; 3]; n],
             speed_mps: vec![0.0; n],
+            route: None,
         }
     }
 
@@ -212,6 +261,8 @@ impl VehicleTrace {
             specific_force_mps2: self.specific_force_mps2[..n].to_vec(),
             angular_rate_radps: self.angular_rate_radps[..n].to_vec(),
             speed_mps: self.speed_mps[..n.min(self.speed_mps.len())].to_vec(),
+            // the road ahead of a shortened drive is the same road
+            route: self.route.clone(),
         }
     }
 

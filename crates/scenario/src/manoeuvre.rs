@@ -13,6 +13,7 @@ use serde::Deserialize;
 
 use crate::check::{self, Range};
 use crate::file::{samples_for, VehicleSection};
+use crate::Route;
 use crate::{
     ScenarioError, VehicleTrace, MAX_ACCEL_MPS2, MAX_ANGULAR_RATE_RADPS, MAX_BUMP_HEIGHT_M,
     MAX_DURATION_S, MAX_JERK_MPS3, MAX_LANE_OFFSET_M, MAX_RADIUS_M, MAX_SAMPLES,
@@ -465,7 +466,14 @@ pub(crate) fn generate(
         specific_force_mps2: Vec::with_capacity(n),
         angular_rate_radps: Vec::with_capacity(n),
         speed_mps: Vec::with_capacity(n),
+        route: None,
     };
+    let mut route = Route {
+        distance_m: Vec::with_capacity(n),
+        curvature_per_m: Vec::with_capacity(n),
+        stop_lines_m: Vec::new(),
+    };
+    let mut distance = 0.0;
     let mut speed = v.initial_speed_mps;
     let mut a_prev = longitudinal_accel(&long, &speeds_at_start, 0.0);
     for k in 0..n {
@@ -505,6 +513,15 @@ pub(crate) fn generate(
             ));
         }
         let speed_c = speed.max(0.0);
+        if k > 0 {
+            let before = trace.speed_mps[k - 1];
+            distance += 0.5 * (before + speed_c) * ts_s;
+            if before > 0.0 && speed_c == 0.0 {
+                route.stop_lines_m.push(distance);
+            }
+        }
+        route.distance_m.push(distance);
+        route.curvature_per_m.push(road_curvature(&lat, t));
         let (a_y, r) = lateral_motion(path, &lat, t, speed_c)?;
         let a_z = vertical_accel(&vert, t);
         trace
@@ -514,7 +531,29 @@ pub(crate) fn generate(
         trace.speed_mps.push(speed_c);
     }
     check_generated(path, &trace, &long, &lat, &vert)?;
+    trace.route = Some(route);
     Ok(trace)
+}
+
+/// The road's curvature at `t`: a turn's, 0 anywhere else (lane changes and slaloms are
+/// driving on a straight road).
+fn road_curvature(lat: &[Placed<LateralSegment>], t: f64) -> f64 {
+    match active_index(lat, t).map(|i| (&lat[i], t - lat[i].t0)) {
+        Some((
+            Placed {
+                seg:
+                    LateralSegment::Turn {
+                        direction,
+                        radius_m,
+                        duration_s,
+                        entry_s,
+                    },
+                ..
+            },
+            tl,
+        )) => trapezoid(tl, direction.sign() / radius_m, *duration_s, *entry_s),
+        _ => 0.0,
+    }
 }
 
 /// Safety net over the generated trace: every sample finite and within the bounds a CSV trace

@@ -235,3 +235,44 @@ fn tempdir() -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// The road of a manoeuvre drive: its bends are its turns (urban's 15 m left turn peaks at
+/// 1/15 per metre, positive left), its lane changes are driving on a straight road (highway's
+/// curvature is its 900 m bend alone), its stop line is where the car stands, and the
+/// odometer is the speed's integral.
+#[test]
+fn a_manoeuvre_drive_carries_its_road_bends_stop_lines_and_odometer() {
+    let load = |name: &str| {
+        Scenario::load(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../scenarios")
+                .join(format!("{name}.toml")),
+        )
+        .unwrap()
+        .trace_for(None)
+        .unwrap()
+    };
+    let urban = load("urban");
+    let road = urban.route.as_ref().unwrap();
+    let peak = road.curvature_per_m.iter().fold(0.0f64, |a, &k| a.max(k));
+    assert!((peak - 1.0 / 15.0).abs() < 1e-12, "{peak}");
+    assert_eq!(road.stop_lines_m.len(), 1);
+    let k_stop = urban.speed_mps.iter().position(|&v| v == 0.0).unwrap();
+    assert_eq!(road.stop_lines_m[0], road.distance_m[k_stop]);
+    let integral: f64 = urban.speed_mps[..=k_stop]
+        .windows(2)
+        .map(|w| 0.5 * (w[0] + w[1]) * urban.ts_s)
+        .sum();
+    assert!((road.stop_lines_m[0] - integral).abs() < 1e-9);
+    assert!(road.next_stop_m(0.0) == Some(road.stop_lines_m[0]));
+    assert!(road.next_stop_m(road.stop_lines_m[0]).is_none());
+
+    let highway = load("highway");
+    let road = highway.route.as_ref().unwrap();
+    let (lo, hi) = road
+        .curvature_per_m
+        .iter()
+        .fold((0.0f64, 0.0f64), |(lo, hi), &k| (lo.min(k), hi.max(k)));
+    assert!((lo + 1.0 / 900.0).abs() < 1e-12 && hi == 0.0, "{lo} {hi}");
+    assert!(road.stop_lines_m.is_empty());
+}
