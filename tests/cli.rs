@@ -812,17 +812,20 @@ fn study_optimum_gives_rows_per_axis_and_a_run_folder_that_reads_back() {
 }
 
 #[test]
-fn study_fidelity_compares_five_mcas_per_scenario_and_axis_with_the_optimum_and_the_rest_bound_best(
-) {
+fn study_fidelity_compares_the_mcas_per_scenario_and_axis_with_the_optimum_and_the_rest_bound_best()
+{
     let o = succeeds(cuetwin().args(["study", "fidelity", "--duration", "8", "--json"]));
     let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let rows = rows.as_array().unwrap();
-    assert_eq!(rows.len(), 3 * 2 * 6);
+    // seven MCAs and the rest-start bound, per scenario and axis
+    assert_eq!(rows.len(), 3 * 2 * 8);
     for r in rows {
         for k in [
             "scenario",
             "axis",
             "mca",
+            "knowledge",
+            "filter_interventions",
             "plant",
             "rmse",
             "correlation",
@@ -845,7 +848,14 @@ fn study_fidelity_compares_five_mcas_per_scenario_and_axis_with_the_optimum_and_
     // the optimum knows the whole drive and shares the MPC's cost: no causal MCA beats it
     for s in ["urban", "highway", "slalom"] {
         for a in ["fx", "fy"] {
-            for m in ["default", "normal", "default_oracle", "classical"] {
+            for m in [
+                "scripted",
+                "default",
+                "normal",
+                "default_route",
+                "default_oracle",
+                "classical",
+            ] {
                 assert!(rmse(s, a, "optimum") <= rmse(s, a, m) + 1e-9, "{s} {a} {m}");
             }
             // every MCA that rests until its channel's first cue is at or above the bound
@@ -868,7 +878,7 @@ fn study_fidelity_compares_five_mcas_per_scenario_and_axis_with_the_optimum_and_
     };
     for s in ["urban", "highway", "slalom"] {
         assert!((ratio(s, "optimum") - 1.0).abs() < 1e-12);
-        for m in ["default", "default_oracle"] {
+        for m in ["default", "default_route", "default_oracle", "scripted"] {
             assert!(ratio(s, m) >= 1.0 - 1e-6, "{s} {m}: {}", ratio(s, m));
         }
     }
