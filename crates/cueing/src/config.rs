@@ -901,8 +901,6 @@ fn ranges(c: &CueingConfig) -> Vec<(String, f64, f64, f64, bool)> {
 }
 
 impl CueingConfig {
-    /// The paper's formulation: the defaults with the constant reference (16) — what Tables II
-    /// and III and the paper's studies are reproduced with.
     /// What this MCA knows of the drive (the washout and the causal previews: the present).
     pub fn knowledge(&self) -> Knowledge {
         match (self.mca, self.preview) {
@@ -913,6 +911,8 @@ impl CueingConfig {
         }
     }
 
+    /// The paper's formulation: the defaults with the constant reference (16) and no safety
+    /// filter — what Tables II and III and the paper's studies are reproduced with.
     pub fn paper() -> Self {
         Self {
             preview: Preview::Constant,

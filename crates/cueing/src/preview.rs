@@ -23,8 +23,9 @@ pub const STANDING_MPS: f64 = 0.1;
 pub const COMFORT_DECEL_MPS2: f64 = 2.0;
 
 /// The vehicle's longitudinal motion a `route` preview expects from now: cruising at the
-/// present speed, braking to the next stop line (at the deceleration it already brakes with,
-/// or from the comfortable point on), standing after it.
+/// present speed, braking to the next stop line (if it brakes already, at the deceleration that
+/// stops it at the line; if not, at [`COMFORT_DECEL_MPS2`] from where that stop begins),
+/// standing after it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RoutePlan {
     /// Where the car is along the road now, m, and its speed, m/s.
@@ -39,7 +40,7 @@ impl RoutePlan {
     pub fn at(&self, t: f64) -> (f64, f64, f64) {
         let (v0, s0) = (self.speed_mps, self.distance_m);
         match self.brake {
-            Some((t_b, decel)) if t > t_b => {
+            Some((t_b, decel)) if t >= t_b => {
                 let s_b = s0 + v0 * t_b;
                 let tt = (t - t_b).min(v0 / decel);
                 let a = if t - t_b < v0 / decel { -decel } else { 0.0 };
@@ -125,7 +126,9 @@ impl<'a> Predictor<'a> {
             .map(|line| {
                 let d = line - distance_m;
                 let needed = speed_mps * speed_mps / (2.0 * d);
-                let braking = self.trace.specific_force_mps2[k][0] < -MIN_BRAKING_MPS2;
+                // braking now, and for this line (not for a bend with the line far off)
+                let braking = self.trace.specific_force_mps2[k][0] < -MIN_BRAKING_MPS2
+                    && needed >= MIN_BRAKING_MPS2;
                 if braking || needed >= COMFORT_DECEL_MPS2 {
                     (0.0, needed)
                 } else {
@@ -262,6 +265,15 @@ mod tests {
         braking.specific_force_mps2[0][0] = -1.0;
         let p = Predictor::new(Preview::Route { tau_s: 2.5 }, &r, &braking);
         assert_eq!(p.route_plan(0).unwrap().brake, Some((0.0, 0.5)));
+        // a perceived cue that is that braking is forecast as it, once, not twice
+        let mut felt = r.clone();
+        felt[0][0] = -0.5;
+        let p = Predictor::new(Preview::Route { tau_s: 2.5 }, &felt, &braking);
+        for dt in [0.0, 1.0, 10.0, 19.0] {
+            assert!((p.at(0, dt, CueAxis::Fx) + 0.5).abs() < 1e-12, "{dt}");
+        }
+        // 10 m/s at 0.5 m/s² stands after 20 s, at the line
+        assert_eq!(p.at(0, 21.0, CueAxis::Fx), 0.0);
     }
 
     #[test]

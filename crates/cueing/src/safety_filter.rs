@@ -48,9 +48,10 @@ pub const RECOVERY_RATE_PER_S: f64 = 0.5;
 /// Halvings of the segment from braking to the MCA's command: the command kept to 1/4 096.
 pub const BISECTIONS: usize = 12;
 
-/// Most ticks of braking checked after the command's tick. At Table I's limits the slowest
-/// stop (rail Y, 3 m/s at 5 m/s²) takes 60 ticks of 10 ms; a state that needs more is treated
-/// as inadmissible rather than checked without end.
+/// Fewest ticks of braking checked after the command's tick before a state counts as not
+/// stoppable. At Table I's limits the slowest stop (rail Y, 3 m/s at 5 m/s²) takes 60 ticks of
+/// 10 ms; limits whose stop from twice their velocity takes longer raise it to that, up to
+/// 20 000 ticks.
 pub const MAX_STOP_TICKS: usize = 2_000;
 
 /// What the filter did with one tick's command.
@@ -85,6 +86,7 @@ pub struct SafetyFilter {
     machine: Mechanism,
     max_acc: [f64; 8],
     ts_s: f64,
+    stop_ticks: usize,
 }
 
 impl SafetyFilter {
@@ -94,16 +96,28 @@ impl SafetyFilter {
     /// twin's rail stops are judged by its own monitor).
     pub fn new(machine: &Mechanism, limits: &Limits, ts_s: f64) -> Self {
         let inner = machine.with_margins(STROKE_MARGIN_M, JOINT_MARGIN_RAD);
+        let max_acc = Dof::ALL.map(|d| limits.get(d).acceleration);
+        let slowest = Dof::ALL
+            .iter()
+            .map(|&d| 2.0 * limits.get(d).velocity / (max_acc[d.index()] * ts_s))
+            .fold(0.0, f64::max);
         Self {
             machine: inner,
-            max_acc: Dof::ALL.map(|d| limits.get(d).acceleration),
+            max_acc,
             ts_s,
+            // validated limits are finite and positive; a stop of over 200 s (limits no machine
+            // has) is not followed to its end, the state then counts as not stoppable
+            stop_ticks: (slowest.ceil() as usize + 2).clamp(MAX_STOP_TICKS, 20_000),
         }
     }
 
     /// The command that goes to the plant from `state` when the MCA commands `cmd`, and what
     /// the filter did.
     pub fn admit(&self, state: &PlatformState, cmd: &[f64; 8]) -> ([f64; 8], Admission) {
+        if state.pos.iter().chain(&state.vel).any(|x| !x.is_finite()) {
+            // nothing to judge from: command no acceleration rather than pass a NaN on
+            return ([0.0; 8], Admission::Recovering);
+        }
         if self.admissible(state, cmd) {
             return (*cmd, Admission::Passed);
         }
@@ -145,7 +159,7 @@ impl SafetyFilter {
         }
         let (mut pos, mut vel) = (state.pos, state.vel);
         let mut acc = *cmd;
-        for _ in 0..=MAX_STOP_TICKS {
+        for _ in 0..=self.stop_ticks {
             self.advance(&mut pos, &mut vel, &acc);
             if !self.reachable(&pos) || !self.legs_within_speed(&pos, &vel) {
                 return false;

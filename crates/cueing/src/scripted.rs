@@ -7,7 +7,11 @@
 //! The plan is [`crate::optimum::solve_in_workspace`] on the MCA's own cost and Table I
 //! limits, with margins for the plant that follows it: positions [`BOX_MARGIN`] inside
 //! Table I's boxes and legs and joints [`STROKE_MARGIN_M`] / [`JOINT_MARGIN_RAD`] inside their
-//! limits, outside the safety filter's own 1 mm / 1 mrad, so that the filter passes the plan.
+//! limits, outside the safety filter's own 1 mm / 1 mrad. The filter still judges every
+//! command: its stop (each DOF braking at Table I) and the legs' speed limits are not the
+//! plan's constraints, so it may intervene (on the bundled drives it never did). After an
+//! intervention the plan is played on as planned, from wherever the platform then is: the
+//! filter keeps it safe, not on its plan.
 
 use mechanism::Mechanism;
 use scenario::VehicleTrace;

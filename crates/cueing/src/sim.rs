@@ -376,7 +376,7 @@ impl Stepper {
         if let Controller::Classical(c) = &mut self.controller {
             command = c.tick(veh);
         } else if let Controller::Scripted(plan, next) = &mut self.controller {
-            // a run is as long as its plan; past it (a live loop never gets here) stand still
+            // a run is as long as its plan; past it (a live loop never gets here) no acceleration
             command = plan.get(*next).copied().unwrap_or([0.0; 8]);
             *next += 1;
         } else {

@@ -105,7 +105,7 @@ fn run_one(
             let (r, t) = twin::replay_commands(trace, &cfg, mech, &[], &commands, None, false)?;
             return Ok((r, t.breaches.values().sum(), t.collisions));
         }
-        let mut plant = IdealPlant::new(0.0, trace.ts_s)?;
+        let mut plant = IdealPlant::new(cfg.plant_lag_s, trace.ts_s)?;
         return Ok((cueing::replay(trace, &cfg, &commands, &mut plant)?, 0, 0));
     }
     if on_twin {

@@ -1,8 +1,8 @@
 //! `study tune`: a reproducible sweep of the causal MPC's constraints, strategy, braking law and
 //! reference prediction, scored against the classical washout (the worst ratio of f̂x / f̂y
 //! RMSE over the drives). The grid is numbered once, so a sweep splits into shards that run
-//! anywhere (`--shard I/N`: configurations `k` with `k mod N = I − 1`, an array job's task
-//! each) and merge into the same table as one run: every configuration's figures are its own,
+//! anywhere (`--shard I/N`: configurations `k ≥ 1` with `(k − 1) mod N = I − 1`, an array
+//! job's task each) and merge into the same table as one run: every configuration's figures are its own,
 //! the scores need only the classical washout's (configuration 0, in every shard).
 
 use cueing::{Constraints, CueingConfig, Mca, Preview, RunResult, Strategy};
@@ -45,6 +45,7 @@ pub fn grid(base: &CueingConfig) -> Vec<CueingConfig> {
             for c_v in C_V {
                 for preview in PREVIEWS {
                     let mut c = base.clone();
+                    c.mca = Mca::Mpc;
                     c.constraints = constraints;
                     c.strategy = strategy;
                     c.braking.t_s = t_s;
@@ -182,6 +183,22 @@ pub fn run_shard(
     })
 }
 
+/// An RMSE over the classical washout's: a diverged run (NaN) ranks last, never first; an
+/// axis neither moves (both 0, a drive cut short before its first cue) does not count.
+fn ratio(mine: f64, classical: f64) -> f64 {
+    match (mine, classical) {
+        (m, _) if m.is_nan() => f64::INFINITY,
+        (m, k) if k == 0.0 => {
+            if m == 0.0 {
+                0.0
+            } else {
+                f64::INFINITY
+            }
+        }
+        (m, k) => m / k,
+    }
+}
+
 fn merge_error(problem: String, fix: &str) -> EvalError {
     EvalError::Merge {
         path: "tune shards".into(),
@@ -233,7 +250,7 @@ pub fn merge(shards: &[ShardFile], base: &CueingConfig) -> Result<Vec<TuneRow>, 
                 .rmse
                 .iter()
                 .zip(&first.classical.rmse)
-                .flat_map(|((_, m), (_, k))| [m[0] / k[0], m[1] / k[1]])
+                .flat_map(|((_, m), (_, k))| [ratio(m[0], k[0]), ratio(m[1], k[1])])
                 .fold(0.0, f64::max);
             let c = &configs[r.index];
             let d = CueingConfig::default();

@@ -516,7 +516,9 @@ pub(crate) fn generate(
         if k > 0 {
             let before = trace.speed_mps[k - 1];
             distance += 0.5 * (before + speed_c) * ts_s;
-            if before > 0.0 && speed_c == 0.0 {
+            // where the car comes to a stand (the integration may leave it creeping at a few
+            // 1e-5 m/s instead of exactly 0)
+            if before > STOPPED_MPS && speed_c <= STOPPED_MPS {
                 route.stop_lines_m.push(distance);
             }
         }
@@ -534,6 +536,9 @@ pub(crate) fn generate(
     trace.route = Some(route);
     Ok(trace)
 }
+
+/// Below this speed a car has come to its stop, for the road's stop lines, m/s.
+const STOPPED_MPS: f64 = 1e-3;
 
 /// The road's curvature at `t`: a turn's, 0 anywhere else (lane changes and slaloms are
 /// driving on a straight road).

@@ -257,13 +257,14 @@ fn a_manoeuvre_drive_carries_its_road_bends_stop_lines_and_odometer() {
     let peak = road.curvature_per_m.iter().fold(0.0f64, |a, &k| a.max(k));
     assert!((peak - 1.0 / 15.0).abs() < 1e-12, "{peak}");
     assert_eq!(road.stop_lines_m.len(), 1);
+    // where the car stands, to the millimetre it creeps in its last sample
     let k_stop = urban.speed_mps.iter().position(|&v| v == 0.0).unwrap();
-    assert_eq!(road.stop_lines_m[0], road.distance_m[k_stop]);
+    assert!((road.stop_lines_m[0] - road.distance_m[k_stop]).abs() < 1e-3);
     let integral: f64 = urban.speed_mps[..=k_stop]
         .windows(2)
         .map(|w| 0.5 * (w[0] + w[1]) * urban.ts_s)
         .sum();
-    assert!((road.stop_lines_m[0] - integral).abs() < 1e-9);
+    assert!((road.stop_lines_m[0] - integral).abs() < 1e-3);
     assert!(road.next_stop_m(0.0) == Some(road.stop_lines_m[0]));
     assert!(road.next_stop_m(road.stop_lines_m[0]).is_none());
 
