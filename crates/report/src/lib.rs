@@ -305,6 +305,31 @@ fn overview(h: &mut String, s: &Value) {
         count(&s["summary"]["ticks"]),
         esc(s["scenario_file"].as_str().unwrap_or("-"))
     );
+    let _ = write!(
+        h,
+        "<p>MCA <b>{}</b>, knowing of the drive: <b>{}</b>; {}</p>",
+        esc(s["summary"]["mca"].as_str().unwrap_or("-")),
+        esc(s["summary"]["knowledge"].as_str().unwrap_or("-")),
+        filter_line(&s["summary"]["safety_filter"])
+    );
+}
+
+/// What the safety filter did, in words.
+fn filter_line(f: &Value) -> String {
+    if !f.is_object() {
+        return "no safety filter judged the commands".into();
+    }
+    match f["interventions"].as_u64() {
+        Some(0) => "the safety filter passed every command".into(),
+        Some(n) => format!(
+            "the safety filter changed <b>{n}</b> commands ({} from outside the workspace), the first at {} s",
+            count(&f["recovering"]),
+            f["first_t_s"]
+                .as_f64()
+                .map_or("-".into(), |t| format!("{t:.2}"))
+        ),
+        None => "the safety filter's counts are missing".into(),
+    }
 }
 
 /// The check verdict and its criteria table (nothing without a `check` in the summary).
@@ -849,5 +874,29 @@ impl KeyFrames {
             "<img class=\"key\" src=\"data:image/png;base64,{}\">",
             base64::engine::general_purpose::STANDARD.encode(png)
         ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The overview says whether a safety filter ran and what it did, never a count it lacks.
+    #[test]
+    fn the_overview_names_the_safety_filters_interventions_or_its_absence() {
+        let f = |v: Value| filter_line(&v);
+        assert_eq!(f(Value::Null), "no safety filter judged the commands");
+        assert_eq!(
+            f(serde_json::json!({"interventions": 0, "recovering": 0, "first_t_s": null})),
+            "the safety filter passed every command"
+        );
+        let some = f(serde_json::json!({"interventions": 8, "recovering": 1, "first_t_s": 43.86}));
+        assert!(
+            some.contains("<b>8</b>")
+                && some.contains("1 from outside")
+                && some.contains("43.86 s"),
+            "{some}"
+        );
+        assert!(f(serde_json::json!({})).contains("missing"));
     }
 }
