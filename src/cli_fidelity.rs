@@ -3,12 +3,16 @@
 
 use anyhow::Result;
 use cueing::CueingConfig;
-use eval::fidelity_study::{study, StudyDrive, MCAS};
+use eval::fidelity_study::{study_of, StudyDrive, ABLATION, MCAS};
 
 #[derive(clap::Args)]
 pub struct FidelityArgs {
     #[command(flatten)]
     opts: crate::cli_study::StudyOptions,
+    /// The ablation of the MPC family instead: the oracle preview with 3 / 10 / 20 moves, a
+    /// 7.1 s / 15 s horizon, a terminal set, the coupled QP, each against the optimum's cost.
+    #[arg(long)]
+    ablation: bool,
 }
 
 pub fn run(args: FidelityArgs) -> Result<()> {
@@ -33,10 +37,11 @@ pub fn run(args: FidelityArgs) -> Result<()> {
             })
         })
         .collect::<Result<Vec<_>>>()?;
-    let runs = drives.len() * MCAS.len();
+    let mcas: &[&'static str] = if args.ablation { &ABLATION } else { &MCAS };
+    let runs = drives.len() * mcas.len();
     let pb = crate::progress_bar(runs as u64, "fidelity study");
     let start = std::time::Instant::now();
-    let rows = study(&drives, &mech, on_twin, &|| pb.inc(1))?;
+    let rows = study_of(&drives, &mech, on_twin, mcas, &|| pb.inc(1))?;
     pb.finish_and_clear();
     if opts.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);

@@ -75,7 +75,10 @@ const INVOCATIONS: &[(&str, &[&str])] = &[
     ("cuetwin study feasibility --plant twin", &["study feasibility --plant twin --duration 0.2"]),
     ("cuetwin study horizon", &["study horizon --duration 0.3 --json"]),
     ("cuetwin study moves", &["study moves --duration 0.3"]),
-    ("cuetwin study fidelity", &["study fidelity --duration 0.5 --json"]),
+    ("cuetwin study fidelity", &[
+        "study fidelity --duration 0.5 --json",
+        "study fidelity --ablation --duration 0.3",
+    ]),
     ("cuetwin study tune", &[
         "study tune --duration 0.2 --json",
         "study tune --duration 0.2 --shard 1/2 --out tune1.json",

@@ -28,6 +28,21 @@ pub const MCAS: [&str; 7] = [
     "classical",
 ];
 
+/// The ablation of the MPC family with the oracle preview (`study fidelity --ablation`), so
+/// that only the plan is measured: moves (3, 10, 20), horizon (7.1 s, 15 s), the braking law on
+/// every step or a terminal set only (`invariant`), per channel or coupled (`legs`), each
+/// against the optimum's cost (14).
+pub const ABLATION: [&str; 8] = [
+    "optimum",
+    "oracle_m3_h7",
+    "oracle_m10_h7",
+    "oracle_m20_h7",
+    "oracle_m3_h15",
+    "oracle_m10_h15",
+    "oracle_terminal_m3_h7",
+    "oracle_legs_m3_h7",
+];
+
 /// One drive of the study: its name, its vehicle motion and its own `[cueing]` configuration.
 #[derive(Debug, Clone)]
 pub struct StudyDrive {
@@ -65,6 +80,28 @@ pub struct FidelityRow {
 
 fn config(base: &CueingConfig, mca: &str) -> CueingConfig {
     let mut c = base.clone();
+    if let Some(variant) = mca.strip_prefix("oracle_") {
+        c.preview = Preview::Oracle;
+        let seg = |step_s, count| cueing::config::HorizonSegment { step_s, count };
+        let long = vec![seg(0.01, 10), seg(0.1, 149)];
+        match variant {
+            "m10_h7" => c.moves = vec![0, 2, 5, 10, 15, 20, 30, 40, 55, 70],
+            "m20_h7" => {
+                c.moves = vec![
+                    0, 1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 18, 21, 25, 30, 36, 43, 51, 60, 70,
+                ]
+            }
+            "m3_h15" => c.horizon = long,
+            "m10_h15" => {
+                c.horizon = long;
+                c.moves = vec![0, 2, 5, 10, 20, 35, 55, 80, 110, 140];
+            }
+            "terminal_m3_h7" => c.strategy = Strategy::Invariant,
+            "legs_m3_h7" => c.constraints = cueing::Constraints::Legs,
+            _ => {}
+        }
+        return c;
+    }
     match mca {
         "scripted" => c.mca = Mca::Scripted,
         "normal" => c.strategy = Strategy::Normal,
@@ -179,8 +216,20 @@ pub fn study(
     on_twin: bool,
     done: &(dyn Fn() + Sync),
 ) -> Result<Vec<FidelityRow>, EvalError> {
+    study_of(drives, mech, on_twin, &MCAS, done)
+}
+
+/// [`study`] over the MCAs named in `mcas` ([`MCAS`], [`ABLATION`]; "optimum" among them for
+/// the ratios to it, "classical" for the ratios to the washout).
+pub fn study_of(
+    drives: &[StudyDrive],
+    mech: &Mechanism,
+    on_twin: bool,
+    mcas: &[&'static str],
+    done: &(dyn Fn() + Sync),
+) -> Result<Vec<FidelityRow>, EvalError> {
     let jobs: Vec<(usize, &'static str)> = (0..drives.len())
-        .flat_map(|i| MCAS.map(|m| (i, m)))
+        .flat_map(|i| mcas.iter().map(move |&m| (i, m)))
         .collect();
     let runs = jobs
         .par_iter()

@@ -55,3 +55,43 @@ fn fidelity_rows_carry_knowledge_filter_counts_and_ratios_to_the_optimum() {
         }
     }
 }
+
+/// The ablation's variants all read the oracle, and none undercuts the optimum of the cost
+/// they all minimise.
+#[test]
+fn the_ablation_runs_every_oracle_variant_above_the_optimums_cost() {
+    let scen = Scenario::load(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/urban.toml"),
+    )
+    .unwrap();
+    let drives = [StudyDrive {
+        name: "urban".into(),
+        trace: scen.trace_for(Some(8.0)).unwrap(),
+        cfg: cueing::CueingConfig::from_table(&scen.cueing).unwrap(),
+    }];
+    let rows = eval::fidelity_study::study_of(
+        &drives,
+        Mechanism::bundled(),
+        false,
+        &eval::fidelity_study::ABLATION,
+        &|| {},
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 2 * eval::fidelity_study::ABLATION.len() + 2);
+    for r in rows.iter().filter(|r| r.mca.starts_with("oracle_")) {
+        assert_eq!(r.knowledge, Some(Knowledge::Oracle), "{}", r.mca);
+        assert!(
+            r.cost_ratio_to_optimum >= 1.0 - 1e-6,
+            "{} {}",
+            r.mca,
+            r.cost_ratio_to_optimum
+        );
+    }
+    // the variants are different MPCs: not all the same cost
+    let costs: std::collections::BTreeSet<u64> = rows
+        .iter()
+        .filter(|r| r.mca.starts_with("oracle_"))
+        .map(|r| r.cost.to_bits())
+        .collect();
+    assert!(costs.len() >= 5, "{costs:?}");
+}
