@@ -8,17 +8,22 @@ use eval::fidelity_study::{study, StudyDrive, MCAS};
 use mechanism::Mechanism;
 use scenario::Scenario;
 
-#[test]
-fn fidelity_rows_carry_knowledge_filter_counts_and_ratios_to_the_optimum() {
+/// The first 8 s of urban (a braking to a stop) with its own configuration.
+fn urban_8s() -> [StudyDrive; 1] {
     let scen = Scenario::load(
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/urban.toml"),
     )
     .unwrap();
-    let drives = [StudyDrive {
+    [StudyDrive {
         name: "urban".into(),
         trace: scen.trace_for(Some(8.0)).unwrap(),
         cfg: cueing::CueingConfig::from_table(&scen.cueing).unwrap(),
-    }];
+    }]
+}
+
+#[test]
+fn fidelity_rows_carry_knowledge_filter_counts_and_ratios_to_the_optimum() {
+    let drives = urban_8s();
     let rows = study(&drives, Mechanism::bundled(), false, &|| {}).unwrap();
     assert_eq!(rows.len(), 2 * MCAS.len() + 2);
     for r in &rows {
@@ -60,15 +65,7 @@ fn fidelity_rows_carry_knowledge_filter_counts_and_ratios_to_the_optimum() {
 /// they all minimise.
 #[test]
 fn the_ablation_runs_every_oracle_variant_above_the_optimums_cost() {
-    let scen = Scenario::load(
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/urban.toml"),
-    )
-    .unwrap();
-    let drives = [StudyDrive {
-        name: "urban".into(),
-        trace: scen.trace_for(Some(8.0)).unwrap(),
-        cfg: cueing::CueingConfig::from_table(&scen.cueing).unwrap(),
-    }];
+    let drives = urban_8s();
     let rows = eval::fidelity_study::study_of(
         &drives,
         Mechanism::bundled(),
