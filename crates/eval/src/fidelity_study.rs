@@ -30,9 +30,9 @@ pub const MCAS: [&str; 7] = [
 
 /// The ablation of the MPC family with the oracle preview (`study fidelity --ablation`), so
 /// that only the plan is measured: moves (3, 10, 20), horizon (7.1 s, 15 s), the braking law on
-/// every step or a terminal set only (`invariant`), per channel or coupled (`legs`), each
-/// against the optimum's cost (14).
-pub const ABLATION: [&str; 8] = [
+/// every step or a terminal set only (`invariant`), per channel or coupled (`legs`), and the
+/// terminal set in the coupled QP, each against the optimum's cost (14).
+pub const ABLATION: [&str; 9] = [
     "optimum",
     "oracle_m3_h7",
     "oracle_m10_h7",
@@ -41,6 +41,7 @@ pub const ABLATION: [&str; 8] = [
     "oracle_m10_h15",
     "oracle_terminal_m3_h7",
     "oracle_legs_m3_h7",
+    "oracle_terminal_legs_m3_h7",
 ];
 
 /// One drive of the study: its name, its vehicle motion and its own `[cueing]` configuration.
@@ -98,6 +99,10 @@ fn config(base: &CueingConfig, mca: &str) -> CueingConfig {
             }
             "terminal_m3_h7" => c.strategy = Strategy::Invariant,
             "legs_m3_h7" => c.constraints = cueing::Constraints::Legs,
+            "terminal_legs_m3_h7" => {
+                c.strategy = Strategy::Invariant;
+                c.constraints = cueing::Constraints::Legs;
+            }
             _ => {}
         }
         return c;
