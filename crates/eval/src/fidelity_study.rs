@@ -246,9 +246,14 @@ pub fn study_of(
         .collect::<Result<Vec<_>, EvalError>>()?;
     let plant = if on_twin { "twin" } else { "ideal" };
     let mut rows = Vec::new();
+    // each drive's whole-drive problems once, for the cost of every run on it
+    let drive_problems = drives
+        .iter()
+        .map(|d| problems(&d.trace, &d.cfg))
+        .collect::<Result<Vec<_>, _>>()?;
     for (i, mca, (result, breaches, collisions)) in &runs {
         let d = &drives[*i];
-        let cost = cost_of(&problems(&d.trace, &d.cfg)?, result);
+        let cost = cost_of(&drive_problems[*i], result);
         let s = result.summary();
         let reach = crate::reach::check_reach(mech, result);
         let knowledge = match *mca {

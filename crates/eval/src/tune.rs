@@ -108,6 +108,7 @@ fn describe(
     mech: &Mechanism,
     drives: &[StudyDrive],
 ) -> ConfigResult {
+    let summaries: Vec<_> = runs.iter().map(RunResult::summary).collect();
     ConfigResult {
         index,
         constraints: c.constraints.name().into(),
@@ -118,17 +119,14 @@ fn describe(
         preview: c.preview.to_string(),
         rmse: drives
             .iter()
-            .zip(runs)
-            .map(|(d, r)| {
-                let f = r.summary().fidelity;
-                (d.name.clone(), [f[0].rmse, f[1].rmse])
-            })
+            .zip(&summaries)
+            .map(|(d, s)| (d.name.clone(), [s.fidelity[0].rmse, s.fidelity[1].rmse]))
             .collect(),
         unreachable_ticks: runs
             .iter()
             .map(|r| crate::reach::check_reach(mech, r).unreachable_ticks)
             .sum(),
-        infeasible_qps: runs.iter().map(|r| r.summary().qp.infeasible).sum(),
+        infeasible_qps: summaries.iter().map(|s| s.qp.infeasible).sum(),
     }
 }
 
