@@ -817,8 +817,8 @@ fn study_fidelity_compares_the_mcas_per_scenario_and_axis_with_the_optimum_and_t
     let o = succeeds(cuetwin().args(["study", "fidelity", "--duration", "8", "--json"]));
     let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let rows = rows.as_array().unwrap();
-    // seven MCAs and the rest-start bound, per scenario and axis
-    assert_eq!(rows.len(), 3 * 2 * 8);
+    // eight MCAs and the rest-start bound, per scenario and axis
+    assert_eq!(rows.len(), 3 * 2 * 9);
     for r in rows {
         for k in [
             "scenario",
@@ -852,6 +852,7 @@ fn study_fidelity_compares_the_mcas_per_scenario_and_axis_with_the_optimum_and_t
                 "scripted",
                 "default",
                 "normal",
+                "default_manoeuvre",
                 "default_route",
                 "default_oracle",
                 "classical",
@@ -878,18 +879,24 @@ fn study_fidelity_compares_the_mcas_per_scenario_and_axis_with_the_optimum_and_t
     };
     for s in ["urban", "highway", "slalom"] {
         assert!((ratio(s, "optimum") - 1.0).abs() < 1e-12);
-        for m in ["default", "default_route", "default_oracle", "scripted"] {
+        for m in [
+            "default",
+            "default_manoeuvre",
+            "default_route",
+            "default_oracle",
+            "scripted",
+        ] {
             assert!(ratio(s, m) >= 1.0 - 1e-6, "{s} {m}: {}", ratio(s, m));
         }
     }
 }
 
 #[test]
-fn study_tune_sweeps_72_configurations_of_three_modes_sorted_by_their_worst_ratio_to_classical() {
+fn study_tune_sweeps_90_configurations_of_three_modes_sorted_by_their_worst_ratio_to_classical() {
     let o = succeeds(cuetwin().args(["study", "tune", "--duration", "2", "--json"]));
     let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let rows = rows.as_array().unwrap();
-    assert_eq!(rows.len(), 72);
+    assert_eq!(rows.len(), 90);
     let worst: Vec<f64> = rows
         .iter()
         .map(|r| r["worst_ratio_to_classical"].as_f64().unwrap())
@@ -904,7 +911,7 @@ fn study_tune_sweeps_72_configurations_of_three_modes_sorted_by_their_worst_rati
         )
     };
     for m in ["boxes braking", "legs braking", "legs normal"] {
-        assert_eq!(rows.iter().filter(|r| mode(r) == m).count(), 24, "{m}");
+        assert_eq!(rows.iter().filter(|r| mode(r) == m).count(), 30, "{m}");
     }
     for r in rows {
         assert_eq!(r["rmse"].as_array().unwrap().len(), 3, "{r}");
@@ -971,6 +978,7 @@ fn a_runs_summary_names_what_its_mca_knew_of_the_drive() {
         (&[][..], "causal"),
         (&["--preview", "oracle"][..], "oracle"),
         (&["--preview", "route"][..], "road"),
+        (&["--preview", "manoeuvre:2.5:3"][..], "causal"),
         (&["--mca", "scripted"][..], "scripted"),
         (&["--mca", "classical"][..], "causal"),
     ] {

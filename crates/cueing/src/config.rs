@@ -228,8 +228,9 @@ impl Strategy {
 }
 
 /// How the reference is extended over the prediction horizon. Written `constant`,
-/// `decay:TAU`, `stop:TAU` (TAU in seconds) or `oracle`, in `[cueing] preview` and `--preview`;
-/// the predictions themselves are in [`crate::preview`].
+/// `decay:TAU`, `stop:TAU`, `route:TAU`, `manoeuvre:TAU[:CONF]` (TAU, CONF in seconds) or
+/// `oracle`, in `[cueing] preview` and `--preview`; the predictions themselves are in
+/// [`crate::preview`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(try_from = "String", into = "String")]
 pub enum Preview {
@@ -251,6 +252,17 @@ pub enum Preview {
     /// the road does not explain) fading with `tau_s`, the other axes `decay`. Knows the road,
     /// never the drive's motion; `stop` where the drive has no road.
     Route { tau_s: f64 },
+    /// The manoeuvre under way, read from the vehicle's own motion up to now (causal): a cue
+    /// ramping towards zero (a turn's exit, a brake released) ends where its ramp reaches zero;
+    /// a cue ramping away from zero (a turn's entry, a brake applied) goes on ramping for
+    /// [`crate::preview::ONSET_RAMP_S`] and then holds; a braking car stops as with `stop`;
+    /// what is held fades with `tau_s`. With `confidence_tau_s` the MPC's cue weight fades
+    /// along the horizon as the forecast's confidence ([`Preview::confidence_at`]); without it
+    /// every step keeps the paper's weight (measured better: README, "Reference prediction").
+    Manoeuvre {
+        tau_s: f64,
+        confidence_tau_s: Option<f64>,
+    },
 }
 
 /// The default preview's decay time constant, s (see [`CueingConfig::default`]).
@@ -264,7 +276,7 @@ impl std::str::FromStr for Preview {
     fn from_str(s: &str) -> Result<Self, String> {
         let bad = || {
             format!(
-                "preview `{s}`: write constant, oracle, route, decay:TAU, stop:TAU or route:TAU with TAU in (0, {MAX_DECAY_TAU_S}] s, e.g. decay:2.5"
+                "preview `{s}`: write constant, oracle, route, manoeuvre, decay:TAU, stop:TAU, route:TAU, manoeuvre:TAU or manoeuvre:TAU:CONF with TAU and CONF in (0, {MAX_DECAY_TAU_S}] s, e.g. decay:2.5"
             )
         };
         let tau = |t: &str| -> Result<f64, String> {
@@ -279,10 +291,24 @@ impl std::str::FromStr for Preview {
             "route" => Ok(Preview::Route {
                 tau_s: DEFAULT_PREVIEW_TAU_S,
             }),
+            "manoeuvre" => Ok(Preview::Manoeuvre {
+                tau_s: DEFAULT_PREVIEW_TAU_S,
+                confidence_tau_s: None,
+            }),
             other => match other.split_once(':') {
                 Some(("decay", t)) => Ok(Preview::Decay { tau_s: tau(t)? }),
                 Some(("stop", t)) => Ok(Preview::Stop { tau_s: tau(t)? }),
                 Some(("route", t)) => Ok(Preview::Route { tau_s: tau(t)? }),
+                Some(("manoeuvre", t)) => {
+                    let (t, conf) = match t.split_once(':') {
+                        Some((t, c)) => (t, Some(tau(c)?)),
+                        None => (t, None),
+                    };
+                    Ok(Preview::Manoeuvre {
+                        tau_s: tau(t)?,
+                        confidence_tau_s: conf,
+                    })
+                }
                 _ => Err(bad()),
             },
         }
@@ -310,6 +336,14 @@ impl std::fmt::Display for Preview {
             Preview::Stop { tau_s } => write!(f, "stop:{tau_s}"),
             Preview::Oracle => write!(f, "oracle"),
             Preview::Route { tau_s } => write!(f, "route:{tau_s}"),
+            Preview::Manoeuvre {
+                tau_s,
+                confidence_tau_s: None,
+            } => write!(f, "manoeuvre:{tau_s}"),
+            Preview::Manoeuvre {
+                tau_s,
+                confidence_tau_s: Some(c),
+            } => write!(f, "manoeuvre:{tau_s}:{c}"),
         }
     }
 }
@@ -321,7 +355,23 @@ impl Preview {
         match self {
             Preview::Constant => Some(1.0),
             Preview::Decay { tau_s } => Some((-t_s / tau_s).exp()),
-            Preview::Stop { .. } | Preview::Oracle | Preview::Route { .. } => None,
+            Preview::Stop { .. }
+            | Preview::Oracle
+            | Preview::Route { .. }
+            | Preview::Manoeuvre { .. } => None,
+        }
+    }
+
+    /// How much the MPC trusts this preview's forecast `t_s` ahead, in (0, 1]: the factor on
+    /// the cue weight of a step ending there, `e^(−t/CONF)` for `manoeuvre:TAU:CONF`; every
+    /// other preview keeps the paper's equal weights (1).
+    pub fn confidence_at(self, t_s: f64) -> f64 {
+        match self {
+            Preview::Manoeuvre {
+                confidence_tau_s: Some(c),
+                ..
+            } => (-t_s.max(0.0) / c).exp(),
+            _ => 1.0,
         }
     }
 }
@@ -876,7 +926,10 @@ fn ranges(c: &CueingConfig) -> Vec<(String, f64, f64, f64, bool)> {
     for (i, s) in c.horizon.iter().enumerate() {
         r.push((format!("horizon[{i}].step_s"), s.step_s, 0.0, 10.0, false));
     }
-    if let Preview::Decay { tau_s } | Preview::Stop { tau_s } | Preview::Route { tau_s } = c.preview
+    if let Preview::Decay { tau_s }
+    | Preview::Stop { tau_s }
+    | Preview::Route { tau_s }
+    | Preview::Manoeuvre { tau_s, .. } = c.preview
     {
         r.push((
             "preview (decay tau)".into(),

@@ -58,7 +58,7 @@ impl LiveMca {
                 field: "preview".into(),
                 problem: "`oracle` reads the drive's future, which a live loop does not have"
                     .into(),
-                fix: "use constant, decay:TAU or stop:TAU".into(),
+                fix: "use constant, decay:TAU, stop:TAU or manoeuvre:TAU".into(),
             });
         }
         Ok(Self {

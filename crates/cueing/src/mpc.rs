@@ -285,18 +285,21 @@ impl ChannelMpc {
         };
 
         // Condensed cost: J = ½ zᵀ H z + fᵀ z with f = fx·x(k) + fr·R.
+        // The cue weight of step i is scaled by the preview's confidence in its forecast there
+        // (1 on every step but for `manoeuvre:TAU:CONF`, see [`Preview::confidence_at`]).
         let ctqc = c.transpose() * &qd * &c;
-        let stage = &ctqc + &qq;
         let mut h_u = DMatrix::zeros(n_du, n_du);
         let mut fx_u = DMatrix::zeros(n_du, nx);
         let mut fr_u = DMatrix::zeros(n_du, np * ny);
         let ctqd = c.transpose() * &qd;
         for i in 1..=np {
+            let confidence = cfg.preview.confidence_at(step_end_s[i - 1]);
+            let stage = &ctqc * confidence + &qq;
             let gt = gamma[i].transpose();
             h_u += &gt * &stage * &gamma[i];
             fx_u += &gt * &stage * &phi[i];
             fr_u.view_mut((0, (i - 1) * ny), (n_du, ny))
-                .copy_from(&(-(&gt * &ctqd)));
+                .copy_from(&(-(&gt * &ctqd) * confidence));
         }
         if let Some(p) = &terminal {
             let gt = gamma[np].transpose();
@@ -578,7 +581,10 @@ impl ChannelMpc {
                     self.r[c] = buf[c];
                 }
             }
-            Preview::Stop { .. } | Preview::Oracle | Preview::Route { .. } => {
+            Preview::Stop { .. }
+            | Preview::Oracle
+            | Preview::Route { .. }
+            | Preview::Manoeuvre { .. } => {
                 for (i, &t) in self.step_end_s.iter().enumerate() {
                     reference(t, buf);
                     for c in 0..ny {

@@ -3,8 +3,10 @@
 //! The MPC asks, each tick `k`, for the perceived reference `dt` seconds ahead. `constant` and
 //! `decay` extend the current reference with a fixed weight per step (folded into the QP once,
 //! see [`Preview::weight_at`]), so they only need tick `k`'s value. `stop` also reads the
-//! vehicle's current speed and deceleration — causal, what any vehicle model hands the MCA — and
-//! `oracle` reads the drive's future (offline validation only).
+//! vehicle's current speed and deceleration — causal, what any vehicle model hands the MCA —,
+//! `manoeuvre` also the cue's slope over the last [`SLOPE_WINDOW_S`] (the manoeuvre under way:
+//! an onset, a turn's exit, a brake released; causal), `route` the road ahead (stop lines and
+//! bends, never the drive's motion) and `oracle` the drive's future (offline validation only).
 
 use scenario::VehicleTrace;
 
@@ -21,6 +23,20 @@ pub const STANDING_MPS: f64 = 0.1;
 /// The deceleration a `route` preview expects a driver to stop at when not braking yet, m/s²:
 /// a comfortable service brake (chosen before any drive was run with it, not fitted to one).
 pub const COMFORT_DECEL_MPS2: f64 = 2.0;
+
+/// How long a cue ramping away from zero (a manoeuvre's onset) is expected to go on ramping
+/// before it holds, s: a brake applied at the jerks drivers use reaches its level in 0.3–0.5 s,
+/// a turn entered along a clothoid or a lane change's first quarter takes 1–3 s (0.5 and 1 s
+/// were measured: 1 s cues better on 19 of 20 scenario-axes, README "Reference prediction").
+pub const ONSET_RAMP_S: f64 = 1.0;
+
+/// The window a `manoeuvre` preview reads the cue's slope over, s (long enough that a sampled
+/// trace's noise does not read as a manoeuvre, short against an onset).
+pub const SLOPE_WINDOW_S: f64 = 0.2;
+
+/// Below this slope a cue is taken as steady, m/s³.
+pub const STEADY_SLOPE_MPS3: f64 = 0.5;
+
 
 /// The vehicle's longitudinal motion a `route` preview expects from now: cruising at the
 /// present speed, braking to the next stop line (if it brakes already, at the deceleration that
@@ -79,6 +95,7 @@ impl<'a> Predictor<'a> {
                 self.reference[(k + ahead).min(self.reference.len() - 1)][axis.index()]
             }
             Preview::Stop { tau_s } => self.stop_at(k, dt_s, axis, tau_s),
+            Preview::Manoeuvre { tau_s, .. } => self.manoeuvre_at(k, dt_s, axis, tau_s),
             Preview::Route { tau_s } => match (axis, self.route_plan(k)) {
                 (CueAxis::Fx | CueAxis::Fy, Some(plan)) => {
                     let road = |t: f64| {
@@ -105,6 +122,37 @@ impl<'a> Predictor<'a> {
             (CueAxis::Fx, Some(t_stop)) if dt_s >= t_stop => 0.0,
             _ => now * (-dt_s / tau_s).exp(),
         }
+    }
+
+    /// The `manoeuvre` forecast: see [`Preview::Manoeuvre`].
+    fn manoeuvre_at(&self, k: usize, dt_s: f64, axis: CueAxis, tau_s: f64) -> f64 {
+        let now = self.reference[k][axis.index()];
+        let slope = self.slope(k, axis);
+        if !matches!(axis, CueAxis::Fx | CueAxis::Fy) || slope.abs() < STEADY_SLOPE_MPS3 {
+            return self.stop_at(k, dt_s, axis, tau_s);
+        }
+        if axis == CueAxis::Fx && self.time_to_stop_s(k).is_some_and(|t| dt_s >= t) {
+            return 0.0;
+        }
+        if now * slope < 0.0 {
+            // ramping out: the cue ends where its ramp reaches zero
+            let t_end = -now / slope;
+            return if dt_s < t_end { now + slope * dt_s } else { 0.0 };
+        }
+        // ramping in: the onset goes on for a while, then what it reached is held and fades
+        let t_ramp = dt_s.min(ONSET_RAMP_S);
+        (now + slope * t_ramp) * (-(dt_s - t_ramp) / tau_s).exp()
+    }
+
+    /// The slope of the perceived cue `axis` over the last [`SLOPE_WINDOW_S`] up to tick `k`,
+    /// per second (causal: ticks before `k` only).
+    pub fn slope(&self, k: usize, axis: CueAxis) -> f64 {
+        let window = ((SLOPE_WINDOW_S / self.trace.ts_s).round() as usize).clamp(1, k.max(1));
+        if k == 0 {
+            return 0.0;
+        }
+        let i = axis.index();
+        (self.reference[k][i] - self.reference[k - window][i]) / (window as f64 * self.trace.ts_s)
     }
 
     fn route(&self) -> Option<&scenario::Route> {
@@ -293,6 +341,100 @@ mod tests {
         no_road.route = None;
         let q = Predictor::new(Preview::Route { tau_s: 2.5 }, &r, &no_road);
         assert!((q.at(0, 4.0, CueAxis::Fy) - fade).abs() < 1e-12);
+    }
+
+    const MANOEUVRE: Preview = Preview::Manoeuvre {
+        tau_s: 2.5,
+        confidence_tau_s: None,
+    };
+
+    /// A perceived lateral cue that ramps at `slope` m/s³ from `from` m/s² for 1 s, then holds:
+    /// a turn's entry (away from zero) or exit (towards zero), on a car cruising at 20 m/s.
+    fn ramp(from: f64, slope: f64) -> (VehicleTrace, Vec<[f64; 6]>) {
+        let mut trace = braking(20.0, 0.0, true);
+        trace.specific_force_mps2 = vec![[0.0, 0.0, 9.81]; trace.len()];
+        let r = (0..trace.len())
+            .map(|k| {
+                let t = (k as f64 * trace.ts_s).min(1.0);
+                [0.0, from + slope * t, 0.0, 0.0, 0.0, 0.0]
+            })
+            .collect();
+        (trace, r)
+    }
+
+    #[test]
+    fn a_cue_ramping_towards_zero_is_forecast_to_end_where_its_ramp_reaches_zero() {
+        // a turn's exit: 3 m/s² falling at 3 m/s³, read 0.5 s in (1.5 m/s² left, 0.5 s to go)
+        let (trace, r) = ramp(3.0, -3.0);
+        let p = Predictor::new(MANOEUVRE, &r, &trace);
+        let k = 50;
+        assert!((p.slope(k, CueAxis::Fy) + 3.0).abs() < 1e-9);
+        for dt in [0.0, 0.1, 0.3, 0.49] {
+            let want = 1.5 - 3.0 * dt;
+            assert!((p.at(k, dt, CueAxis::Fy) - want).abs() < 1e-9, "{dt}");
+        }
+        for dt in [0.5, 1.0, 5.0] {
+            assert_eq!(p.at(k, dt, CueAxis::Fy), 0.0, "{dt}");
+        }
+    }
+
+    #[test]
+    fn a_cue_ramping_away_from_zero_ramps_for_the_onset_then_holds_and_fades() {
+        // a turn's entry at 4 m/s³, read 0.3 s in (1.2 m/s²)
+        let (trace, r) = ramp(0.0, 4.0);
+        let p = Predictor::new(MANOEUVRE, &r, &trace);
+        let k = 30;
+        assert!((p.at(k, 0.25, CueAxis::Fy) - 2.2).abs() < 1e-9);
+        let peak = 1.2 + 4.0 * ONSET_RAMP_S;
+        assert!((p.at(k, ONSET_RAMP_S, CueAxis::Fy) - peak).abs() < 1e-9);
+        let later = peak * (-(2.0 - ONSET_RAMP_S) / 2.5f64).exp();
+        assert!((p.at(k, 2.0, CueAxis::Fy) - later).abs() < 1e-9);
+        // mirrored: a turn the other way is forecast mirrored
+        let (trace_m, r_m) = ramp(0.0, -4.0);
+        let q = Predictor::new(MANOEUVRE, &r_m, &trace_m);
+        for dt in [0.0, 0.25, 0.5, 2.0, 6.0] {
+            assert_eq!(q.at(k, dt, CueAxis::Fy), -p.at(k, dt, CueAxis::Fy));
+        }
+    }
+
+    #[test]
+    fn a_steady_cue_and_a_braking_car_are_forecast_as_by_the_stop_preview() {
+        // the ramp ended at 1 s: from 1.2 s on the cue is steady
+        let (trace, r) = ramp(0.0, 4.0);
+        let m = Predictor::new(MANOEUVRE, &r, &trace);
+        let s = Predictor::new(Preview::Stop { tau_s: 2.5 }, &r, &trace);
+        for dt in [0.0, 1.0, 4.0] {
+            assert_eq!(m.at(150, dt, CueAxis::Fy), s.at(150, dt, CueAxis::Fy));
+        }
+        // braking at a steady 2.5 m/s²: the car stands 3 s after 1 s, nothing after
+        let trace = braking(10.0, 2.5, true);
+        let r = perceived(&trace);
+        let m = Predictor::new(MANOEUVRE, &r, &trace);
+        let s = Predictor::new(Preview::Stop { tau_s: 2.5 }, &r, &trace);
+        for dt in [0.0, 2.9, 3.1] {
+            assert_eq!(m.at(100, dt, CueAxis::Fx), s.at(100, dt, CueAxis::Fx));
+        }
+    }
+
+    #[test]
+    fn only_a_manoeuvre_forecast_given_a_confidence_fades_the_cue_weight_along_the_horizon() {
+        for p in [
+            Preview::Constant,
+            Preview::Decay { tau_s: 1.0 },
+            Preview::Stop { tau_s: 2.5 },
+            Preview::Route { tau_s: 2.5 },
+            Preview::Oracle,
+        ] {
+            assert_eq!(p.confidence_at(5.0), 1.0, "{p}");
+        }
+        assert_eq!(MANOEUVRE.confidence_at(5.0), 1.0);
+        let m: Preview = "manoeuvre:2.5:3".parse().unwrap();
+        assert_eq!(m.confidence_at(0.0), 1.0);
+        let c = m.confidence_at(3.0);
+        assert!((c - (-1.0f64).exp()).abs() < 1e-12, "{c}");
+        assert!(m.confidence_at(7.1) < m.confidence_at(1.0));
+        assert_eq!(m.to_string().parse::<Preview>(), Ok(m));
+        assert_eq!(MANOEUVRE.to_string().parse::<Preview>(), Ok(MANOEUVRE));
     }
 
     #[test]

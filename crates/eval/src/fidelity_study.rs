@@ -1,6 +1,7 @@
 //! `study fidelity`: per drive, the perceived specific-force fidelity of the MCAs side by side —
-//! the offline optimum, the scripted MCA, the default, `normal`, the default with the road
-//! ahead (`route`) and with the oracle preview, and the classical washout — on one plant, with the rest-start bound
+//! the offline optimum, the scripted MCA, the default, `normal`, the default with the manoeuvre
+//! under way (`manoeuvre`), with the road ahead (`route`) and with the oracle preview, and the
+//! classical washout — on one plant, with the rest-start bound
 //! (`cueing::bound`) no MCA at rest before the first cue can beat. Each row says what its MCA
 //! knew of the drive and how often the safety filter changed its commands. Every cuetwin MCA
 //! runs as its drive configures it (behind the filter); the classical washout, the reference of
@@ -18,11 +19,12 @@ use serde::Serialize;
 use crate::EvalError;
 
 /// The MCAs compared, by their names in the rows.
-pub const MCAS: [&str; 7] = [
+pub const MCAS: [&str; 8] = [
     "optimum",
     "scripted",
     "default",
     "normal",
+    "default_manoeuvre",
     "default_route",
     "default_oracle",
     "classical",
@@ -113,6 +115,12 @@ fn config(base: &CueingConfig, mca: &str) -> CueingConfig {
         "default_route" => {
             c.preview = Preview::Route {
                 tau_s: cueing::config::DEFAULT_PREVIEW_TAU_S,
+            }
+        }
+        "default_manoeuvre" => {
+            c.preview = Preview::Manoeuvre {
+                tau_s: cueing::config::DEFAULT_PREVIEW_TAU_S,
+                confidence_tau_s: None,
             }
         }
         "default_oracle" => c.preview = Preview::Oracle,

@@ -27,11 +27,15 @@ const MODES: [(Constraints, Strategy); 3] = [
 ];
 const T_S: [f64; 3] = [0.6, 0.8, 1.2];
 const C_V: [f64; 2] = [2.0, 4.0];
-const PREVIEWS: [Preview; 4] = [
+const PREVIEWS: [Preview; 5] = [
     Preview::Constant,
     Preview::Decay { tau_s: 1.0 },
     Preview::Decay { tau_s: 2.5 },
     Preview::Stop { tau_s: 2.5 },
+    Preview::Manoeuvre {
+        tau_s: 2.5,
+        confidence_tau_s: None,
+    },
 ];
 
 /// Every configuration of the sweep over `base`, numbered: 0 is the classical washout.
