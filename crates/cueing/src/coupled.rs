@@ -11,7 +11,14 @@
 //! speed    J_l(p̄ᵢ) ṗᵢ                          ∈ [−s·v_max, s·v_max]         i = 1..=Np
 //! braking  ℓ_l(b̄ᵢ) + J_l(b̄ᵢ)(bᵢ − b̄ᵢ)          ∈ [ℓ_min + m, ℓ_max − m]     i = 0..Np−1
 //!          bᵢ = pᵢ + c_v·T·ṗᵢ + c_a·T²/2·p̈ᵢ₊₁
+//! tilt     ω_a(p̄ᵢ, ṗ̄ᵢ) + ∇ω_a (pᵢ − p̄ᵢ, ṗᵢ − ṗ̄ᵢ)  ∈ [−(1 − μ)ω_t, (1 − μ)ω_t]    i = 1..=Np
 //! ```
+//!
+//! The tilt rows bound the body rates the driver's head feels, roll and pitch (`a` = x, y),
+//! with ZYX Euler angles ([`body_rates`]): ω_x = φ̇ − ψ̇ sin θ and
+//! ω_y = θ̇ cos φ + ψ̇ sin φ cos θ. The channels bound the Euler rates φ̇ and θ̇ by the tilt
+//! threshold ω_t; the yaw rate's coupling would take the felt rate past it. `μ` is the share
+//! left to the servos' overshoot.
 //!
 //! The braking row is the paper's braking law (20)–(21) taken to leg space: the pose at which
 //! the braking law projects the platform to stop must have every leg inside its stroke, so from
@@ -46,6 +53,37 @@ const LEGS: usize = 6;
 /// measures the linearisation error, which grows with the square of that move).
 const GATE_LENGTH_M: f64 = 0.1;
 const GATE_SPEED_FRACTION: f64 = 0.5;
+/// Tilt rows per step (roll, pitch), and the fraction of the tilt threshold beyond which a
+/// nominal body rate brings its row into the QP.
+const TILT_ROWS: usize = 2;
+const GATE_TILT_FRACTION: f64 = 0.5;
+/// The share of the tilt threshold the tilt rows leave to the servos: the twin's legs
+/// overshoot a planned body rate by up to 0.052 °/s (1.7 % of 3 °/s, emergency_braking's
+/// pitch), and the head's rate is judged against the threshold + 0.05 °/s.
+const TILT_MARGIN_FRACTION: f64 = 0.03;
+
+/// The body rates about x and y of a ZYX Euler pose `[.., φ, θ, ψ]` moving at `vel`, rad/s,
+/// and their gradients as `(coordinate, 0 position | 1 velocity, ∂ω/∂·)` terms.
+pub fn body_rates(pose: &[f64; 6], vel: &[f64; 6]) -> [(f64, [(usize, usize, f64); 4]); 2] {
+    let (sf, cf) = pose[3].sin_cos();
+    let (st, ct) = pose[4].sin_cos();
+    let (df, dt, dp) = (vel[3], vel[4], vel[5]);
+    [
+        (
+            df - dp * st,
+            [(3, 1, 1.0), (5, 1, -st), (4, 0, -dp * ct), (0, 0, 0.0)],
+        ),
+        (
+            dt * cf + dp * sf * ct,
+            [
+                (4, 1, cf),
+                (5, 1, sf * ct),
+                (3, 0, -dt * sf + dp * cf * ct),
+                (4, 0, -dp * sf * st),
+            ],
+        ),
+    ]
+}
 
 /// Where a hexapod pose coordinate lives: channel, DOF index in the channel.
 #[derive(Debug, Clone, Copy)]
@@ -146,12 +184,16 @@ pub struct HexapodMpc {
     /// c_v·T and c_a·T²/2 of the braking law.
     brake_v_s: f64,
     brake_a_s2: f64,
+    /// The tilt threshold the body rates are held to, rad/s.
+    tilt_limit_radps: f64,
     step_end_s: Vec<f64>,
     /// Offset of each channel's variables in the stacked z, and the total.
     z_offset: Vec<usize>,
-    /// First row of each channel's rows, and the first leg row.
+    /// First row of each channel's rows, the first coupling row (legs, then tilt), and the
+    /// number of leg rows.
     row_offset: Vec<usize>,
     leg_row0: usize,
+    n_leg_rows: usize,
     /// `[step 0..=Np][coordinate][position, velocity, acceleration]`.
     predictions: Vec<[[Prediction; 3]; 6]>,
     backend: QpBackend,
@@ -166,8 +208,8 @@ pub struct HexapodMpc {
     at_brake: Vec<Linearisation>,
     /// The nominal hexapod velocities per step 0..=Np (for the gate of the speed rows).
     nominal_vel: Vec<[f64; 6]>,
-    /// Leg rows in this tick's QP (the others are gated out), which rows are in it, and the
-    /// rows rewritten this tick (entered, changed or left).
+    /// Coupling rows in this tick's QP (the others are gated out), which rows are in it, and
+    /// the rows rewritten this tick (entered, changed or left).
     active_leg_rows: usize,
     row_in_qp: Vec<bool>,
     dirty: Vec<usize>,
@@ -223,7 +265,8 @@ impl HexapodMpc {
         let nz = *z_offset.last().unwrap();
         let leg_row0 = *row_offset.last().unwrap();
         let n_leg_rows = 3 * np * LEGS;
-        let m_rows = leg_row0 + n_leg_rows;
+        let n_coupling = n_leg_rows + TILT_ROWS * np;
+        let m_rows = leg_row0 + n_coupling;
 
         let mut h = DMatrix::zeros(nz, nz);
         let mut a = DMatrix::zeros(m_rows, nz);
@@ -274,9 +317,11 @@ impl HexapodMpc {
             settings: cfg.legs,
             brake_v_s: b.c_v * b.t_s,
             brake_a_s2: b.c_a * b.t_s * b.t_s / 2.0,
+            tilt_limit_radps: cfg.tilt_rate_limit_radps(),
             z_offset,
             row_offset,
             leg_row0,
+            n_leg_rows,
             predictions,
             backend: cfg.qp,
             solver,
@@ -286,12 +331,12 @@ impl HexapodMpc {
             at_brake: Vec::with_capacity(np),
             nominal_vel: Vec::with_capacity(np + 1),
             active_leg_rows: 0,
-            row_in_qp: vec![false; n_leg_rows],
-            dirty: Vec::with_capacity(n_leg_rows),
+            row_in_qp: vec![false; n_coupling],
+            dirty: Vec::with_capacity(n_coupling),
             f: vec![0.0; nz],
             lo: lower,
             hi: upper,
-            leg_rows: vec![0.0; n_leg_rows * nz],
+            leg_rows: vec![0.0; n_coupling * nz],
             free: vec![[[0.0; 3]; 6]; np + 1],
             problem,
         })
@@ -315,12 +360,13 @@ impl HexapodMpc {
         self.problem.n_rows()
     }
 
-    /// Rows of the leg strokes, leg speeds and leg braking law (the rest are the channels').
+    /// Coupling rows: the leg strokes, leg speeds, leg braking law and the body tilt rates
+    /// (the rest are the channels').
     pub fn n_leg_rows(&self) -> usize {
         self.problem.n_rows() - self.leg_row0
     }
 
-    /// Leg rows in the last tick's QP: those near their bounds at the nominal trajectory.
+    /// Coupling rows in the last tick's QP: those near their bounds at the nominal trajectory.
     pub fn active_leg_rows(&self) -> usize {
         self.active_leg_rows
     }
@@ -344,6 +390,7 @@ impl HexapodMpc {
         self.free_response();
         self.linearise(now_s);
         self.leg_rows_and_bounds();
+        self.tilt_rows_and_bounds();
         let status = self.solve_qp();
         let solve_time_s = start.elapsed().as_secs_f64();
         let iterations = self.solution.iterations;
@@ -521,6 +568,47 @@ impl HexapodMpc {
         }
     }
 
+    /// Writes the tilt rows (`[step][roll, pitch]`, after the leg rows) and their bounds,
+    /// linearised about the nominal trajectory and shifted by the free response.
+    fn tilt_rows_and_bounds(&mut self) {
+        let np = self.step_end_s.len();
+        let nz = self.f.len();
+        let w = self.tilt_limit_radps * (1.0 - TILT_MARGIN_FRACTION);
+        for s in 0..np {
+            let (pose, vel) = (self.at_pose[s + 1].pose, self.nominal_vel[s + 1]);
+            for (axis, (rate, grad)) in body_rates(&pose, &vel).into_iter().enumerate() {
+                let r = self.n_leg_rows + TILT_ROWS * s + axis;
+                let row = &mut self.leg_rows[r * nz..(r + 1) * nz];
+                if rate.abs() < GATE_TILT_FRACTION * w {
+                    self.lo[self.leg_row0 + r] = f64::NEG_INFINITY;
+                    self.hi[self.leg_row0 + r] = f64::INFINITY;
+                    if self.row_in_qp[r] {
+                        row.iter_mut().for_each(|x| *x = 0.0);
+                        self.row_in_qp[r] = false;
+                        self.dirty.push(r);
+                    }
+                    continue;
+                }
+                row.iter_mut().for_each(|x| *x = 0.0);
+                self.row_in_qp[r] = true;
+                self.dirty.push(r);
+                self.active_leg_rows += 1;
+                // ω ≈ ω̄ + Σ g (v − v̄), v = free + γ·z
+                let mut at_zero = rate;
+                for &(q, k, g) in grad.iter().filter(|t| t.2 != 0.0) {
+                    let nominal = if k == 0 { pose[q] } else { vel[q] };
+                    at_zero += g * (self.free[s + 1][q][k] - nominal);
+                    let p = &self.predictions[s + 1][q][k];
+                    for (o, gm) in row[p.z0..].iter_mut().zip(&p.gamma) {
+                        *o += g * gm;
+                    }
+                }
+                self.lo[self.leg_row0 + r] = -w - at_zero;
+                self.hi[self.leg_row0 + r] = w - at_zero;
+            }
+        }
+    }
+
     fn solve_qp(&mut self) -> QpStatus {
         let nz = self.f.len();
         let mut replaced = true;
@@ -554,7 +642,8 @@ impl HexapodMpc {
         status
     }
 
-    /// Leg rows in the last infeasibility certificate, as `leg_<n>.stroke|speed|braking`.
+    /// Coupling rows in the last infeasibility certificate, as `leg_<n>.stroke|speed|braking`
+    /// or `tilt.roll_rate|pitch_rate`.
     fn leg_conflicts(&self, status: QpStatus) -> Vec<String> {
         if status != QpStatus::Infeasible {
             return Vec::new();
@@ -566,6 +655,10 @@ impl HexapodMpc {
             .filter(|&i| big > 0.0 && y[i].abs() > 1e-9 * big)
             .map(|i| {
                 let r = i - self.leg_row0;
+                if r >= self.n_leg_rows {
+                    let axis = ["roll_rate", "pitch_rate"][(r - self.n_leg_rows) % TILT_ROWS];
+                    return format!("tilt.{axis}");
+                }
                 let kind = ["stroke", "speed", "braking"][r / (np * LEGS)];
                 format!("{}.{kind}", self.mech.legs[r % LEGS].name)
             })

@@ -37,7 +37,6 @@ pub const SLOPE_WINDOW_S: f64 = 0.2;
 /// Below this slope a cue is taken as steady, m/s³.
 pub const STEADY_SLOPE_MPS3: f64 = 0.5;
 
-
 /// The vehicle's longitudinal motion a `route` preview expects from now: cruising at the
 /// present speed, braking to the next stop line (if it brakes already, at the deceleration that
 /// stops it at the line; if not, at [`COMFORT_DECEL_MPS2`] from where that stop begins),
@@ -137,7 +136,11 @@ impl<'a> Predictor<'a> {
         if now * slope < 0.0 {
             // ramping out: the cue ends where its ramp reaches zero
             let t_end = -now / slope;
-            return if dt_s < t_end { now + slope * dt_s } else { 0.0 };
+            return if dt_s < t_end {
+                now + slope * dt_s
+            } else {
+                0.0
+            };
         }
         // ramping in: the onset goes on for a while, then what it reached is held and fades
         let t_ramp = dt_s.min(ONSET_RAMP_S);

@@ -60,16 +60,28 @@ fn worst_leg_excess_m(m: &Mechanism, r: &RunResult) -> Vec<f64> {
 
 #[test]
 fn coupled_mpc_equals_the_four_channel_mpcs_on_a_machine_whose_legs_never_limit() {
-    // the bundled machine with strokes of ±10 m: no leg row can bind, so the coupled QP is the
-    // four channel QPs side by side and must give their commands
+    // the bundled machine with strokes of ±10 m and a tilt threshold of 30 °/s, far above
+    // this drive's tilt rates: no leg or tilt row can bind, so the coupled QP is the four
+    // channel QPs side by side and must give their commands
     let mut roomy = Mechanism::bundled().clone();
     for leg in &mut roomy.legs {
         leg.stroke_m = (leg.stroke_m.0 - 10.0, leg.stroke_m.1 + 10.0);
         leg.velocity_limit_mps *= 100.0;
     }
     let trace = trace("slalom", 4.0);
-    let boxes = run_ideal(&trace, &CueingConfig::default(), Mechanism::bundled());
-    let coupled = run_ideal(&trace, &legs(Strategy::Braking), &roomy);
+    let no_tilt_bound = CueingConfig {
+        tilt_rate_limit_dps: 30.0,
+        ..CueingConfig::default()
+    };
+    let boxes = run_ideal(&trace, &no_tilt_bound, Mechanism::bundled());
+    let coupled = run_ideal(
+        &trace,
+        &CueingConfig {
+            constraints: Constraints::Legs,
+            ..no_tilt_bound.clone()
+        },
+        &roomy,
+    );
     let mut moved: f64 = 0.0;
     for (a, b) in boxes.ticks.iter().zip(&coupled.ticks) {
         for d in 0..8 {
@@ -252,4 +264,94 @@ fn constraints_mode_is_read_from_the_cueing_table_and_a_wrong_one_is_named() {
     let t: toml::Table = toml::from_str("[legs]\nmargin_m = -0.1").unwrap();
     let e = CueingConfig::from_table(&t).unwrap_err().to_string();
     assert!(e.contains("legs.margin_m"), "{e}");
+}
+
+/// The body rates are those of the rotation itself, Rᵀ Ṙ by a central difference, and their
+/// gradients are the rates' own finite differences.
+#[test]
+fn body_rates_are_the_rotations_own_and_their_gradients_its_derivatives() {
+    use cueing::coupled::body_rates;
+    use nalgebra::Rotation3;
+    let rot = |p: &[f64; 6]| Rotation3::from_euler_angles(p[3], p[4], p[5]);
+    for (pose, vel) in [
+        (
+            [0.0, 0.0, 0.0, 0.2, -0.3, 0.4],
+            [0.0, 0.0, 0.0, 0.05, 0.02, 0.3],
+        ),
+        (
+            [0.1, 0.0, 0.0, -0.4, 0.25, -1.0],
+            [0.0, 0.0, 0.0, -0.1, 0.07, -0.2],
+        ),
+    ] {
+        let h = 1e-6;
+        let at = |t: f64| -> [f64; 6] { std::array::from_fn(|q| pose[q] + vel[q] * t) };
+        let rdot = (rot(&at(h)).matrix() - rot(&at(-h)).matrix()) / (2.0 * h);
+        let skew = rot(&pose).matrix().transpose() * rdot;
+        let rates = body_rates(&pose, &vel);
+        assert!(
+            (rates[0].0 - skew[(2, 1)]).abs() < 1e-8,
+            "{} {}",
+            rates[0].0,
+            skew[(2, 1)]
+        );
+        assert!(
+            (rates[1].0 - skew[(0, 2)]).abs() < 1e-8,
+            "{} {}",
+            rates[1].0,
+            skew[(0, 2)]
+        );
+        for (axis, (_, grad)) in rates.iter().enumerate() {
+            for q in 0..6 {
+                for k in 0..2 {
+                    let bump = |d: f64| {
+                        let (mut p, mut v) = (pose, vel);
+                        if k == 0 {
+                            p[q] += d
+                        } else {
+                            v[q] += d
+                        }
+                        body_rates(&p, &v)[axis].0
+                    };
+                    let fd = (bump(h) - bump(-h)) / (2.0 * h);
+                    let g: f64 = grad
+                        .iter()
+                        .filter(|t| t.0 == q && t.1 == k)
+                        .map(|t| t.2)
+                        .sum();
+                    assert!(
+                        (g - fd).abs() < 1e-7,
+                        "axis {axis} q {q} k {k}: {g} vs {fd}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Largest |roll| or |pitch| body rate of a run's hexapod motion, deg/s.
+fn peak_body_tilt_rate_dps(r: &RunResult) -> f64 {
+    r.ticks
+        .iter()
+        .map(|t| {
+            let p: [f64; 6] = Pose8::from_dofs(&t.platform.pos).hexapod.to_vector().into();
+            let v: [f64; 6] = Pose8::from_dofs(&t.platform.vel).hexapod.to_vector().into();
+            let [(wx, _), (wy, _)] = cueing::coupled::body_rates(&p, &v);
+            wx.abs().max(wy.abs()).to_degrees()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn the_tilt_rows_hold_the_felt_body_rates_under_the_threshold_where_euler_rate_boxes_do_not() {
+    // slalom: the yaw rate's coupling takes the per-axis MPC's felt roll rate past 3 °/s
+    let trace = trace("slalom", 12.0);
+    let m = Mechanism::bundled();
+    let boxes = run_ideal(&trace, &CueingConfig::default(), m);
+    let coupled = run_ideal(&trace, &legs(Strategy::Braking), m);
+    let (b, c) = (
+        peak_body_tilt_rate_dps(&boxes),
+        peak_body_tilt_rate_dps(&coupled),
+    );
+    assert!(b > 3.05, "boxes {b}");
+    assert!(c <= 3.0 + 1e-3, "coupled {c}");
 }
