@@ -532,10 +532,12 @@ fn run_crosscheck(args: &BenchArgs) -> Result<()> {
         for strategy in cueing::Strategy::ALL {
             for lag in [0.0, 0.1] {
                 // the MCA's own QPs: the safety filter would change the states they start from
+                // and the per-channel QPs (`boxes`), which the two backends solve alike
                 let mut cfg = CueingConfig {
                     strategy,
                     plant_lag_s: lag,
                     safety_filter: false,
+                    constraints: cueing::Constraints::Boxes,
                     ..CueingConfig::default()
                 };
                 cfg.qp = cueing::QpBackend::ActiveSet;
@@ -619,7 +621,12 @@ fn matrix_rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
 /// `DIR/qps.json`, format `cuetwin-qp-sequence/1`: see the README.
 fn export_qps(args: &BenchArgs, dir: &Path) -> Result<()> {
     let scen = Scenario::load(crate::cli_scenarios::resolve(&args.scenario))?;
-    let cfg = args.tuning.config_for(&scen)?;
+    let mut cfg = args.tuning.config_for(&scen)?;
+    if args.tuning.constraints.is_none() {
+        // the logged QPs are the per-channel ones, whose A is fixed (the coupled MPC's leg
+        // and tilt rows change every tick); `--constraints legs` is refused by name
+        cfg.constraints = cueing::Constraints::Boxes;
+    }
     let trace = args.tuning.trace(&scen)?;
     let (_, log) = cueing::run_logged(&trace, &cfg, 1, &mut |_, _| {})?;
     let problems: Vec<serde_json::Value> = log

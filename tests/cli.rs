@@ -94,7 +94,8 @@ fn run_writes_timeseries_and_summary_for_a_bundled_scenario() {
     assert_eq!(s["summary"]["strategy"], "braking");
     assert_eq!(s["summary"]["ticks"], 301);
     assert_eq!(s["summary"]["fidelity"].as_array().unwrap().len(), 6);
-    assert_eq!(s["summary"]["qp_sizes"].as_array().unwrap().len(), 4);
+    // the default's one coupled QP
+    assert_eq!(s["summary"]["qp_sizes"].as_array().unwrap().len(), 1);
 }
 
 #[test]
@@ -192,16 +193,18 @@ fn horizon_study_covers_the_four_coarse_steps() {
 
 #[test]
 fn bench_times_the_active_set_by_default_and_both_backends_when_asked() {
-    // the default times the real-time backend alone
+    // the default times the real-time backend alone, on the default's one coupled QP per tick
     let o = succeeds(cuetwin().args(["bench", "--duration", "0.2", "--json"]));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(doc["channels"].as_array().unwrap().len(), 12);
+    assert_eq!(doc["channels"].as_array().unwrap().len(), 3);
     assert!(doc["tick_p99_ms"]["clarabel"].is_null());
     let o = succeeds(cuetwin().args([
         "bench",
         "--duration",
         "0.2",
         "--json",
+        "--constraints",
+        "boxes",
         "--backends",
         "active-set,clarabel",
     ]));
@@ -225,7 +228,15 @@ fn bench_times_the_active_set_by_default_and_both_backends_when_asked() {
     assert!(doc["tick_p99_ms"]["active-set"].as_f64().unwrap() > 0.0);
     assert!(doc["tick_p99_ms"]["clarabel"].as_f64().unwrap() > 0.0);
     let o = cuetwin()
-        .args(["bench", "--duration", "0.2", "--backends", "active-set"])
+        .args([
+            "bench",
+            "--duration",
+            "0.2",
+            "--backends",
+            "active-set",
+            "--constraints",
+            "boxes",
+        ])
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&o.stdout);
@@ -342,7 +353,14 @@ fn run_check_reach_counts_unreachable_ticks() {
             cuetwin()
                 .arg("run")
                 .arg(scenario)
-                .args(["--strategy", "normal", "--check-reach", "--out"])
+                .args([
+                    "--strategy",
+                    "normal",
+                    "--constraints",
+                    "boxes",
+                    "--check-reach",
+                    "--out",
+                ])
                 .arg(&out),
         );
         json(&out.join("summary.json"))

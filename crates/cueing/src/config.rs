@@ -382,10 +382,11 @@ impl Preview {
 #[serde(rename_all = "snake_case")]
 pub enum Constraints {
     /// Table I's per-axis boxes, one MPC per channel: the paper's formulation (Table III).
-    #[default]
     Boxes,
     /// The boxes and the machine's own workspace: one coupled hexapod MPC with the six leg
-    /// strokes, leg speeds and a leg-space braking law along the horizon (see [`crate::coupled`]).
+    /// strokes, leg speeds, a leg-space braking law and the head's felt tilt rates along the
+    /// horizon (see [`crate::coupled`]). The default.
+    #[default]
     Legs,
 }
 
@@ -544,7 +545,20 @@ pub struct BrakingLaw {
 }
 
 impl Default for BrakingLaw {
+    /// The default MCA's: the paper's horizon T with half its gains, which in the coupled
+    /// MPC cue better on most scenario-axes (README, "The default MCA").
     fn default() -> Self {
+        Self {
+            c_v: 2.0,
+            c_a: 1.0,
+            t_s: 1.2,
+        }
+    }
+}
+
+impl BrakingLaw {
+    /// The paper's braking law (Section IV): c_v = 4, c_a = 2, T = 1.2 s.
+    pub fn paper() -> Self {
         Self {
             c_v: 4.0,
             c_a: 2.0,
@@ -712,7 +726,9 @@ impl Default for CueingConfig {
             classical: ClassicalParams::default(),
             qp: QpBackend::ActiveSet,
             warm_start: WarmStart::SameRows,
-            constraints: Constraints::Boxes,
+            // the machine's own workspace, the head's felt tilt rates bounded (README, "The
+            // default MCA"): every planned pose reachable by construction
+            constraints: Constraints::Legs,
             legs: LegConstraints::default(),
             plant_lag_s: 0.0,
             tick_budget_s: 0.01,
@@ -964,12 +980,15 @@ impl CueingConfig {
         }
     }
 
-    /// The paper's formulation: the defaults with the constant reference (16) and no safety
-    /// filter — what Tables II and III and the paper's studies are reproduced with.
+    /// The paper's formulation: per-axis boxes, the paper's braking law, the constant reference
+    /// (16) and no safety filter — what Tables II and III and the paper's studies are
+    /// reproduced with.
     pub fn paper() -> Self {
         Self {
             preview: Preview::Constant,
             safety_filter: false,
+            constraints: Constraints::Boxes,
+            braking: BrakingLaw::paper(),
             ..Self::default()
         }
     }

@@ -176,6 +176,33 @@ impl Prediction {
     }
 }
 
+/// Gates coupling row `r` into this tick's QP or out of it. Out: no bounds and a zero row,
+/// rewritten in the solver only if it was in (a row far inside its bounds cannot be reached by
+/// this tick's plan and costs nothing left out). In: zeroed for its caller to write, marked
+/// for rewriting. True when it is in.
+fn gate_row(
+    row: &mut [f64],
+    r: usize,
+    enters: bool,
+    (lo, hi): (&mut f64, &mut f64),
+    in_qp: &mut bool,
+    dirty: &mut Vec<usize>,
+) -> bool {
+    if !enters {
+        (*lo, *hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        if *in_qp {
+            row.iter_mut().for_each(|x| *x = 0.0);
+            *in_qp = false;
+            dirty.push(r);
+        }
+        return false;
+    }
+    row.iter_mut().for_each(|x| *x = 0.0);
+    *in_qp = true;
+    dirty.push(r);
+    true
+}
+
 /// The coupled hexapod MPC.
 pub struct HexapodMpc {
     channels: Vec<ChannelMpc>,
@@ -533,19 +560,13 @@ impl HexapodMpc {
                         _ => (lin.lengths_m[l], GATE_LENGTH_M),
                     };
                     let row = &mut self.leg_rows[r * nz..(r + 1) * nz];
-                    if nominal > lo + gate && nominal < hi - gate {
-                        self.lo[self.leg_row0 + r] = f64::NEG_INFINITY;
-                        self.hi[self.leg_row0 + r] = f64::INFINITY;
-                        if self.row_in_qp[r] {
-                            row.iter_mut().for_each(|x| *x = 0.0);
-                            self.row_in_qp[r] = false;
-                            self.dirty.push(r);
-                        }
+                    let enters = !(nominal > lo + gate && nominal < hi - gate);
+                    let i = self.leg_row0 + r;
+                    let bounds = (&mut self.lo[i], &mut self.hi[i]);
+                    if !gate_row(row, r, enters, bounds, &mut self.row_in_qp[r], &mut self.dirty)
+                    {
                         continue;
                     }
-                    row.iter_mut().for_each(|x| *x = 0.0);
-                    self.row_in_qp[r] = true;
-                    self.dirty.push(r);
                     self.active_leg_rows += 1;
                     let mut at_zero = if kind == 1 { 0.0 } else { lin.offset(l) };
                     for &(step, k, w) in terms.iter().filter(|t| t.2 != 0.0) {
@@ -579,19 +600,12 @@ impl HexapodMpc {
             for (axis, (rate, grad)) in body_rates(&pose, &vel).into_iter().enumerate() {
                 let r = self.n_leg_rows + TILT_ROWS * s + axis;
                 let row = &mut self.leg_rows[r * nz..(r + 1) * nz];
-                if rate.abs() < GATE_TILT_FRACTION * w {
-                    self.lo[self.leg_row0 + r] = f64::NEG_INFINITY;
-                    self.hi[self.leg_row0 + r] = f64::INFINITY;
-                    if self.row_in_qp[r] {
-                        row.iter_mut().for_each(|x| *x = 0.0);
-                        self.row_in_qp[r] = false;
-                        self.dirty.push(r);
-                    }
+                let enters = rate.abs() >= GATE_TILT_FRACTION * w;
+                let i = self.leg_row0 + r;
+                let bounds = (&mut self.lo[i], &mut self.hi[i]);
+                if !gate_row(row, r, enters, bounds, &mut self.row_in_qp[r], &mut self.dirty) {
                     continue;
                 }
-                row.iter_mut().for_each(|x| *x = 0.0);
-                self.row_in_qp[r] = true;
-                self.dirty.push(r);
                 self.active_leg_rows += 1;
                 // ω ≈ ω̄ + Σ g (v − v̄), v = free + γ·z
                 let mut at_zero = rate;

@@ -5,6 +5,7 @@
 
 use std::path::PathBuf;
 
+use cueing::config::BrakingLaw;
 use cueing::coupled::HexapodMpc;
 use cueing::plant::IdealPlant;
 use cueing::{run_on, Constraints, CueingConfig, QpBackend, RunResult, Strategy};
@@ -31,10 +32,21 @@ fn run_ideal(trace: &VehicleTrace, cfg: &CueingConfig, m: &Mechanism) -> RunResu
         .0
 }
 
+/// The coupled MPC with the paper's braking law (the default halves its gains).
 fn legs(strategy: Strategy) -> CueingConfig {
     CueingConfig {
         strategy,
         constraints: Constraints::Legs,
+        braking: BrakingLaw::paper(),
+        ..CueingConfig::default()
+    }
+}
+
+/// The per-channel MPC of the paper, with the default's preview and filter.
+fn boxes() -> CueingConfig {
+    CueingConfig {
+        constraints: Constraints::Boxes,
+        braking: BrakingLaw::paper(),
         ..CueingConfig::default()
     }
 }
@@ -71,7 +83,7 @@ fn coupled_mpc_equals_the_four_channel_mpcs_on_a_machine_whose_legs_never_limit(
     let trace = trace("slalom", 4.0);
     let no_tilt_bound = CueingConfig {
         tilt_rate_limit_dps: 30.0,
-        ..CueingConfig::default()
+        ..boxes()
     };
     let boxes = run_ideal(&trace, &no_tilt_bound, Mechanism::bundled());
     let coupled = run_ideal(
@@ -107,7 +119,7 @@ fn leg_constraints_keep_every_pose_inside_the_strokes_where_per_axis_boxes_leave
         &trace,
         &CueingConfig {
             strategy: Strategy::Normal,
-            ..CueingConfig::default()
+            ..boxes()
         },
         m,
     );
@@ -142,53 +154,56 @@ fn leg_constraints_keep_every_pose_inside_the_strokes_where_per_axis_boxes_leave
 #[test]
 fn linearisation_error_of_the_plans_stays_inside_the_margin_the_leg_rows_keep() {
     let trace = trace("slalom", 6.0);
-    let cfg = legs(Strategy::Normal);
-    // the closed loop of `run`, driven here so the MPC can be asked about its plan each tick
-    let mut worst = (0.0f64, 0.0f64);
-    let mut mpc = HexapodMpc::new(&cfg, Mechanism::bundled()).unwrap();
-    // a direct loop: the ideal plant is the model, so states follow the plans
-    let reference = cueing::sim::perceive_vehicle(&trace, &cfg).unwrap();
-    let mut plant = IdealPlant::new(0.0, trace.ts_s).unwrap();
-    let mut perception = vestibular::Perception::new(&cfg.vestibular.model(), trace.ts_s).unwrap();
-    for k in 0..trace.len() {
-        let s = plant.measure();
-        for ch in mpc.channels_mut() {
-            let pos: Vec<f64> = ch.channel.dofs.iter().map(|d| s.pos[d.index()]).collect();
-            let vel: Vec<f64> = ch.channel.dofs.iter().map(|d| s.vel[d.index()]).collect();
-            ch.assemble_state(&pos, &vel, perception.state());
-        }
-        let axes: Vec<Vec<usize>> = mpc
-            .channels()
-            .iter()
-            .map(|c| c.channel.cues.iter().map(|q| q.axis.index()).collect())
-            .collect();
-        let outs = mpc.solve(k as f64 * trace.ts_s, &|c, _, out: &mut [f64]| {
-            for (o, a) in out.iter_mut().zip(&axes[c]) {
-                *o = reference[k][*a];
+    // the per-axis normal strategy in leg space, and the default
+    for cfg in [legs(Strategy::Normal), CueingConfig::default()] {
+        // the closed loop of `run`, driven here so the MPC can be asked about its plan each tick
+        let mut worst = (0.0f64, 0.0f64);
+        let mut mpc = HexapodMpc::new(&cfg, Mechanism::bundled()).unwrap();
+        // a direct loop: the ideal plant is the model, so states follow the plans
+        let reference = cueing::sim::perceive_vehicle(&trace, &cfg).unwrap();
+        let mut plant = IdealPlant::new(0.0, trace.ts_s).unwrap();
+        let mut perception =
+            vestibular::Perception::new(&cfg.vestibular.model(), trace.ts_s).unwrap();
+        for k in 0..trace.len() {
+            let s = plant.measure();
+            for ch in mpc.channels_mut() {
+                let pos: Vec<f64> = ch.channel.dofs.iter().map(|d| s.pos[d.index()]).collect();
+                let vel: Vec<f64> = ch.channel.dofs.iter().map(|d| s.vel[d.index()]).collect();
+                ch.assemble_state(&pos, &vel, perception.state());
             }
-        });
-        if let Some((all, first_s)) = mpc.linearisation_error_m(1.0) {
-            worst = (worst.0.max(all), worst.1.max(first_s));
-        }
-        let mut cmd = [0.0; 8];
-        for (ch, out) in mpc.channels().iter().zip(&outs) {
-            for (d, a) in ch.channel.dofs.iter().zip(&out.accel) {
-                cmd[d.index()] = *a;
+            let axes: Vec<Vec<usize>> = mpc
+                .channels()
+                .iter()
+                .map(|c| c.channel.cues.iter().map(|q| q.axis.index()).collect())
+                .collect();
+            let outs = mpc.solve(k as f64 * trace.ts_s, &|c, _, out: &mut [f64]| {
+                for (o, a) in out.iter_mut().zip(&axes[c]) {
+                    *o = reference[k][*a];
+                }
+            });
+            if let Some((all, first_s)) = mpc.linearisation_error_m(1.0) {
+                worst = (worst.0.max(all), worst.1.max(first_s));
             }
+            let mut cmd = [0.0; 8];
+            for (ch, out) in mpc.channels().iter().zip(&outs) {
+                for (d, a) in ch.channel.dofs.iter().zip(&out.accel) {
+                    cmd[d.index()] = *a;
+                }
+            }
+            let tick = plant.step(&cmd);
+            let cue = cueing::sim::simulator_cue(&tick);
+            perception.step([cue[0], cue[1], cue[2]], [cue[3], cue[4], cue[5]]);
         }
-        let tick = plant.step(&cmd);
-        let cue = cueing::sim::simulator_cue(&tick);
-        perception.step([cue[0], cue[1], cue[2]], [cue[3], cue[4], cue[5]]);
+        assert!(worst.0 > 0.0, "the plans moved the legs");
+        // the first second decides what is applied: there the error is far inside the margin
+        assert!(
+            worst.1 < 0.1 * cfg.legs.margin_m,
+            "first-second error {} m against a margin of {} m",
+            worst.1,
+            cfg.legs.margin_m
+        );
+        assert!(worst.0 < cfg.legs.margin_m, "horizon error {} m", worst.0);
     }
-    assert!(worst.0 > 0.0, "the plans moved the legs");
-    // the first second decides what is applied: there the error is far inside the margin
-    assert!(
-        worst.1 < 0.1 * cfg.legs.margin_m,
-        "first-second error {} m against a margin of {} m",
-        worst.1,
-        cfg.legs.margin_m
-    );
-    assert!(worst.0 < cfg.legs.margin_m, "horizon error {} m", worst.0);
 }
 
 #[test]
@@ -346,8 +361,8 @@ fn the_tilt_rows_hold_the_felt_body_rates_under_the_threshold_where_euler_rate_b
     // slalom: the yaw rate's coupling takes the per-axis MPC's felt roll rate past 3 °/s
     let trace = trace("slalom", 12.0);
     let m = Mechanism::bundled();
-    let boxes = run_ideal(&trace, &CueingConfig::default(), m);
-    let coupled = run_ideal(&trace, &legs(Strategy::Braking), m);
+    let boxes = run_ideal(&trace, &boxes(), m);
+    let coupled = run_ideal(&trace, &CueingConfig::default(), m);
     let (b, c) = (
         peak_body_tilt_rate_dps(&boxes),
         peak_body_tilt_rate_dps(&coupled),

@@ -320,6 +320,7 @@ fn mpc_qps_of_the_paper_scenarios_agree_with_clarabel() {
                 let cfg = CueingConfig {
                     strategy,
                     plant_lag_s: lag,
+                    constraints: cueing::Constraints::Boxes,
                     ..CueingConfig::default()
                 };
                 let (_, log) = run_logged(&scen.vehicle, &cfg, 250, &mut |_, _| {}).unwrap();

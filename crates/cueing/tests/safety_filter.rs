@@ -213,14 +213,18 @@ fn unreachable_ticks(r: &RunResult) -> usize {
         .count()
 }
 
-/// On a country road the default MCA's per-axis boxes command poses past the leg strokes;
-/// behind the filter none reaches the plant, and the filter counts what it changed.
+/// On a country road the per-axis boxes of the paper's MPC command poses past the leg strokes;
+/// behind the filter none reaches the plant, and the filter counts what it changed. The
+/// default, the coupled MPC, stays inside without it.
 #[test]
-fn the_default_mca_on_a_country_road_stays_reachable_only_behind_the_filter() {
+fn the_per_axis_mpc_on_a_country_road_stays_reachable_only_behind_the_filter_and_the_default_without(
+) {
     let trace = drive("country_road");
-    let run = |safety_filter: bool| {
+    let run = |safety_filter: bool, constraints: cueing::Constraints| {
         let cfg = CueingConfig {
             safety_filter,
+            constraints,
+            braking: cueing::config::BrakingLaw::paper(),
             ..CueingConfig::default()
         };
         let mut plant = IdealPlant::new(0.0, trace.ts_s).unwrap();
@@ -235,8 +239,8 @@ fn the_default_mca_on_a_country_road_stays_reachable_only_behind_the_filter() {
         .unwrap()
         .0
     };
-    let raw = run(false);
-    let filtered = run(true);
+    let raw = run(false, cueing::Constraints::Boxes);
+    let filtered = run(true, cueing::Constraints::Boxes);
     assert!(unreachable_ticks(&raw) > 50, "{}", unreachable_ticks(&raw));
     assert_eq!(unreachable_ticks(&filtered), 0);
     let counts = filtered.summary().safety_filter.unwrap();
@@ -245,6 +249,22 @@ fn the_default_mca_on_a_country_road_stays_reachable_only_behind_the_filter() {
         "{counts:?}"
     );
     assert!(raw.summary().safety_filter.is_none());
+    // the default plans inside the legs' workspace: unfiltered, every pose is reachable
+    let raw_default = CueingConfig {
+        safety_filter: false,
+        ..CueingConfig::default()
+    };
+    let mut plant = IdealPlant::new(0.0, trace.ts_s).unwrap();
+    let (default, _) = run_on(
+        &trace,
+        &raw_default,
+        &mut plant,
+        Mechanism::bundled(),
+        0,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    assert_eq!(unreachable_ticks(&default), 0);
 }
 
 /// A command that would drive the legs faster than their URDF speed limit is cut back until

@@ -84,7 +84,11 @@ pub struct FidelityRow {
 fn config(base: &CueingConfig, mca: &str) -> CueingConfig {
     let mut c = base.clone();
     if let Some(variant) = mca.strip_prefix("oracle_") {
+        // the ablation's base is the per-channel MPC with the paper's braking law, whatever
+        // the default: each row changes one thing of it
         c.preview = Preview::Oracle;
+        c.constraints = cueing::Constraints::Boxes;
+        c.braking = cueing::config::BrakingLaw::paper();
         let seg = |step_s, count| cueing::config::HorizonSegment { step_s, count };
         let long = vec![seg(0.01, 10), seg(0.1, 149)];
         match variant {

@@ -306,7 +306,13 @@ fn leg_and_rail_forces_match_inverse_dynamics_on_urban() {
         .unwrap()
         .trace_for(Some(30.0))
         .unwrap();
-    let cfg = cueing::CueingConfig::default();
+    // the per-axis MPC's motion (the coupled default runs rail Y out to 2.3 m, where an f32
+    // position's rounding alone is ±290 N per physics step: the per-tick bound below holds it)
+    let cfg = cueing::CueingConfig {
+        constraints: cueing::Constraints::Boxes,
+        braking: cueing::config::BrakingLaw::paper(),
+        ..cueing::CueingConfig::default()
+    };
     let plant = twin::plant_for(&cfg, &m, &[], trace.ts_s).unwrap();
     let r = Record::start(&plant.twin);
     let mut rec = Recording { plant, r };
