@@ -208,7 +208,7 @@ fn a_shortened_check_of_the_bundled_suite_passes_what_it_assessed_and_lists_the_
         .unwrap();
     let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(0), "{text}");
-    assert!(text.contains("15 of 15 cases passed"), "{text}");
+    assert!(text.contains("18 of 18 cases passed"), "{text}");
     // every fault case's expected failure, and the correlations a second cannot define
     for id in [
         "fault_leg_stall · breaches.actuator_fault",

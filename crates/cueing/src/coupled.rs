@@ -563,8 +563,14 @@ impl HexapodMpc {
                     let enters = !(nominal > lo + gate && nominal < hi - gate);
                     let i = self.leg_row0 + r;
                     let bounds = (&mut self.lo[i], &mut self.hi[i]);
-                    if !gate_row(row, r, enters, bounds, &mut self.row_in_qp[r], &mut self.dirty)
-                    {
+                    if !gate_row(
+                        row,
+                        r,
+                        enters,
+                        bounds,
+                        &mut self.row_in_qp[r],
+                        &mut self.dirty,
+                    ) {
                         continue;
                     }
                     self.active_leg_rows += 1;
@@ -603,7 +609,14 @@ impl HexapodMpc {
                 let enters = rate.abs() >= GATE_TILT_FRACTION * w;
                 let i = self.leg_row0 + r;
                 let bounds = (&mut self.lo[i], &mut self.hi[i]);
-                if !gate_row(row, r, enters, bounds, &mut self.row_in_qp[r], &mut self.dirty) {
+                if !gate_row(
+                    row,
+                    r,
+                    enters,
+                    bounds,
+                    &mut self.row_in_qp[r],
+                    &mut self.dirty,
+                ) {
                     continue;
                 }
                 self.active_leg_rows += 1;

@@ -25,8 +25,11 @@ macro_rules! bundled {
 
 /// Every bundled file, sorted by path.
 pub const FILES: &[BundledFile] = bundled![
+    "drives/city_junctions.toml",
     "drives/country_road.toml",
+    "drives/evasive_swerve.toml",
     "drives/motorway_lane_changes.toml",
+    "drives/mountain_pass.toml",
     "drives/roundabout_exit.toml",
     "drives/stop_and_go.toml",
     "emergency_braking.toml",
