@@ -27,9 +27,12 @@
 //! error, `s` the planned fraction of the leg speed limit.
 //!
 //! Real-time iteration: the nominal `p̄ᵢ` (and its velocity and acceleration, for `b̄ᵢ`) is the
-//! previous tick's plan at the same absolute time — the plan shifted by one tick, linear between
-//! its steps and held past its end; on the first tick and after a fallback, the free response
-//! (the held input, no moves). One linearisation, one QP per tick. Leg rows are rewritten in the
+//! last solved plan at the same absolute time — the plan shifted by one tick, linear between
+//! its steps and held past its end; on the first tick, the free response (the held input, no
+//! moves). After a fallback the last solved plan stays the nominal: the fallback flies it
+//! (shifted plan), and the free response of 7 s of held acceleration is no nominal at all —
+//! linearised about it, the rows stayed infeasible for 2 s after one failed tick on the twin's
+//! slalom. One linearisation, one QP per tick. Leg rows are rewritten in the
 //! active-set solver every tick ([`QpSolver::replace_rows`]); H stays factorised.
 //!
 //! Recorded as four [`ChannelOutput`]s like `boxes` mode: the one solve's time and iterations
@@ -450,8 +453,6 @@ impl HexapodMpc {
         }
         if status == QpStatus::Solved {
             self.store_plan(now_s);
-        } else {
-            self.plan.clear();
         }
         outs
     }
@@ -711,7 +712,7 @@ impl HexapodMpc {
             .collect();
     }
 
-    /// The last solved plan (empty after a fallback).
+    /// The last solved plan (kept through fallbacks; empty before the first solve).
     pub fn plan(&self) -> &[PlanPoint] {
         &self.plan
     }

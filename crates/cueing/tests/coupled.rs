@@ -12,10 +12,11 @@ use cueing::{run_on, Constraints, CueingConfig, QpBackend, RunResult, Strategy};
 use mechanism::{Mechanism, Pose8};
 use scenario::{Scenario, VehicleTrace};
 
-fn trace(name: &str, seconds: f64) -> VehicleTrace {
+/// A scenario by its path under `scenarios/`, without `.toml`.
+fn trace(path: &str, seconds: f64) -> VehicleTrace {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../scenarios")
-        .join(format!("{name}.toml"));
+        .join(format!("{path}.toml"));
     Scenario::load(p).unwrap().trace_for(Some(seconds)).unwrap()
 }
 
@@ -369,4 +370,29 @@ fn the_tilt_rows_hold_the_felt_body_rates_under_the_threshold_where_euler_rate_b
     );
     assert!(b > 3.05, "boxes {b}");
     assert!(c <= 3.0 + 1e-3, "coupled {c}");
+}
+
+#[test]
+fn degenerate_braking_rows_do_not_cycle_the_warm_started_active_set() {
+    // evasive_swerve's −5 m/s² brake at 8 s with the `manoeuvre` preview: two leg braking rows
+    // that are one constraint on the working set's span each looked violated by 1.4e-9 once
+    // the other bound, and swapped places until the 1 000-iteration limit (4 ticks from
+    // 8.32 s; on the twin's slalom, 205 infeasible ticks followed)
+    let trace = trace("drives/evasive_swerve", 9.0);
+    let cfg = CueingConfig {
+        preview: cueing::Preview::Manoeuvre {
+            tau_s: cueing::config::DEFAULT_PREVIEW_TAU_S,
+            confidence_tau_s: None,
+        },
+        ..CueingConfig::default()
+    };
+    let s = run_ideal(&trace, &cfg, Mechanism::bundled()).summary();
+    assert_eq!(
+        (s.qp.iteration_limit, s.qp.infeasible, s.qp.solved),
+        (0, 0, 4 * trace.len()),
+        "{:?}",
+        s.qp
+    );
+    let iterations = s.channels[0].iterations.max;
+    assert!(iterations < 100.0, "a tick took {iterations} iterations");
 }

@@ -34,7 +34,14 @@
 //!   (infeasible), never stopping half-way (see `drop_until_independent`: stopping after one
 //!   drop let a numerically spurious blocker and the row swap places forever — 4 of 10⁶
 //!   random infeasible QPs hit the iteration limit that way); `max_iter` (1000) caps the rest
-//!   with its own status.
+//!   with its own status;
+//! * anti-cycling on degenerate swaps: a row that such a swap drops does not re-enter in the
+//!   same solve on a violation below `degenerate_tol` (1e-7). Two rows that are the same
+//!   constraint on W's span (dependent both ways) can each look violated by rounding once the
+//!   other binds: z comes from u through R⁻¹ and the slacks are taken on A z, so they disagree
+//!   with u-space by ~1e-9 when ‖u‖ is large. On the twin's slalom with the `manoeuvre`
+//!   preview two braking rows swapped places 1 000 times that way (1.4e-9 each), where a cold
+//!   start solved in 15 iterations.
 //!
 //! # Warm start
 //!
@@ -54,6 +61,7 @@ pub struct ActiveSetSettings {
     pub primal_tol: f64,
     pub dual_tol: f64,
     pub dependence_tol: f64,
+    pub degenerate_tol: f64,
     pub max_iter: u32,
 }
 
@@ -63,6 +71,7 @@ impl Default for ActiveSetSettings {
             primal_tol: 1e-9,
             dual_tol: 1e-12,
             dependence_tol: 1e-10,
+            degenerate_tol: 1e-7,
             max_iter: 1000,
         }
     }
@@ -116,6 +125,10 @@ pub struct ActiveSetQp {
     warm: Vec<Half>,
     warm_next: Vec<Half>,
     in_w: Vec<i8>,
+    /// Rows a dependent swap dropped in this solve (see the degenerate-swap rule), as flags
+    /// and as a list to clear them by.
+    swapped_out: Vec<bool>,
+    swapped: Vec<usize>,
     shift: Vec<Option<usize>>,
     /// Whether the last solve ended on the working set it was seeded with.
     pub warm_start_held: bool,
@@ -197,6 +210,8 @@ impl ActiveSetQp {
             warm: Vec::with_capacity(n + 1),
             warm_next: Vec::with_capacity(n + 1),
             in_w: vec![0; m],
+            swapped_out: vec![false; m],
+            swapped: Vec::with_capacity(m),
             shift: Vec::new(),
             warm_start_held: false,
         })
@@ -461,7 +476,11 @@ impl ActiveSetQp {
             } else {
                 (under, -1)
             };
-            let tol = self.settings.primal_tol;
+            let tol = if self.swapped_out[i] {
+                self.settings.degenerate_tol
+            } else {
+                self.settings.primal_tol
+            };
             if viol > tol && best.is_none_or(|(_, b)| viol > b) {
                 best = Some((Half { row: i, side }, viol));
             }
@@ -521,6 +540,11 @@ impl ActiveSetQp {
             }
             t_h += t;
             self.lambda[r] = 0.0;
+            let dropped = self.w[r].row;
+            if !self.swapped_out[dropped] {
+                self.swapped_out[dropped] = true;
+                self.swapped.push(dropped);
+            }
             self.remove(r);
             if self.append(h) {
                 let last = self.w.len() - 1;
@@ -596,6 +620,10 @@ impl QpSolver for ActiveSetQp {
         self.lo.copy_from_slice(lower);
         self.hi.copy_from_slice(upper);
         self.v0.copy_from_slice(f);
+        for &i in &self.swapped {
+            self.swapped_out[i] = false;
+        }
+        self.swapped.clear();
         forward_substitute_transpose(&self.r, &mut self.v0);
 
         // Seed: equalities, then the previous working set shifted by the caller's map.
