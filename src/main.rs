@@ -134,9 +134,9 @@ pub struct Tuning {
     plant_lag: Option<f64>,
     /// Reference over the horizon: constant (causal), decay:TAU (causal: the current cue fades
     /// with time constant TAU s), stop:TAU (decay:TAU, and a braking vehicle's longitudinal cue
-    /// ends when it would stand still; the default is stop:2.5), manoeuvre[:TAU[:CONF]]
-    /// (causal: stop:TAU, and a cue ramping to zero ends there, a cue ramping away ramps on for
-    /// 1 s then holds; CONF fades the cue weight along the horizon), route[:TAU] (the road
+    /// ends when it would stand still), manoeuvre[:TAU[:CONF]] (causal: stop:TAU, and a cue
+    /// ramping to zero ends there, a cue ramping away ramps on for 1 s then holds; CONF fades
+    /// the cue weight along the horizon; the default is manoeuvre:2.5), route[:TAU] (the road
     /// ahead) or oracle (the scenario's future; not causal).
     #[arg(long)]
     preview: Option<Preview>,

@@ -870,7 +870,7 @@ fn study_fidelity_compares_the_mcas_per_scenario_and_axis_with_the_optimum_and_t
                 "scripted",
                 "default",
                 "normal",
-                "default_manoeuvre",
+                "default_stop",
                 "default_route",
                 "default_oracle",
                 "classical",
@@ -899,7 +899,7 @@ fn study_fidelity_compares_the_mcas_per_scenario_and_axis_with_the_optimum_and_t
         assert!((ratio(s, "optimum") - 1.0).abs() < 1e-12);
         for m in [
             "default",
-            "default_manoeuvre",
+            "default_stop",
             "default_route",
             "default_oracle",
             "scripted",

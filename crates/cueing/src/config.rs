@@ -712,10 +712,12 @@ impl Default for CueingConfig {
             // constant-reference assumption (16) harder than the real, changing reference
             // rewards — and 3 moves beat 2 on two scenarios of three; it is also the smallest QP
             moves: vec![0, 10, 30],
-            // `cuetwin study tune`: the best-scoring causal preview of the sweep with every pose
-            // reachable (README, "The default MCA"); the paper's (16) is `paper()`'s constant
-            preview: Preview::Stop {
+            // the manoeuvre under way: on the coupled MPC better than `stop:2.5` on every paper
+            // axis but highway f̂y on the twin (`study fidelity`, README "The default MCA");
+            // the paper's (16) is `paper()`'s constant
+            preview: Preview::Manoeuvre {
                 tau_s: DEFAULT_PREVIEW_TAU_S,
+                confidence_tau_s: None,
             },
             weights: Weights::default(),
             limits: Limits::default(),

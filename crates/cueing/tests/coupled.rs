@@ -33,12 +33,18 @@ fn run_ideal(trace: &VehicleTrace, cfg: &CueingConfig, m: &Mechanism) -> RunResu
         .0
 }
 
-/// The coupled MPC with the paper's braking law (the default halves its gains).
+/// The coupled MPC with the paper's braking law (the default halves its gains) and the
+/// `stop:2.5` preview these tests were measured with: with the default's `manoeuvre` the
+/// normal strategy (no braking law, so not recursively feasible) meets 72 infeasible QPs in
+/// slalom's first 6 s.
 fn legs(strategy: Strategy) -> CueingConfig {
     CueingConfig {
         strategy,
         constraints: Constraints::Legs,
         braking: BrakingLaw::paper(),
+        preview: cueing::Preview::Stop {
+            tau_s: cueing::config::DEFAULT_PREVIEW_TAU_S,
+        },
         ..CueingConfig::default()
     }
 }

@@ -321,6 +321,11 @@ fn mpc_qps_of_the_paper_scenarios_agree_with_clarabel() {
                     strategy,
                     plant_lag_s: lag,
                     constraints: cueing::Constraints::Boxes,
+                    // the previous default preview: with `manoeuvre` no QP of this decimated
+                    // subset is infeasible, and the infeasible side goes unchecked
+                    preview: cueing::Preview::Stop {
+                        tau_s: cueing::config::DEFAULT_PREVIEW_TAU_S,
+                    },
                     ..CueingConfig::default()
                 };
                 let (_, log) = run_logged(&scen.vehicle, &cfg, 250, &mut |_, _| {}).unwrap();

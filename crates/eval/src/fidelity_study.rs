@@ -1,6 +1,6 @@
 //! `study fidelity`: per drive, the perceived specific-force fidelity of the MCAs side by side —
-//! the offline optimum, the scripted MCA, the default, `normal`, the default with the manoeuvre
-//! under way (`manoeuvre`), with the road ahead (`route`) and with the oracle preview, and the
+//! the offline optimum, the scripted MCA, the default, `normal`, the default with the previous
+//! default preview (`stop`), with the road ahead (`route`) and with the oracle preview, and the
 //! classical washout — on one plant, with the rest-start bound
 //! (`cueing::bound`) no MCA at rest before the first cue can beat. Each row says what its MCA
 //! knew of the drive and how often the safety filter changed its commands. Every cuetwin MCA
@@ -24,7 +24,7 @@ pub const MCAS: [&str; 8] = [
     "scripted",
     "default",
     "normal",
-    "default_manoeuvre",
+    "default_stop",
     "default_route",
     "default_oracle",
     "classical",
@@ -121,10 +121,10 @@ fn config(base: &CueingConfig, mca: &str) -> CueingConfig {
                 tau_s: cueing::config::DEFAULT_PREVIEW_TAU_S,
             }
         }
-        "default_manoeuvre" => {
-            c.preview = Preview::Manoeuvre {
+        // the default before the manoeuvre preview: the braking car's stop, the rest decaying
+        "default_stop" => {
+            c.preview = Preview::Stop {
                 tau_s: cueing::config::DEFAULT_PREVIEW_TAU_S,
-                confidence_tau_s: None,
             }
         }
         "default_oracle" => c.preview = Preview::Oracle,
