@@ -8,10 +8,14 @@
 //! an onset, a turn's exit, a brake released; causal), `route` the road ahead (stop lines and
 //! bends, never the drive's motion) and `oracle` the drive's future (offline validation only).
 
+use std::cell::RefCell;
+
 use scenario::VehicleTrace;
+use vestibular::{DiscreteStateSpace, VestibularModel};
 
 use crate::channel::CueAxis;
 use crate::config::Preview;
+use crate::CueingError;
 
 /// Below this deceleration the vehicle is not braking to a stop, m/s² (coasting, rolling
 /// resistance: stopping would take longer than any horizon).
@@ -37,33 +41,145 @@ pub const SLOPE_WINDOW_S: f64 = 0.2;
 /// Below this slope a cue is taken as steady, m/s³.
 pub const STEADY_SLOPE_MPS3: f64 = 0.5;
 
-/// The vehicle's longitudinal motion a `route` preview expects from now: cruising at the
-/// present speed, braking to the next stop line (if it brakes already, at the deceleration that
-/// stops it at the line; if not, at [`COMFORT_DECEL_MPS2`] from where that stop begins),
-/// standing after it.
+/// The acceleration a `route` preview expects a driver to speed up to a higher limit at when
+/// not accelerating yet, m/s² (a moderate pull-away; chosen before any drive was run with it).
+pub const COMFORT_ACCEL_MPS2: f64 = 1.5;
+
+/// A car within this of the limit in force drives at it, m/s.
+pub const AT_LIMIT_MPS: f64 = 0.5;
+
+/// The phases of a [`RoutePlan`] at most, and how far ahead it is planned, s (past any horizon).
+const MAX_PHASES: usize = 8;
+const PLAN_S: f64 = 30.0;
+
+/// The vehicle's longitudinal motion a `route` preview expects from now, as phases of constant
+/// acceleration: a standing car stands (when it pulls away is the driver's); below the limit
+/// in force it speeds up to it (at its present acceleration if it accelerates, else at
+/// [`COMFORT_ACCEL_MPS2`], or harder if it accelerates harder now); at a higher limit ahead it speeds up there; for a stop line or a
+/// lower limit ahead it brakes to be stopped at the line or at the limit by its sign (if it
+/// brakes already, at the deceleration that does so; if not, at [`COMFORT_DECEL_MPS2`] from
+/// where that braking begins); otherwise it cruises. Without limits the limit is the speed now.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RoutePlan {
     /// Where the car is along the road now, m, and its speed, m/s.
     pub distance_m: f64,
     pub speed_mps: f64,
-    /// When braking starts and the deceleration it brakes with (`None`: no stop ahead).
-    pub brake: Option<(f64, f64)>,
+    /// (start s from now, acceleration m/s²), by start; the last holds on.
+    phases: [(f64, f64); MAX_PHASES],
+    n_phases: usize,
 }
 
 impl RoutePlan {
+    /// The phases: (start s from now, acceleration m/s²), the last holding on.
+    pub fn phases(&self) -> &[(f64, f64)] {
+        &self.phases[..self.n_phases]
+    }
+
     /// Acceleration, speed and distance along the road `t` seconds from now.
     pub fn at(&self, t: f64) -> (f64, f64, f64) {
-        let (v0, s0) = (self.speed_mps, self.distance_m);
-        match self.brake {
-            Some((t_b, decel)) if t >= t_b => {
-                let s_b = s0 + v0 * t_b;
-                let tt = (t - t_b).min(v0 / decel);
-                let a = if t - t_b < v0 / decel { -decel } else { 0.0 };
-                (a, v0 - decel * tt, s_b + v0 * tt - 0.5 * decel * tt * tt)
+        let (mut v, mut s) = (self.speed_mps, self.distance_m);
+        let phases = self.phases();
+        for (i, &(t0, a)) in phases.iter().enumerate() {
+            let t1 = phases.get(i + 1).map_or(f64::INFINITY, |p| p.0);
+            let dt = (t.min(t1) - t0).max(0.0);
+            // a braking phase ends at a stand
+            let dt = if a < 0.0 { dt.min(v / -a) } else { dt };
+            s += v * dt + 0.5 * a * dt * dt;
+            v = (v + a * dt).max(0.0);
+            if t < t1 {
+                let moving = a >= 0.0 || v > 0.0;
+                return (if moving { a } else { 0.0 }, v, s);
             }
-            _ => (0.0, v0, s0 + v0 * t),
+        }
+        (0.0, v, s)
+    }
+
+    fn push(&mut self, t0: f64, a: f64) {
+        if self.n_phases > 0 && self.phases[self.n_phases - 1].1 == a {
+            return;
+        }
+        if self.n_phases < MAX_PHASES {
+            self.phases[self.n_phases] = (t0, a);
+            self.n_phases += 1;
         }
     }
+
+    /// The plan from `distance_m` at `speed_mps`, accelerating now at `accel_mps2`, on `road`.
+    pub fn new(road: &scenario::Route, distance_m: f64, speed_mps: f64, accel_mps2: f64) -> Self {
+        let mut plan = Self {
+            distance_m,
+            speed_mps,
+            phases: [(0.0, 0.0); MAX_PHASES],
+            n_phases: 0,
+        };
+        let (mut t, mut s, mut v) = (0.0, distance_m, speed_mps);
+        let mut now = Some(accel_mps2);
+        // every pass ends a phase, or ends the plan (a phase that lasts forever)
+        for _ in 0..4 * MAX_PHASES {
+            if t >= PLAN_S || plan.n_phases == MAX_PHASES || v <= STANDING_MPS {
+                break;
+            }
+            let limit = road.limit_at(s).unwrap_or(speed_mps);
+            let (a, dur) = next_phase(road, s, v, limit, now.take());
+            plan.push(t, a);
+            if !dur.is_finite() {
+                return plan;
+            }
+            s += v * dur + 0.5 * a * dur * dur;
+            v = (v + a * dur).max(0.0);
+            t += dur;
+        }
+        plan.push(t, 0.0);
+        plan
+    }
+}
+
+/// The next phase from `s` at `v` under `limit`: (acceleration, duration); `now` is the
+/// vehicle's present acceleration on the first phase (None after).
+fn next_phase(road: &scenario::Route, s: f64, v: f64, limit: f64, now: Option<f64>) -> (f64, f64) {
+    // what is ahead to slow down for: (distance, speed to have there), the most demanding
+    let stop = road.next_stop_m(s).map(|line| (line - s, 0.0));
+    let slower = road
+        .next_limit(s)
+        .filter(|l| l.speed_mps < v)
+        .map(|l| (l.from_m - s, l.speed_mps));
+    let needed = |(d, to): (f64, f64)| (v * v - to * to) / (2.0 * d.max(1e-6));
+    let target = [stop, slower]
+        .into_iter()
+        .flatten()
+        .max_by(|a, b| needed(*a).total_cmp(&needed(*b)));
+    let braking_now = now.is_some_and(|a| a < -MIN_BRAKING_MPS2);
+    let c = COMFORT_DECEL_MPS2;
+    if let Some((d, to)) = target {
+        let n = needed((d, to));
+        // (the phase before ends where the comfortable braking begins, to rounding)
+        if (braking_now && n >= MIN_BRAKING_MPS2) || n >= c * (1.0 - 1e-9) {
+            return (-n, (v - to) / n);
+        }
+    }
+    if v < limit - AT_LIMIT_MPS {
+        // an acceleration under way may still be ramping up to where it goes: at least the
+        // comfortable one
+        let a = now.unwrap_or(0.0).max(COMFORT_ACCEL_MPS2);
+        // up to the limit, or to the speed from which a comfortable braking just makes what
+        // is ahead, if that comes first: (v_m² − v²)/2a + (v_m² − to²)/2c = d
+        let peak = target.map_or(limit, |(d, to)| {
+            let vm2 = (d + v * v / (2.0 * a) + to * to / (2.0 * c)) / (0.5 / a + 0.5 / c);
+            vm2.max(0.0).sqrt().min(limit)
+        });
+        return (a, (peak - v).max(0.0) / a);
+    }
+    // cruise: to where braking for what is ahead begins, or to the next higher limit
+    let faster = road
+        .next_limit(s)
+        .filter(|l| l.speed_mps > v + AT_LIMIT_MPS)
+        .map(|l| l.from_m - s);
+    let brake_from = target.map(|(d, to)| d - (v * v - to * to) / (2.0 * c));
+    let d = [brake_from, faster]
+        .into_iter()
+        .flatten()
+        .fold(f64::INFINITY, f64::min);
+    (0.0, d.max(0.0) / v)
 }
 
 /// The perceived reference and the vehicle motion behind it, and how to extend them.
@@ -71,6 +187,26 @@ pub struct Predictor<'a> {
     preview: Preview,
     reference: &'a [[f64; 6]],
     trace: &'a VehicleTrace,
+    /// For `route` on a drive with a road: how the forecast is perceived.
+    road: Option<RoadPerception>,
+}
+
+/// The otoliths a `route` forecast of the vehicle's specific force is perceived through: the
+/// discrete otolith model, the vehicle's otolith states (x, y) after every tick of the drive,
+/// and the last tick's forecast, perceived, at every tick ahead.
+struct RoadPerception {
+    otolith: DiscreteStateSpace,
+    /// `[tick][axis][state]`, flat.
+    states: Vec<f64>,
+    forecast: RefCell<Forecast>,
+}
+
+/// Perceived f̂x, f̂y forecast from tick `k`, one value per tick ahead from 0.
+#[derive(Default)]
+struct Forecast {
+    k: Option<usize>,
+    fx: Vec<f64>,
+    fy: Vec<f64>,
 }
 
 impl<'a> Predictor<'a> {
@@ -80,7 +216,19 @@ impl<'a> Predictor<'a> {
             preview,
             reference,
             trace,
+            road: None,
         }
+    }
+
+    /// A `route` forecast of the vehicle's motion perceived through `model`'s otoliths (the
+    /// model `reference` was perceived with), from the vehicle's own otolith state at each
+    /// tick. Without it a `route` forecast is the vehicle's specific force itself, which the
+    /// otoliths pass at unit gain only when it is steady.
+    pub fn perceiving_road(mut self, model: &VestibularModel) -> Result<Self, CueingError> {
+        if matches!(self.preview, Preview::Route { .. }) && self.trace.route.is_some() {
+            self.road = Some(RoadPerception::new(self.trace, model)?);
+        }
+        Ok(self)
     }
 
     /// The predicted perceived cue `axis`, `dt_s` seconds after tick `k` (for `constant` and
@@ -95,19 +243,16 @@ impl<'a> Predictor<'a> {
             }
             Preview::Stop { tau_s } => self.stop_at(k, dt_s, axis, tau_s),
             Preview::Manoeuvre { tau_s, .. } => self.manoeuvre_at(k, dt_s, axis, tau_s),
-            Preview::Route { tau_s } => match (axis, self.route_plan(k)) {
-                (CueAxis::Fx | CueAxis::Fy, Some(plan)) => {
-                    let road = |t: f64| {
-                        let (a, v, s) = plan.at(t);
-                        let kappa = self.route().map_or(0.0, |r| r.curvature_at(s));
-                        if axis == CueAxis::Fx {
-                            a
-                        } else {
-                            v * v * kappa
-                        }
-                    };
-                    // what the road explains follows the road; the rest fades
-                    road(dt_s) + (now - road(0.0)) * (-dt_s / tau_s).exp()
+            Preview::Route { tau_s } => match (axis, self.route_plan(k), &self.road) {
+                (CueAxis::Fx | CueAxis::Fy, Some(_), Some(road)) => {
+                    road.perceived(self, k, dt_s, axis, tau_s)
+                }
+                (CueAxis::Fx | CueAxis::Fy, Some(plan), None) => {
+                    // the road's forecast as the vehicle's specific force; the perceived
+                    // difference of now fading as the rest does
+                    let vehicle = self.trace.specific_force_mps2[k][axis.index()];
+                    self.road_specific_force(k, &plan, dt_s, axis, tau_s)
+                        + (now - vehicle) * (-dt_s / tau_s).exp()
                 }
                 _ => self.stop_at(k, dt_s, axis, tau_s),
             },
@@ -162,8 +307,31 @@ impl<'a> Predictor<'a> {
         self.trace.route.as_ref()
     }
 
+    /// The vehicle's specific force `axis` (x, y) the road explains `t` s after tick `k`
+    /// (`plan`: [`Predictor::route_plan`]'s), and the rest of the present one fading with
+    /// `tau_s`: what the driver does that the road does not explain.
+    pub fn road_specific_force(
+        &self,
+        k: usize,
+        plan: &RoutePlan,
+        t: f64,
+        axis: CueAxis,
+        tau_s: f64,
+    ) -> f64 {
+        let road = |t: f64| {
+            let (a, v, s) = plan.at(t);
+            match axis {
+                CueAxis::Fx => a,
+                _ => v * v * self.route().map_or(0.0, |r| r.curvature_at(s)),
+            }
+        };
+        let now = self.trace.specific_force_mps2[k][axis.index()];
+        road(t) + (now - road(0.0)) * (-t / tau_s).exp()
+    }
+
     /// What a `route` preview expects of the vehicle from tick `k`: from the road (its stop
-    /// lines) and the speed and deceleration now only. `None` without a road or a speed.
+    /// lines and speed limits) and the speed and acceleration now only. `None` without a road
+    /// or a speed.
     pub fn route_plan(&self, k: usize) -> Option<RoutePlan> {
         let route = self.route()?;
         let distance_m = *route.distance_m.get(k)?;
@@ -171,28 +339,8 @@ impl<'a> Predictor<'a> {
         if !speed_mps.is_finite() {
             return None;
         }
-        let brake = route
-            .next_stop_m(distance_m)
-            .filter(|_| speed_mps > STANDING_MPS)
-            .map(|line| {
-                let d = line - distance_m;
-                let needed = speed_mps * speed_mps / (2.0 * d);
-                // braking now, and for this line (not for a bend with the line far off)
-                let braking = self.trace.specific_force_mps2[k][0] < -MIN_BRAKING_MPS2
-                    && needed >= MIN_BRAKING_MPS2;
-                if braking || needed >= COMFORT_DECEL_MPS2 {
-                    (0.0, needed)
-                } else {
-                    // cruise to where a comfortable stop begins
-                    let d_brake = speed_mps * speed_mps / (2.0 * COMFORT_DECEL_MPS2);
-                    ((d - d_brake) / speed_mps, COMFORT_DECEL_MPS2)
-                }
-            });
-        Some(RoutePlan {
-            distance_m,
-            speed_mps,
-            brake,
-        })
+        let accel = self.trace.specific_force_mps2[k][0];
+        Some(RoutePlan::new(route, distance_m, speed_mps, accel))
     }
 
     /// How long until the vehicle stands still if it keeps braking as it does at tick `k`, s;
@@ -204,6 +352,105 @@ impl<'a> Predictor<'a> {
             .then(|| speed / -accel)
     }
 }
+
+impl RoadPerception {
+    fn new(trace: &VehicleTrace, model: &VestibularModel) -> Result<Self, CueingError> {
+        let lti = |e: vestibular::LtiError| CueingError::Model(format!("otolith: {e}"));
+        let otolith = model
+            .organ_models()
+            .map_err(lti)?
+            .otolith
+            .discretize(trace.ts_s)
+            .map_err(lti)?;
+        // the vehicle's perception as `sim::perceive_vehicle` runs it, keeping x and y states
+        let mut per = vestibular::Perception::new(model, trace.ts_s).map_err(lti)?;
+        let f0 = trace
+            .specific_force_mps2
+            .first()
+            .copied()
+            .unwrap_or([0.0; 3]);
+        per.settle(f0, [0.0; 3]);
+        let ns = otolith.a.nrows();
+        if ns > 4 {
+            return Err(CueingError::Model(format!(
+                "otolith model of {ns} states: a route forecast perceives through at most 4"
+            )));
+        }
+        let mut states = Vec::with_capacity(trace.len() * 2 * ns);
+        for (f, w) in trace
+            .specific_force_mps2
+            .iter()
+            .zip(&trace.angular_rate_radps)
+        {
+            per.step(*f, *w);
+            for axis in 0..2 {
+                states.extend(per.state().otolith[axis].iter());
+            }
+        }
+        Ok(Self {
+            otolith,
+            states,
+            forecast: RefCell::new(Forecast::default()),
+        })
+    }
+
+    /// The perceived forecast of `axis` `dt_s` after tick `k`: the road's specific force
+    /// ([`Predictor::road_specific_force`]) through the otoliths from the vehicle's state.
+    fn perceived(&self, p: &Predictor, k: usize, dt_s: f64, axis: CueAxis, tau_s: f64) -> f64 {
+        let ts = p.trace.ts_s;
+        let j = (dt_s / ts).round().max(0.0) as usize;
+        let mut fc = self.forecast.borrow_mut();
+        if fc.k != Some(k) || fc.fx.len() <= j {
+            let Some(plan) = p.route_plan(k) else {
+                return p.reference[k][axis.index()];
+            };
+            // the whole horizon once per tick: the MPC asks step by step
+            let len = (j + 1).max(fc.fx.len()).max((HORIZON_HINT_S / ts) as usize);
+            let fc = &mut *fc;
+            fc.k = Some(k);
+            self.simulate(p, k, &plan, CueAxis::Fx, tau_s, len, &mut fc.fx);
+            self.simulate(p, k, &plan, CueAxis::Fy, tau_s, len, &mut fc.fy);
+        }
+        let series = if axis == CueAxis::Fx { &fc.fx } else { &fc.fy };
+        series[j]
+    }
+
+    /// `out[j]`: the perceived `axis` j ticks after `k` (j = 0: the reference itself).
+    #[allow(clippy::too_many_arguments)]
+    fn simulate(
+        &self,
+        p: &Predictor,
+        k: usize,
+        plan: &RoutePlan,
+        axis: CueAxis,
+        tau_s: f64,
+        len: usize,
+        out: &mut Vec<f64>,
+    ) {
+        let (ss, ns) = (&self.otolith, self.otolith.a.nrows());
+        let a_i = axis.index();
+        let mut x = [0.0; 4];
+        let mut next = [0.0; 4];
+        let at = (k * 2 + a_i) * ns;
+        x[..ns].copy_from_slice(&self.states[at..at + ns]);
+        out.clear();
+        out.push(p.reference[k][a_i]);
+        for j in 1..len {
+            let u = p.road_specific_force(k, plan, j as f64 * p.trace.ts_s, axis, tau_s);
+            let mut y = ss.d[(0, 0)] * u;
+            for r in 0..ns {
+                y += ss.c[(0, r)] * x[r];
+                next[r] = ss.b[(r, 0)] * u + (0..ns).map(|c| ss.a[(r, c)] * x[c]).sum::<f64>();
+            }
+            x[..ns].copy_from_slice(&next[..ns]);
+            out.push(y);
+        }
+    }
+}
+
+/// How far ahead a `route` forecast is perceived at once, s (the default horizon's 7.1 s and
+/// more; a longer ask extends it).
+const HORIZON_HINT_S: f64 = 7.2;
 
 #[cfg(test)]
 mod tests {
@@ -290,6 +537,7 @@ mod tests {
             distance_m,
             curvature_per_m,
             stop_lines_m: stop_m.into_iter().collect(),
+            speed_limits: Vec::new(),
         });
         t
     }
@@ -301,9 +549,13 @@ mod tests {
         let p = Predictor::new(Preview::Route { tau_s: 2.5 }, &r, &trace);
         // 100 m at 10 m/s, braking at 2 m/s² takes 25 m: cruise 7.5 s, brake 5 s, stand
         let plan = p.route_plan(0).unwrap();
-        let (t_b, decel) = plan.brake.unwrap();
+        let phases = plan.phases();
+        assert_eq!(phases.len(), 3, "{plan:?}");
+        assert_eq!(phases[0], (0.0, 0.0));
+        assert!((phases[1].0 - 7.5).abs() < 1e-12, "{plan:?}");
+        assert!((phases[1].1 + COMFORT_DECEL_MPS2).abs() < 1e-12, "{plan:?}");
         assert!(
-            (t_b - 7.5).abs() < 1e-12 && decel == COMFORT_DECEL_MPS2,
+            (phases[2].0 - 12.5).abs() < 1e-9 && phases[2].1 == 0.0,
             "{plan:?}"
         );
         assert_eq!(p.at(0, 7.0, CueAxis::Fx), 0.0);
@@ -315,7 +567,7 @@ mod tests {
         let mut braking = trace.clone();
         braking.specific_force_mps2[0][0] = -1.0;
         let p = Predictor::new(Preview::Route { tau_s: 2.5 }, &r, &braking);
-        assert_eq!(p.route_plan(0).unwrap().brake, Some((0.0, 0.5)));
+        assert_eq!(p.route_plan(0).unwrap().phases()[0], (0.0, -0.5));
         // a perceived cue that is that braking is forecast as it, once, not twice
         let mut felt = r.clone();
         felt[0][0] = -0.5;
@@ -325,6 +577,118 @@ mod tests {
         }
         // 10 m/s at 0.5 m/s² stands after 20 s, at the line
         assert_eq!(p.at(0, 21.0, CueAxis::Fx), 0.0);
+    }
+
+    /// The straight road of [`road`] with speed limits `(from m, m/s)`, the car at `speed`.
+    fn limited(limits: &[(f64, f64)], stop_m: Option<f64>, speed: f64) -> VehicleTrace {
+        let mut t = road(stop_m, 1e9);
+        t.speed_mps = vec![speed; t.len()];
+        t.route.as_mut().unwrap().speed_limits = limits
+            .iter()
+            .map(|&(from_m, speed_mps)| scenario::SpeedLimit { from_m, speed_mps })
+            .collect();
+        t
+    }
+
+    fn close(a: (f64, f64), b: (f64, f64)) -> bool {
+        (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9
+    }
+
+    #[test]
+    fn the_route_forecasts_speeding_up_past_a_higher_limit_and_slowing_to_a_lower_one_by_its_sign()
+    {
+        let r = vec![[0.0; 6]; 1000];
+        let plan = |t: &VehicleTrace| {
+            Predictor::new(Preview::Route { tau_s: 2.5 }, &r, t)
+                .route_plan(0)
+                .unwrap()
+        };
+        // 10 m/s, 15 m/s from 50 m: cruise 5 s, speed up at 1.5 m/s² for 10/3 s, cruise
+        let up = plan(&limited(&[(0.0, 10.0), (50.0, 15.0)], None, 10.0));
+        let want = [
+            (0.0, 0.0),
+            (5.0, COMFORT_ACCEL_MPS2),
+            (5.0 + 5.0 / 1.5, 0.0),
+        ];
+        assert_eq!(up.phases().len(), 3, "{up:?}");
+        assert!(
+            up.phases().iter().zip(&want).all(|(a, b)| close(*a, *b)),
+            "{up:?}"
+        );
+        let (a, v, _) = up.at(20.0);
+        assert!(a == 0.0 && (v - 15.0).abs() < 1e-9);
+        // 5 m/s from 100 m: braking from 10 to 5 at 2 m/s² takes (100 − 25)/4 = 18.75 m, so
+        // cruise 8.125 s, brake 2.5 s, and pass the sign at 5 m/s
+        let down = plan(&limited(&[(0.0, 10.0), (100.0, 5.0)], None, 10.0));
+        let want = [(0.0, 0.0), (8.125, -COMFORT_DECEL_MPS2), (10.625, 0.0)];
+        assert!(
+            down.phases().iter().zip(&want).all(|(a, b)| close(*a, *b)),
+            "{down:?}"
+        );
+        let (_, v, s) = down.at(10.625);
+        assert!(
+            (v - 5.0).abs() < 1e-9 && (s - 100.0).abs() < 1e-9,
+            "{v} {s}"
+        );
+        // under a 20 m/s limit with a stop line 60 m ahead it speeds up only as far as a
+        // comfortable stop at the line allows: (v² − 100)/3 + v²/4 = 60, v = √160
+        let short = plan(&limited(&[(0.0, 20.0)], Some(60.0), 10.0));
+        let peak = 160f64.sqrt();
+        let t_up = (peak - 10.0) / COMFORT_ACCEL_MPS2;
+        let want = [(0.0, COMFORT_ACCEL_MPS2), (t_up, -COMFORT_DECEL_MPS2)];
+        assert!(
+            short.phases().iter().zip(&want).all(|(a, b)| close(*a, *b)),
+            "{short:?}"
+        );
+        let (a, v, s) = short.at(30.0);
+        assert!(
+            a == 0.0 && v == 0.0 && (s - 60.0).abs() < 1e-9,
+            "{a} {v} {s}"
+        );
+        // a car standing under a limit stands: when it pulls away is the driver's
+        let stand = plan(&limited(&[(0.0, 20.0)], None, 0.0));
+        assert_eq!(stand.phases(), &[(0.0, 0.0)]);
+        assert_eq!(stand.at(5.0), (0.0, 0.0, 0.0));
+    }
+
+    #[test]
+    fn the_route_forecast_is_perceived_through_the_otoliths_from_the_vehicles_own_state() {
+        // accelerating at 1 m/s² towards a 15 m/s limit from 10 m/s, for 3 s of the trace
+        let mut trace = limited(&[(0.0, 15.0)], None, 10.0);
+        for k in 0..trace.len() {
+            let t = k as f64 * trace.ts_s;
+            trace.specific_force_mps2[k][0] = (t / 2.0).min(1.0);
+            trace.speed_mps[k] = 10.0 + 0.25 * t.min(2.0) * t.min(2.0) + (t - 2.0).max(0.0);
+        }
+        let cfg = crate::CueingConfig::default();
+        let model = cfg.vestibular.model();
+        let reference = crate::sim::perceive_vehicle(&trace, &cfg).unwrap();
+        let p = Predictor::new(Preview::Route { tau_s: 2.5 }, &reference, &trace)
+            .perceiving_road(&model)
+            .unwrap();
+        let k = 300;
+        let plan = p.route_plan(k).unwrap();
+        // a second method: the organs' own filter, run over the drive to k, then fed the
+        // forecast vehicle motion
+        let mut per = vestibular::Perception::new(&model, trace.ts_s).unwrap();
+        per.settle([0.0, 0.0, 0.0], [0.0; 3]);
+        for k0 in 0..=k {
+            per.step(
+                crate::sim::vehicle_cue(&trace, k0)[..3].try_into().unwrap(),
+                [0.0; 3],
+            );
+        }
+        assert_eq!(p.at(k, 0.0, CueAxis::Fx), reference[k][0]);
+        for j in 1..=700 {
+            let t = j as f64 * trace.ts_s;
+            let u = p.road_specific_force(k, &plan, t, CueAxis::Fx, 2.5);
+            let (f, _) = per.step([u, 0.0, 0.0], [0.0; 3]);
+            assert!((p.at(k, t, CueAxis::Fx) - f[0]).abs() < 1e-12, "{t}");
+        }
+        // the otoliths adapt: the 1.5 m/s² the plan expects is felt as less, and it is the
+        // speed-up to the limit the plan forecasts, not the present 1 m/s²
+        assert!((plan.phases()[0].1 - COMFORT_ACCEL_MPS2).abs() < 1e-12);
+        assert!(p.at(k, 2.0, CueAxis::Fx) < COMFORT_ACCEL_MPS2);
     }
 
     #[test]

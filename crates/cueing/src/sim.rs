@@ -243,7 +243,8 @@ pub fn run_observed(
     let ts = trace.ts_s;
     check_tick(cfg, ts)?;
     let reference = perceive_vehicle(trace, cfg)?;
-    let predictor = Predictor::new(cfg.preview, &reference, trace);
+    let predictor =
+        Predictor::new(cfg.preview, &reference, trace).perceiving_road(&cfg.vestibular.model())?;
     let mut mca = if cfg.mca == Mca::Scripted {
         let plan = crate::scripted::plan(trace, cfg, machine)?;
         Stepper::with(Controller::Scripted(plan.commands, 0), cfg, machine, ts)?

@@ -150,9 +150,10 @@ pub struct VehicleTrace {
 }
 
 /// The road of a drive, as a navigation map knows it: where the car is along it at each
-/// sample (its odometer), the road's curvature there, and where the stop lines are. Derived
-/// from the manoeuvre segments: turns are the road's bends; lane changes, slaloms and the
-/// speed the driver chooses are driving, not road, and are not in it.
+/// sample (its odometer), the road's curvature there, where the stop lines are and the speed
+/// limits. Derived from the manoeuvre segments: turns are the road's bends, the speeds the car
+/// settles at are the limits; lane changes, slaloms, how hard the driver accelerates and when a
+/// stopped car pulls away are driving, not road, and are not in it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Route {
     /// Per sample, the distance driven since the start, m (non-decreasing).
@@ -161,6 +162,20 @@ pub struct Route {
     pub curvature_per_m: Vec<f64>,
     /// Where the drive's stops are, m along the road (each `brake_to_stop` ends at one).
     pub stop_lines_m: Vec<f64>,
+    /// The speed limits, by where they begin (increasing `from_m`; the first from 0 m).
+    pub speed_limits: Vec<SpeedLimit>,
+}
+
+/// A speed limit from `from_m` along the road on, until the next one.
+///
+/// Derived from a manoeuvre drive's longitudinal segments: the drive starts under a limit of
+/// its initial speed; an `accelerate` segment that speeds up puts a sign, of the speed it ends
+/// at, where it begins (the driver speeds up past the sign); one that slows down puts it where
+/// it ends (the driver has slowed down by the sign).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedLimit {
+    pub from_m: f64,
+    pub speed_mps: f64,
 }
 
 impl Route {
@@ -191,6 +206,23 @@ impl Route {
             .iter()
             .copied()
             .find(|&s| s > distance_m + 0.01)
+    }
+
+    /// The speed limit in force at `distance_m` (a sign within a centimetre ahead counts as
+    /// passed), m/s; `None` on a road without limits.
+    pub fn limit_at(&self, distance_m: f64) -> Option<f64> {
+        let i = self
+            .speed_limits
+            .partition_point(|l| l.from_m <= distance_m + 0.01);
+        i.checked_sub(1).map(|i| self.speed_limits[i].speed_mps)
+    }
+
+    /// The first speed limit that begins strictly ahead of `distance_m` (beyond a centimetre).
+    pub fn next_limit(&self, distance_m: f64) -> Option<SpeedLimit> {
+        let i = self
+            .speed_limits
+            .partition_point(|l| l.from_m <= distance_m + 0.01);
+        self.speed_limits.get(i).copied()
     }
 }
 

@@ -13,7 +13,7 @@ use serde::Deserialize;
 
 use crate::check::{self, Range};
 use crate::file::{samples_for, VehicleSection};
-use crate::Route;
+use crate::{Route, SpeedLimit};
 use crate::{
     ScenarioError, VehicleTrace, MAX_ACCEL_MPS2, MAX_ANGULAR_RATE_RADPS, MAX_BUMP_HEIGHT_M,
     MAX_DURATION_S, MAX_JERK_MPS3, MAX_LANE_OFFSET_M, MAX_RADIUS_M, MAX_SAMPLES,
@@ -398,23 +398,11 @@ pub(crate) fn generate(
     validate(path, v)?;
 
     // Longitudinal: segment lengths depend on the speed at their start (braking to a stop).
-    let speed_change = |s: &LongitudinalSegment, v: f64| match *s {
-        LongitudinalSegment::Cruise { .. } => v,
-        LongitudinalSegment::Accelerate {
-            accel_mps2,
-            duration_s,
-            jerk_mps3,
-        } => {
-            let ramp = (accel_mps2.abs() / jerk_mps3).min(duration_s / 2.0);
-            v + accel_mps2 * (duration_s - ramp)
-        }
-        LongitudinalSegment::BrakeToStop { .. } => 0.0,
-    };
     let mut speeds_at_start = Vec::with_capacity(v.longitudinal.len());
     let mut vs = v.initial_speed_mps;
     for s in &v.longitudinal {
         speeds_at_start.push(vs);
-        vs = speed_change(s, vs);
+        vs = speed_after(s, vs);
     }
     let long = place(
         &v.longitudinal,
@@ -426,7 +414,7 @@ pub(crate) fn generate(
                 jerk_mps3,
             } => brake_profile(v, decel_mps2, jerk_mps3).0,
         },
-        speed_change,
+        speed_after,
         v.initial_speed_mps,
     );
     let lat = place(
@@ -472,6 +460,7 @@ pub(crate) fn generate(
         distance_m: Vec::with_capacity(n),
         curvature_per_m: Vec::with_capacity(n),
         stop_lines_m: Vec::new(),
+        speed_limits: Vec::new(),
     };
     let mut distance = 0.0;
     let mut speed = v.initial_speed_mps;
@@ -533,8 +522,67 @@ pub(crate) fn generate(
         trace.speed_mps.push(speed_c);
     }
     check_generated(path, &trace, &long, &lat, &vert)?;
+    route.speed_limits = speed_limits(&long, &speeds_at_start, v.initial_speed_mps, &route, ts_s);
     trace.route = Some(route);
     Ok(trace)
+}
+
+/// The road's speed limits (see [`SpeedLimit`]) from the placed longitudinal segments and the
+/// odometer: the initial speed from 0 m, then a sign per `accelerate` segment that changes the
+/// speed, where it begins if it speeds up, where it ends if it slows down; of two signs at one
+/// place the later holds.
+fn speed_limits(
+    long: &[Placed<LongitudinalSegment>],
+    speeds_at_start: &[f64],
+    initial_speed_mps: f64,
+    route: &Route,
+    ts_s: f64,
+) -> Vec<SpeedLimit> {
+    let n = route.distance_m.len();
+    let odometer = |t: f64| {
+        let k = ((t / ts_s).round().max(0.0) as usize).min(n.saturating_sub(1));
+        route.distance_m.get(k).copied().unwrap_or(0.0)
+    };
+    let mut limits = vec![SpeedLimit {
+        from_m: 0.0,
+        speed_mps: initial_speed_mps,
+    }];
+    for (i, p) in long.iter().enumerate() {
+        if p.t0 >= n as f64 * ts_s {
+            break;
+        }
+        let LongitudinalSegment::Accelerate { accel_mps2, .. } = p.seg else {
+            continue;
+        };
+        let (from, to) = (speeds_at_start[i], speed_after(&p.seg, speeds_at_start[i]));
+        if (to - from).abs() < 1e-9 {
+            continue;
+        }
+        let at = if accel_mps2 > 0.0 { p.t0 } else { p.t0 + p.len };
+        let from_m = odometer(at);
+        limits.retain(|l| l.from_m < from_m);
+        limits.push(SpeedLimit {
+            from_m,
+            speed_mps: to.max(0.0),
+        });
+    }
+    limits
+}
+
+/// The speed at the end of a longitudinal segment that starts at `v`.
+fn speed_after(s: &LongitudinalSegment, v: f64) -> f64 {
+    match *s {
+        LongitudinalSegment::Cruise { .. } => v,
+        LongitudinalSegment::Accelerate {
+            accel_mps2,
+            duration_s,
+            jerk_mps3,
+        } => {
+            let ramp = (accel_mps2.abs() / jerk_mps3).min(duration_s / 2.0);
+            v + accel_mps2 * (duration_s - ramp)
+        }
+        LongitudinalSegment::BrakeToStop { .. } => 0.0,
+    }
 }
 
 /// Below this speed a car has come to its stop, for the road's stop lines, m/s.

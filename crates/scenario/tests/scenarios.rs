@@ -276,4 +276,31 @@ fn a_manoeuvre_drive_carries_its_road_bends_stop_lines_and_odometer() {
         .fold((0.0f64, 0.0f64), |(lo, hi), &k| (lo.min(k), hi.max(k)));
     assert!((lo + 1.0 / 900.0).abs() < 1e-12 && hi == 0.0, "{lo} {hi}");
     assert!(road.stop_lines_m.is_empty());
+    // its speed limits: 30.5 m/s from the start; the overtake's kick-down (1.6 m/s² for 7 s,
+    // jerk 3) signs the speed it reaches where it begins at 6 s; the slow-down after it
+    // (−1.2 m/s² for 8 s from 27 s) signs its end speed where it ends
+    let at = |t: f64| road.distance_m[(t / highway.ts_s).round() as usize];
+    let ramp = |a: f64| a / 3.0;
+    let fast = 30.5 + 1.6 * (7.0 - ramp(1.6));
+    let slow = fast - 1.2 * (8.0 - ramp(1.2));
+    let want = [(0.0, 30.5), (at(6.0), fast), (at(35.0), slow)];
+    assert_eq!(road.speed_limits.len(), 3, "{:?}", road.speed_limits);
+    for (l, (from, v)) in road.speed_limits.iter().zip(want) {
+        assert!(
+            (l.from_m - from).abs() < 1e-9 && (l.speed_mps - v).abs() < 1e-9,
+            "{l:?}"
+        );
+    }
+    // and the speed the car settles at is the limit in force there
+    for t in [3.0, 20.0, 45.0] {
+        let k = (t / highway.ts_s) as usize;
+        let limit = road.limit_at(road.distance_m[k]).unwrap();
+        assert!((highway.speed_mps[k] - limit).abs() < 1e-3, "{t}: {limit}");
+    }
+    // urban pulls away from its stop line: that limit begins at the line
+    let road = urban.route.as_ref().unwrap();
+    assert!(road
+        .speed_limits
+        .iter()
+        .any(|l| (l.from_m - road.stop_lines_m[0]).abs() < 1e-3 && l.speed_mps > 5.0));
 }
