@@ -1,4 +1,5 @@
-//! CSV telemetry: `t,f_x,f_y,f_z,w_x,w_y,w_z` in SI units, vehicle head frame.
+//! CSV telemetry: `t,f_x,f_y,f_z,w_x,w_y,w_z` in SI units, vehicle head frame, and optionally
+//! `v`, the forward speed (m/s; what places the car on a `[road]` and a `stop` preview reads).
 //!
 //! The file is read line by line: rows are counted as they come and a file longer than
 //! [`MAX_SAMPLES`] rows (or with a line longer than [`MAX_LINE_BYTES`](crate::MAX_LINE_BYTES)) is refused before it is
@@ -11,10 +12,12 @@ use crate::check::Range;
 use crate::csv_lines::{csv_error, CsvLines};
 use crate::{
     ScenarioError, VehicleTrace, MAX_ANGULAR_RATE_RADPS, MAX_DURATION_S, MAX_SAMPLES,
-    MAX_SPECIFIC_FORCE_MPS2, MIN_SAMPLES,
+    MAX_SPECIFIC_FORCE_MPS2, MAX_SPEED_MPS, MIN_SAMPLES,
 };
 
 const COLUMNS: [&str; 7] = ["t", "f_x", "f_y", "f_z", "w_x", "w_y", "w_z"];
+/// The optional speed column.
+const SPEED: &str = "v";
 
 /// Tolerance on the time column against `k · ts`, s.
 const TIME_TOLERANCE_S: f64 = 1e-6;
@@ -60,6 +63,7 @@ pub(crate) fn read(
             )
         })?;
     }
+    let speed_at = names.iter().position(|n| *n == SPEED);
     let mut trace = VehicleTrace {
         ts_s,
         specific_force_mps2: Vec::new(),
@@ -118,7 +122,29 @@ pub(crate) fn read(
         }
         trace.specific_force_mps2.push([row[1], row[2], row[3]]);
         trace.angular_rate_radps.push([row[4], row[5], row[6]]);
-        trace.speed_mps.push(f64::NAN);
+        let speed = match speed_at {
+            None => f64::NAN,
+            Some(i) => {
+                let cell = cells.get(i).copied().unwrap_or("");
+                let range = Range::closed(0.0, MAX_SPEED_MPS, "m/s");
+                match cell.parse::<f64>() {
+                    Ok(v) if range.contains(v) => v,
+                    Ok(v) => {
+                        let fix = range.fix_for(SPEED, v, "forward speed, m/s", "telemetry");
+                        return Err(csv_err(ln, SPEED, range.problem(v), &fix));
+                    }
+                    Err(_) => {
+                        return Err(csv_err(
+                            ln,
+                            SPEED,
+                            format!("`{cell}` is not a number"),
+                            "write plain decimal numbers",
+                        ))
+                    }
+                }
+            }
+        };
+        trace.speed_mps.push(speed);
     }
     if trace.len() < MIN_SAMPLES {
         return Err(csv_err(

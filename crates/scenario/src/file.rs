@@ -6,6 +6,7 @@ use serde::Deserialize;
 
 use crate::check::{self, Range};
 use crate::manoeuvre::{LateralSegment, LongitudinalSegment, VerticalSegment};
+use crate::road::RoadSection;
 use crate::{
     csv_trace, manoeuvre, Scenario, ScenarioError, MAX_DURATION_S, MAX_SAMPLES, MAX_SAMPLE_RATE_HZ,
     MAX_SPEED_MPS, MIN_SAMPLES, MIN_SAMPLE_RATE_HZ,
@@ -45,6 +46,8 @@ pub struct ScenarioFile {
     pub variant: Vec<toml::Table>,
     /// An external MCA's command file, relative to the scenario file (see [`Scenario::commands`]).
     pub commands: Option<String>,
+    /// The road a CSV trace drives (a manoeuvre drive derives its own).
+    pub road: Option<RoadSection>,
 }
 
 fn default_rate() -> f64 {
@@ -55,7 +58,8 @@ fn default_rate() -> f64 {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleSection {
-    /// CSV with columns `t,f_x,f_y,f_z,w_x,w_y,w_z`, relative to the scenario file.
+    /// CSV with columns `t,f_x,f_y,f_z,w_x,w_y,w_z` (and optionally `v`, the forward speed),
+    /// relative to the scenario file.
     pub csv: Option<String>,
     #[serde(default)]
     pub initial_speed_mps: f64,
@@ -135,7 +139,15 @@ impl ScenarioFile {
         )?;
         let has_tracks =
             !(v.longitudinal.is_empty() && v.lateral.is_empty() && v.vertical.is_empty());
-        let vehicle = match (&v.csv, has_tracks) {
+        if has_tracks && self.road.is_some() {
+            return Err(ScenarioError::invalid(
+                path,
+                "road",
+                "is given for a manoeuvre drive, whose road comes from its segments",
+                "remove [road] (it is for CSV traces), or drive the CSV trace it describes",
+            ));
+        }
+        let mut vehicle = match (&v.csv, has_tracks) {
             (Some(_), true) => {
                 return Err(ScenarioError::invalid(
                     path,
@@ -168,6 +180,9 @@ impl ScenarioFile {
                 manoeuvre::generate(path, v, duration_s, ts_s)?
             }
         };
+        if let Some(road) = &self.road {
+            vehicle.route = Some(road.route(path, &vehicle)?);
+        }
         // whatever the source, the trace the rest of the workspace sees has a usable size
         if !(MIN_SAMPLES..=MAX_SAMPLES).contains(&vehicle.len()) {
             return Err(ScenarioError::invalid(

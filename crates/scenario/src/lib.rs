@@ -20,6 +20,7 @@ mod csv_lines;
 mod csv_trace;
 mod file;
 mod manoeuvre;
+pub mod road;
 mod toml_text;
 
 use std::path::{Path, PathBuf};

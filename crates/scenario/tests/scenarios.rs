@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use scenario::{Scenario, ScenarioError, STANDARD_GRAVITY_MPS2};
+use scenario::{Scenario, ScenarioError, VehicleTrace, STANDARD_GRAVITY_MPS2};
 
 fn bundled(name: &str) -> Scenario {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -303,4 +303,128 @@ fn a_manoeuvre_drive_carries_its_road_bends_stop_lines_and_odometer() {
         .speed_limits
         .iter()
         .any(|l| (l.from_m - road.stop_lines_m[0]).abs() < 1e-3 && l.speed_mps > 5.0));
+}
+
+/// urban, recorded: its trace as CSV with the speed column, and a `[road]` table written from
+/// the road its segments give (stop line, limits, curvature at every sample the car moved).
+fn urban_as_csv(dir: &Path) -> (VehicleTrace, PathBuf) {
+    let urban =
+        Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/urban.toml"))
+            .unwrap()
+            .trace_for(None)
+            .unwrap();
+    let road = urban.route.clone().unwrap();
+    let mut csv = String::from("t,f_x,f_y,f_z,w_x,w_y,w_z,v\n");
+    for k in 0..urban.len() {
+        let (f, w) = (urban.specific_force_mps2[k], urban.angular_rate_radps[k]);
+        let t = k as f64 * urban.ts_s;
+        csv += &format!(
+            "{t},{},{},{},{},{},{},{}\n",
+            f[0], f[1], f[2], w[0], w[1], w[2], urban.speed_mps[k]
+        );
+    }
+    std::fs::write(dir.join("urban_recorded.csv"), csv).unwrap();
+    let list = |xs: Vec<String>| xs.join(", ");
+    let limits = list(
+        road.speed_limits
+            .iter()
+            .map(|l| format!("{{ from_m = {}, speed_mps = {} }}", l.from_m, l.speed_mps))
+            .collect(),
+    );
+    let mut last = f64::NEG_INFINITY;
+    let mut points = Vec::new();
+    for (d, c) in road.distance_m.iter().zip(&road.curvature_per_m) {
+        if *d > last {
+            points.push(format!("{{ at_m = {d}, per_m = {c} }}"));
+            last = *d;
+        }
+    }
+    let toml = format!(
+        "name = \"urban_recorded\"\n[vehicle]\ncsv = \"urban_recorded.csv\"\n[road]\nstop_lines_m = [{}]\nspeed_limits = [{limits}]\ncurvature = [{}]\n",
+        list(road.stop_lines_m.iter().map(|s| s.to_string()).collect()),
+        list(points)
+    );
+    let path = dir.join("urban_recorded.toml");
+    std::fs::write(&path, toml).unwrap();
+    (urban, path)
+}
+
+#[test]
+fn a_csv_trace_with_its_road_carries_the_road_of_the_manoeuvre_drive_it_records() {
+    let dir = tempdir().join("road");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (urban, path) = urban_as_csv(&dir);
+    let recorded = Scenario::load(&path).unwrap().trace_for(None).unwrap();
+    let (a, b) = (urban.route.unwrap(), recorded.route.unwrap());
+    assert_eq!(recorded.speed_mps, urban.speed_mps);
+    // the odometer of the same speeds, the same stop line and limits
+    assert_eq!(a.distance_m, b.distance_m);
+    assert_eq!(
+        (a.stop_lines_m, a.speed_limits),
+        (b.stop_lines_m, b.speed_limits)
+    );
+    // and the same bend wherever the car moved on
+    for k in 1..a.distance_m.len() {
+        if a.distance_m[k] > a.distance_m[k - 1] {
+            assert_eq!(a.curvature_per_m[k], b.curvature_per_m[k], "sample {k}");
+        }
+    }
+}
+
+#[test]
+fn a_bad_road_is_refused_naming_the_field_the_value_and_the_fix() {
+    let dir = tempdir().join("bad_road");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (_, path) = urban_as_csv(&dir);
+    let good = std::fs::read_to_string(&path).unwrap();
+    let road_at = good.find("[road]").unwrap();
+    let head = &good[..road_at];
+    let cases = [
+        (
+            "[road]\nstop_lines_m = [nan]\n".to_string(),
+            "road.stop_lines_m[0]",
+        ),
+        (
+            "[road]\nspeed_limits = [{ from_m = 0.0, speed_mps = 1e300 }]\n".into(),
+            "road.speed_limits[0].speed_mps",
+        ),
+        (
+            "[road]\ncurvature = [{ at_m = 10.0, per_m = 0.0 }, { at_m = 5.0, per_m = 0.01 }]\n"
+                .into(),
+            "road.curvature[1].at_m",
+        ),
+        (
+            "[road]\ncurvature = [{ at_m = 10.0, per_m = 2.0 }]\n".into(),
+            "road.curvature[0].per_m",
+        ),
+        ("[road]\nbends = []\n".into(), "bends"),
+    ];
+    for (road, field) in cases {
+        std::fs::write(&path, format!("{head}{road}")).unwrap();
+        let e = Scenario::load(&path).unwrap_err().to_string();
+        assert!(
+            e.contains(field) && e.contains("urban_recorded.toml"),
+            "{field}: {e}"
+        );
+    }
+    // a road needs the car's speed to place it on the road
+    let csv = dir.join("urban_recorded.csv");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let no_speed: String = text
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string() + "\n")
+        .collect();
+    std::fs::write(&csv, no_speed).unwrap();
+    std::fs::write(&path, &good).unwrap();
+    let e = Scenario::load(&path).unwrap_err().to_string();
+    assert!(e.contains("`road`") && e.contains("column v"), "{e}");
+    // and a manoeuvre drive derives its road: a [road] there is refused
+    let manoeuvre = format!(
+        "{}\n[road]\nstop_lines_m = [10.0]\n",
+        include_str!("../../../scenarios/step_surge.toml")
+    );
+    let e = Scenario::from_toml_str(&manoeuvre, Path::new("m.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`road`") && e.contains("segments"), "{e}");
 }
