@@ -179,31 +179,65 @@ impl Prediction {
     }
 }
 
-/// Gates coupling row `r` into this tick's QP or out of it. Out: no bounds and a zero row,
-/// rewritten in the solver only if it was in (a row far inside its bounds cannot be reached by
-/// this tick's plan and costs nothing left out). In: zeroed for its caller to write, marked
-/// for rewriting. True when it is in.
-fn gate_row(
-    row: &mut [f64],
-    r: usize,
-    enters: bool,
-    (lo, hi): (&mut f64, &mut f64),
-    in_qp: &mut bool,
-    dirty: &mut Vec<usize>,
-) -> bool {
-    if !enters {
-        (*lo, *hi) = (f64::NEG_INFINITY, f64::INFINITY);
-        if *in_qp {
-            row.iter_mut().for_each(|x| *x = 0.0);
-            *in_qp = false;
-            dirty.push(r);
+/// The coupling rows (legs, then tilt), row-major over the stacked variables, and which of
+/// them this tick's QP holds.
+struct CouplingRows {
+    nz: usize,
+    rows: Vec<f64>,
+    in_qp: Vec<bool>,
+    /// Rows rewritten this tick (entered, changed or left).
+    dirty: Vec<usize>,
+    /// Rows in this tick's QP (the others are gated out).
+    active: usize,
+}
+
+impl CouplingRows {
+    fn new(n: usize, nz: usize) -> Self {
+        Self {
+            nz,
+            rows: vec![0.0; n * nz],
+            in_qp: vec![false; n],
+            dirty: Vec::with_capacity(n),
+            active: 0,
         }
-        return false;
     }
-    row.iter_mut().for_each(|x| *x = 0.0);
-    *in_qp = true;
-    dirty.push(r);
-    true
+
+    /// A new tick: no row rewritten yet, none counted in.
+    fn start(&mut self) {
+        self.dirty.clear();
+        self.active = 0;
+    }
+
+    /// Gates row `r` into this tick's QP or out of it. Out: no bounds and a zero row,
+    /// rewritten in the solver only if it was in (a row far inside its bounds cannot be
+    /// reached by this tick's plan and costs nothing left out). In: the row zeroed for the
+    /// caller to write, marked for rewriting.
+    fn gate(
+        &mut self,
+        r: usize,
+        enters: bool,
+        (lo, hi): (&mut f64, &mut f64),
+    ) -> Option<&mut [f64]> {
+        let row = &mut self.rows[r * self.nz..(r + 1) * self.nz];
+        if !enters {
+            (*lo, *hi) = (f64::NEG_INFINITY, f64::INFINITY);
+            if self.in_qp[r] {
+                row.iter_mut().for_each(|x| *x = 0.0);
+                self.in_qp[r] = false;
+                self.dirty.push(r);
+            }
+            return None;
+        }
+        row.iter_mut().for_each(|x| *x = 0.0);
+        self.in_qp[r] = true;
+        self.dirty.push(r);
+        self.active += 1;
+        Some(row)
+    }
+
+    fn row(&self, r: usize) -> &[f64] {
+        &self.rows[r * self.nz..(r + 1) * self.nz]
+    }
 }
 
 /// The coupled hexapod MPC.
@@ -238,16 +272,11 @@ pub struct HexapodMpc {
     at_brake: Vec<Linearisation>,
     /// The nominal hexapod velocities per step 0..=Np (for the gate of the speed rows).
     nominal_vel: Vec<[f64; 6]>,
-    /// Coupling rows in this tick's QP (the others are gated out), which rows are in it, and
-    /// the rows rewritten this tick (entered, changed or left).
-    active_leg_rows: usize,
-    row_in_qp: Vec<bool>,
-    dirty: Vec<usize>,
+    coupling: CouplingRows,
     // scratch
     f: Vec<f64>,
     lo: Vec<f64>,
     hi: Vec<f64>,
-    leg_rows: Vec<f64>,
     free: Vec<[[f64; 3]; 6]>,
 }
 
@@ -360,13 +389,10 @@ impl HexapodMpc {
             at_pose: Vec::with_capacity(np + 1),
             at_brake: Vec::with_capacity(np),
             nominal_vel: Vec::with_capacity(np + 1),
-            active_leg_rows: 0,
-            row_in_qp: vec![false; n_coupling],
-            dirty: Vec::with_capacity(n_coupling),
+            coupling: CouplingRows::new(n_coupling, nz),
             f: vec![0.0; nz],
             lo: lower,
             hi: upper,
-            leg_rows: vec![0.0; n_coupling * nz],
             free: vec![[[0.0; 3]; 6]; np + 1],
             problem,
         })
@@ -398,7 +424,7 @@ impl HexapodMpc {
 
     /// Coupling rows in the last tick's QP: those near their bounds at the nominal trajectory.
     pub fn active_leg_rows(&self) -> usize {
-        self.active_leg_rows
+        self.coupling.active
     }
 
     /// Solves this tick's coupled QP from the channels' assembled states; `reference(c, t, out)`
@@ -506,16 +532,14 @@ impl HexapodMpc {
         }
     }
 
-    /// Writes the leg rows (stroke, speed, braking; each `[step][leg]`) into `leg_rows` and
+    /// Writes the leg rows (stroke, speed, braking; each `[step][leg]`) into the coupling rows and
     /// their bounds, shifted by the free response, into `lo`/`hi`.
     fn leg_rows_and_bounds(&mut self) {
         let np = self.step_end_s.len();
-        let nz = self.f.len();
         let m = self.settings.margin_m;
         let legs = &self.mech.legs;
         let nominal_vel = &self.nominal_vel;
-        self.active_leg_rows = 0;
-        self.dirty.clear();
+        self.coupling.start();
         for kind in 0..3 {
             for s in 0..np {
                 for l in 0..LEGS {
@@ -560,21 +584,12 @@ impl HexapodMpc {
                         }
                         _ => (lin.lengths_m[l], GATE_LENGTH_M),
                     };
-                    let row = &mut self.leg_rows[r * nz..(r + 1) * nz];
                     let enters = !(nominal > lo + gate && nominal < hi - gate);
                     let i = self.leg_row0 + r;
                     let bounds = (&mut self.lo[i], &mut self.hi[i]);
-                    if !gate_row(
-                        row,
-                        r,
-                        enters,
-                        bounds,
-                        &mut self.row_in_qp[r],
-                        &mut self.dirty,
-                    ) {
+                    let Some(row) = self.coupling.gate(r, enters, bounds) else {
                         continue;
-                    }
-                    self.active_leg_rows += 1;
+                    };
                     let mut at_zero = if kind == 1 { 0.0 } else { lin.offset(l) };
                     for &(step, k, w) in terms.iter().filter(|t| t.2 != 0.0) {
                         for q in 0..6 {
@@ -600,27 +615,17 @@ impl HexapodMpc {
     /// linearised about the nominal trajectory and shifted by the free response.
     fn tilt_rows_and_bounds(&mut self) {
         let np = self.step_end_s.len();
-        let nz = self.f.len();
         let w = self.tilt_limit_radps * (1.0 - TILT_MARGIN_FRACTION);
         for s in 0..np {
             let (pose, vel) = (self.at_pose[s + 1].pose, self.nominal_vel[s + 1]);
             for (axis, (rate, grad)) in body_rates(&pose, &vel).into_iter().enumerate() {
                 let r = self.n_leg_rows + TILT_ROWS * s + axis;
-                let row = &mut self.leg_rows[r * nz..(r + 1) * nz];
                 let enters = rate.abs() >= GATE_TILT_FRACTION * w;
                 let i = self.leg_row0 + r;
                 let bounds = (&mut self.lo[i], &mut self.hi[i]);
-                if !gate_row(
-                    row,
-                    r,
-                    enters,
-                    bounds,
-                    &mut self.row_in_qp[r],
-                    &mut self.dirty,
-                ) {
+                let Some(row) = self.coupling.gate(r, enters, bounds) else {
                     continue;
-                }
-                self.active_leg_rows += 1;
+                };
                 // ω ≈ ω̄ + Σ g (v − v̄), v = free + γ·z
                 let mut at_zero = rate;
                 for &(q, k, g) in grad.iter().filter(|t| t.2 != 0.0) {
@@ -640,8 +645,8 @@ impl HexapodMpc {
     fn solve_qp(&mut self) -> QpStatus {
         let nz = self.f.len();
         let mut replaced = true;
-        for &r in &self.dirty {
-            let row = &self.leg_rows[r * nz..(r + 1) * nz];
+        for &r in &self.coupling.dirty {
+            let row = self.coupling.row(r);
             if self.solver.replace_rows(self.leg_row0 + r, row).is_err() {
                 replaced = false;
                 break;
@@ -649,7 +654,7 @@ impl HexapodMpc {
         }
         if !replaced {
             // a backend with a fixed A (clarabel, the certifying reference) is rebuilt
-            for (r, row) in self.leg_rows.chunks_exact(nz).enumerate() {
+            for (r, row) in self.coupling.rows.chunks_exact(nz).enumerate() {
                 for (c, v) in row.iter().enumerate() {
                     self.problem.a[(self.leg_row0 + r, c)] = *v;
                 }

@@ -295,10 +295,11 @@ impl<'a> Predictor<'a> {
     /// The slope of the perceived cue `axis` over the last [`SLOPE_WINDOW_S`] up to tick `k`,
     /// per second (causal: ticks before `k` only).
     pub fn slope(&self, k: usize, axis: CueAxis) -> f64 {
-        let window = ((SLOPE_WINDOW_S / self.trace.ts_s).round() as usize).clamp(1, k.max(1));
         if k == 0 {
             return 0.0;
         }
+        // a window reaching back before the drive starts is cut at its first tick
+        let window = ((SLOPE_WINDOW_S / self.trace.ts_s).round() as usize).clamp(1, k);
         let i = axis.index();
         (self.reference[k][i] - self.reference[k - window][i]) / (window as f64 * self.trace.ts_s)
     }
