@@ -29,10 +29,10 @@
 //! Real-time iteration: the nominal `p̄ᵢ` (and its velocity and acceleration, for `b̄ᵢ`) is the
 //! last solved plan at the same absolute time — the plan shifted by one tick, linear between
 //! its steps and held past its end; on the first tick, the free response (the held input, no
-//! moves). After a fallback the last solved plan stays the nominal: the fallback flies it
-//! (shifted plan), and the free response of 7 s of held acceleration is no nominal at all —
-//! linearised about it, the rows stayed infeasible for 2 s after one failed tick on the twin's
-//! slalom. One linearisation, one QP per tick. Leg rows are rewritten in the
+//! moves). After a fallback the last solved plan stays the nominal until it runs out: the
+//! fallback flies it (shifted plan), and the free response of 7 s of held acceleration is no
+//! nominal at all — linearised about it, the rows stayed infeasible for 2 s after one failed
+//! tick on the twin's slalom. One linearisation, one QP per tick. Leg rows are rewritten in the
 //! active-set solver every tick ([`QpSolver::replace_rows`]); H stays factorised.
 //!
 //! Recorded as four [`ChannelOutput`]s like `boxes` mode: the one solve's time and iterations
@@ -264,8 +264,9 @@ pub struct HexapodMpc {
     problem: QpProblem,
     solver: Box<dyn QpSolver>,
     solution: QpSolution,
-    /// The last solved plan: step 0 (now) to Np.
+    /// The last solved plan: step 0 (now) to Np; and whether this tick's solve made it.
     plan: Vec<PlanPoint>,
+    plan_is_fresh: bool,
     /// This tick's linearisations: per step 0..=Np at the nominal pose, per step 0..Np at the
     /// nominal braking point.
     at_pose: Vec<Linearisation>,
@@ -386,6 +387,7 @@ impl HexapodMpc {
             solver,
             solution: QpSolution::default(),
             plan: Vec::new(),
+            plan_is_fresh: false,
             at_pose: Vec::with_capacity(np + 1),
             at_brake: Vec::with_capacity(np),
             nominal_vel: Vec::with_capacity(np + 1),
@@ -477,7 +479,10 @@ impl HexapodMpc {
             }
             outs.push(out);
         }
-        if status == QpStatus::Solved {
+        // a solve the channels refuse (non-finite) leaves the last plan the nominal, as a fallback
+        self.plan_is_fresh =
+            status == QpStatus::Solved && self.solution.z.iter().all(|x| x.is_finite());
+        if self.plan_is_fresh {
             self.store_plan(now_s);
         }
         outs
@@ -503,9 +508,11 @@ impl HexapodMpc {
         self.at_pose.clear();
         self.at_brake.clear();
         self.nominal_vel.clear();
+        // a plan that fallbacks have outlived says nothing of now
+        let planned = self.plan.last().is_some_and(|p| p.t_s >= now_s);
         for i in 0..=np {
             let t = if i == 0 { 0.0 } else { self.step_end_s[i - 1] };
-            let nominal = if i == 0 || self.plan.is_empty() {
+            let nominal = if i == 0 || !planned {
                 // now: the measured state is exact; no plan: the free response
                 let f = &self.free[i];
                 let next = &self.free[(i + 1).min(np)];
@@ -725,7 +732,8 @@ impl HexapodMpc {
     /// For the last solved plan: the largest difference between the linearised and the exact
     /// leg length over the horizon, m, and the same within the first `within_s` seconds.
     pub fn linearisation_error_m(&self, within_s: f64) -> Option<(f64, f64)> {
-        if self.plan.is_empty() {
+        // the linearisations are this tick's: only a plan this tick solved pairs with them
+        if !self.plan_is_fresh {
             return None;
         }
         let now = self.plan[0].t_s;

@@ -82,13 +82,13 @@ impl RoutePlan {
         for (i, &(t0, a)) in phases.iter().enumerate() {
             let t1 = phases.get(i + 1).map_or(f64::INFINITY, |p| p.0);
             let dt = (t.min(t1) - t0).max(0.0);
-            // a braking phase ends at a stand
-            let dt = if a < 0.0 { dt.min(v / -a) } else { dt };
+            // a braking phase ends at a stand (exactly: not a rounding's creep)
+            let stood = a < 0.0 && dt >= v / -a;
+            let dt = if stood { v / -a } else { dt };
             s += v * dt + 0.5 * a * dt * dt;
-            v = (v + a * dt).max(0.0);
+            v = if stood { 0.0 } else { (v + a * dt).max(0.0) };
             if t < t1 {
-                let moving = a >= 0.0 || v > 0.0;
-                return (if moving { a } else { 0.0 }, v, s);
+                return (if stood { 0.0 } else { a }, v, s);
             }
         }
         (0.0, v, s)
@@ -114,9 +114,10 @@ impl RoutePlan {
         };
         let (mut t, mut s, mut v) = (0.0, distance_m, speed_mps);
         let mut now = Some(accel_mps2);
-        // every pass ends a phase, or ends the plan (a phase that lasts forever)
+        // every pass ends a phase, or ends the plan (a phase that lasts forever); the last
+        // slot is kept for the cruise or stand that ends the plan
         for _ in 0..4 * MAX_PHASES {
-            if t >= PLAN_S || plan.n_phases == MAX_PHASES || v <= STANDING_MPS {
+            if t >= PLAN_S || plan.n_phases >= MAX_PHASES - 1 || v <= STANDING_MPS {
                 break;
             }
             let limit = road.limit_at(s).unwrap_or(speed_mps);
@@ -137,14 +138,16 @@ impl RoutePlan {
 /// The next phase from `s` at `v` under `limit`: (acceleration, duration); `now` is the
 /// vehicle's present acceleration on the first phase (None after).
 fn next_phase(road: &scenario::Route, s: f64, v: f64, limit: f64, now: Option<f64>) -> (f64, f64) {
-    // what is ahead to slow down for: (distance, speed to have there), the most demanding
+    // what is ahead to slow down for: (distance, speed to have there), the most demanding; a
+    // sign slower than where the car is heading counts, if not yet slower than it is
     let stop = road.next_stop_m(s).map(|line| (line - s, 0.0));
     let slower = road
         .next_limit(s)
-        .filter(|l| l.speed_mps < v)
+        .filter(|l| l.speed_mps < v.max(limit))
         .map(|l| (l.from_m - s, l.speed_mps));
     let needed = |(d, to): (f64, f64)| (v * v - to * to) / (2.0 * d.max(1e-6));
-    let target = [stop, slower]
+    let targets = [stop, slower];
+    let target = targets
         .into_iter()
         .flatten()
         .max_by(|a, b| needed(*a).total_cmp(&needed(*b)));
@@ -163,19 +166,23 @@ fn next_phase(road: &scenario::Route, s: f64, v: f64, limit: f64, now: Option<f6
         let a = now.unwrap_or(0.0).max(COMFORT_ACCEL_MPS2);
         // up to the limit, or to the speed from which a comfortable braking just makes what
         // is ahead, if that comes first: (v_m² − v²)/2a + (v_m² − to²)/2c = d
-        let peak = target.map_or(limit, |(d, to)| {
-            let vm2 = (d + v * v / (2.0 * a) + to * to / (2.0 * c)) / (0.5 / a + 0.5 / c);
-            vm2.max(0.0).sqrt().min(limit)
-        });
+        let peak = targets
+            .into_iter()
+            .flatten()
+            .map(|(d, to)| {
+                let vm2 = (d + v * v / (2.0 * a) + to * to / (2.0 * c)) / (0.5 / a + 0.5 / c);
+                vm2.max(0.0).sqrt()
+            })
+            .fold(limit, f64::min);
         return (a, (peak - v).max(0.0) / a);
     }
-    // cruise: to where braking for what is ahead begins, or to the next higher limit
-    let faster = road
-        .next_limit(s)
-        .filter(|l| l.speed_mps > v + AT_LIMIT_MPS)
-        .map(|l| l.from_m - s);
-    let brake_from = target.map(|(d, to)| d - (v * v - to * to) / (2.0 * c));
-    let d = [brake_from, faster]
+    // cruise: to where braking for what is ahead begins, or to the next sign (to plan anew
+    // under it, whatever it says)
+    let sign = road.next_limit(s).map(|l| l.from_m - s);
+    let brake_from = target
+        .filter(|&(_, to)| to < v)
+        .map(|(d, to)| d - (v * v - to * to) / (2.0 * c));
+    let d = [brake_from, sign]
         .into_iter()
         .flatten()
         .fold(f64::INFINITY, f64::min);
@@ -399,7 +406,13 @@ impl RoadPerception {
     /// ([`Predictor::road_specific_force`]) through the otoliths from the vehicle's state.
     fn perceived(&self, p: &Predictor, k: usize, dt_s: f64, axis: CueAxis, tau_s: f64) -> f64 {
         let ts = p.trace.ts_s;
-        let j = (dt_s / ts).round().max(0.0) as usize;
+        // (a non-finite or far ask is the plan's end: it holds from there)
+        let dt_s = if dt_s.is_finite() {
+            dt_s.clamp(0.0, PLAN_S)
+        } else {
+            PLAN_S
+        };
+        let j = (dt_s / ts).round() as usize;
         let mut fc = self.forecast.borrow_mut();
         if fc.k != Some(k) || fc.fx.len() <= j {
             let Some(plan) = p.route_plan(k) else {
@@ -646,6 +659,36 @@ mod tests {
             a == 0.0 && v == 0.0 && (s - 60.0).abs() < 1e-9,
             "{a} {v} {s}"
         );
+        // a sign that changes nothing is passed, and the plan goes on to the next one
+        let same = plan(&limited(
+            &[(0.0, 10.0), (100.0, 10.3), (200.0, 20.0)],
+            None,
+            10.0,
+        ));
+        let want = [
+            (0.0, 0.0),
+            (20.0, COMFORT_ACCEL_MPS2),
+            (20.0 + 10.0 / 1.5, 0.0),
+        ];
+        assert!(
+            same.phases().iter().zip(&want).all(|(a, b)| close(*a, *b)),
+            "{same:?}"
+        );
+        // speeding up towards a 20 m/s limit with a 15 m/s sign 50 m ahead, it reaches the sign
+        // at 15 m/s, braking comfortably from the peak, and goes on at 15
+        let capped = plan(&limited(&[(0.0, 20.0), (50.0, 15.0)], None, 10.0));
+        let p = capped.phases();
+        assert!(
+            p[0].1 == COMFORT_ACCEL_MPS2 && (p[1].1 + COMFORT_DECEL_MPS2).abs() < 1e-9,
+            "{capped:?}"
+        );
+        let (_, v_sign, s_sign) = capped.at(p[2].0);
+        assert!(
+            (v_sign - 15.0).abs() < 1e-9 && (s_sign - 50.0).abs() < 1e-9,
+            "{capped:?}"
+        );
+        let (a, v, _) = capped.at(29.0);
+        assert!(a == 0.0 && (v - 15.0).abs() < 1e-9, "{capped:?}");
         // a car standing under a limit stands: when it pulls away is the driver's
         let stand = plan(&limited(&[(0.0, 20.0)], None, 0.0));
         assert_eq!(stand.phases(), &[(0.0, 0.0)]);

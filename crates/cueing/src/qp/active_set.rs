@@ -477,7 +477,7 @@ impl ActiveSetQp {
                 (under, -1)
             };
             let tol = if self.swapped_out[i] {
-                self.settings.degenerate_tol
+                self.settings.degenerate_tol.max(self.settings.primal_tol)
             } else {
                 self.settings.primal_tol
             };
