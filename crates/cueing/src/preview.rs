@@ -250,17 +250,20 @@ impl<'a> Predictor<'a> {
             }
             Preview::Stop { tau_s } => self.stop_at(k, dt_s, axis, tau_s),
             Preview::Manoeuvre { tau_s, .. } => self.manoeuvre_at(k, dt_s, axis, tau_s),
-            Preview::Route { tau_s } => match (axis, self.route_plan(k), &self.road) {
-                (CueAxis::Fx | CueAxis::Fy, Some(_), Some(road)) => {
-                    road.perceived(self, k, dt_s, axis, tau_s)
-                }
-                (CueAxis::Fx | CueAxis::Fy, Some(plan), None) => {
-                    // the road's forecast as the vehicle's specific force; the perceived
-                    // difference of now fading as the rest does
-                    let vehicle = self.trace.specific_force_mps2[k][axis.index()];
-                    self.road_specific_force(k, &plan, dt_s, axis, tau_s)
-                        + (now - vehicle) * (-dt_s / tau_s).exp()
-                }
+            Preview::Route { tau_s } => match (axis, &self.road) {
+                (CueAxis::Fx | CueAxis::Fy, Some(road)) => road
+                    .perceived(self, k, dt_s, axis, tau_s)
+                    .unwrap_or_else(|| self.stop_at(k, dt_s, axis, tau_s)),
+                (CueAxis::Fx | CueAxis::Fy, None) => match self.route_plan(k) {
+                    Some(plan) => {
+                        // the road's forecast as the vehicle's specific force; the perceived
+                        // difference of now fading as the rest does
+                        let vehicle = self.trace.specific_force_mps2[k][axis.index()];
+                        self.road_specific_force(k, &plan, dt_s, axis, tau_s)
+                            + (now - vehicle) * (-dt_s / tau_s).exp()
+                    }
+                    None => self.stop_at(k, dt_s, axis, tau_s),
+                },
                 _ => self.stop_at(k, dt_s, axis, tau_s),
             },
         }
@@ -370,31 +373,19 @@ impl RoadPerception {
             .otolith
             .discretize(trace.ts_s)
             .map_err(lti)?;
-        // the vehicle's perception as `sim::perceive_vehicle` runs it, keeping x and y states
-        let mut per = vestibular::Perception::new(model, trace.ts_s).map_err(lti)?;
-        let f0 = trace
-            .specific_force_mps2
-            .first()
-            .copied()
-            .unwrap_or([0.0; 3]);
-        per.settle(f0, [0.0; 3]);
         let ns = otolith.a.nrows();
         if ns > 4 {
             return Err(CueingError::Model(format!(
                 "otolith model of {ns} states: a route forecast perceives through at most 4"
             )));
         }
+        // the vehicle's perception as the reference is made, keeping the x and y states
         let mut states = Vec::with_capacity(trace.len() * 2 * ns);
-        for (f, w) in trace
-            .specific_force_mps2
-            .iter()
-            .zip(&trace.angular_rate_radps)
-        {
-            per.step(*f, *w);
+        crate::sim::perceive_each(trace, model, |_, state| {
             for axis in 0..2 {
-                states.extend(per.state().otolith[axis].iter());
+                states.extend(state.otolith[axis].iter());
             }
-        }
+        })?;
         Ok(Self {
             otolith,
             states,
@@ -403,8 +394,16 @@ impl RoadPerception {
     }
 
     /// The perceived forecast of `axis` `dt_s` after tick `k`: the road's specific force
-    /// ([`Predictor::road_specific_force`]) through the otoliths from the vehicle's state.
-    fn perceived(&self, p: &Predictor, k: usize, dt_s: f64, axis: CueAxis, tau_s: f64) -> f64 {
+    /// ([`Predictor::road_specific_force`]) through the otoliths from the vehicle's state;
+    /// `None` where the plan is (no speed). The plan is made once per tick.
+    fn perceived(
+        &self,
+        p: &Predictor,
+        k: usize,
+        dt_s: f64,
+        axis: CueAxis,
+        tau_s: f64,
+    ) -> Option<f64> {
         let ts = p.trace.ts_s;
         // (a non-finite or far ask is the plan's end: it holds from there)
         let dt_s = if dt_s.is_finite() {
@@ -415,9 +414,7 @@ impl RoadPerception {
         let j = (dt_s / ts).round() as usize;
         let mut fc = self.forecast.borrow_mut();
         if fc.k != Some(k) || fc.fx.len() <= j {
-            let Some(plan) = p.route_plan(k) else {
-                return p.reference[k][axis.index()];
-            };
+            let plan = p.route_plan(k)?;
             // the whole horizon once per tick: the MPC asks step by step
             let len = (j + 1).max(fc.fx.len()).max((HORIZON_HINT_S / ts) as usize);
             let fc = &mut *fc;
@@ -426,7 +423,7 @@ impl RoadPerception {
             self.simulate(p, k, &plan, CueAxis::Fy, tau_s, len, &mut fc.fy);
         }
         let series = if axis == CueAxis::Fx { &fc.fx } else { &fc.fy };
-        series[j]
+        Some(series[j])
     }
 
     /// `out[j]`: the perceived `axis` j ticks after `k` (j = 0: the reference itself).

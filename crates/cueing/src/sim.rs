@@ -105,16 +105,27 @@ pub fn perceive_vehicle(
     trace: &VehicleTrace,
     cfg: &CueingConfig,
 ) -> Result<Vec<[f64; 6]>, CueingError> {
-    let mut per = Perception::new(&cfg.vestibular.model(), trace.ts_s)?;
+    let mut out = Vec::with_capacity(trace.len());
+    perceive_each(trace, &cfg.vestibular.model(), |cue, _| out.push(cue))?;
+    Ok(out)
+}
+
+/// The vehicle's perception tick by tick: `each(perceived cue, organ states after the tick)`
+/// (what [`perceive_vehicle`] collects, and a `route` forecast starts from).
+pub(crate) fn perceive_each(
+    trace: &VehicleTrace,
+    model: &vestibular::VestibularModel,
+    mut each: impl FnMut([f64; 6], &vestibular::PerceptionState),
+) -> Result<(), CueingError> {
+    let mut per = Perception::new(model, trace.ts_s)?;
     let (f0, w0) = split(&vehicle_cue(trace, 0));
     per.settle(f0, w0);
-    Ok((0..trace.len())
-        .map(|k| {
-            let (f, w) = split(&vehicle_cue(trace, k));
-            let (fh, wh) = per.step(f, w);
-            join(fh, wh)
-        })
-        .collect())
+    for k in 0..trace.len() {
+        let (f, w) = split(&vehicle_cue(trace, k));
+        let (fh, wh) = per.step(f, w);
+        each(join(fh, wh), per.state());
+    }
+    Ok(())
 }
 
 enum Controller {

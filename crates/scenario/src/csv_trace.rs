@@ -83,7 +83,8 @@ pub(crate) fn read(
         }
         let cells: Vec<&str> = buf.split(',').map(str::trim).collect();
         let mut row = [0.0; 7];
-        for (c, (&i, name)) in index.iter().zip(COLUMNS).enumerate() {
+        // cell `i` of this row, a number in `range` (`units`: how it is meant)
+        let value = |i: usize, name: &str, range: Range, units: &str| {
             let cell = cells.get(i).copied().unwrap_or("");
             let value: f64 = cell.parse().map_err(|_| {
                 csv_err(
@@ -93,12 +94,14 @@ pub(crate) fn read(
                     "write plain decimal numbers",
                 )
             })?;
-            let range = range_of(c);
             if !range.contains(value) {
-                let fix = range.fix_for(name, value, "SI units, head frame", "telemetry");
+                let fix = range.fix_for(name, value, units, "telemetry");
                 return Err(csv_err(ln, name, range.problem(value), &fix));
             }
-            row[c] = value;
+            Ok(value)
+        };
+        for (c, (&i, name)) in index.iter().zip(COLUMNS).enumerate() {
+            row[c] = value(i, name, range_of(c), "SI units, head frame")?;
         }
         let t = row[0];
         let expected = k as f64 * ts_s;
@@ -124,25 +127,12 @@ pub(crate) fn read(
         trace.angular_rate_radps.push([row[4], row[5], row[6]]);
         let speed = match speed_at {
             None => f64::NAN,
-            Some(i) => {
-                let cell = cells.get(i).copied().unwrap_or("");
-                let range = Range::closed(0.0, MAX_SPEED_MPS, "m/s");
-                match cell.parse::<f64>() {
-                    Ok(v) if range.contains(v) => v,
-                    Ok(v) => {
-                        let fix = range.fix_for(SPEED, v, "forward speed, m/s", "telemetry");
-                        return Err(csv_err(ln, SPEED, range.problem(v), &fix));
-                    }
-                    Err(_) => {
-                        return Err(csv_err(
-                            ln,
-                            SPEED,
-                            format!("`{cell}` is not a number"),
-                            "write plain decimal numbers",
-                        ))
-                    }
-                }
-            }
+            Some(i) => value(
+                i,
+                SPEED,
+                Range::closed(0.0, MAX_SPEED_MPS, "m/s"),
+                "forward speed, m/s",
+            )?,
         };
         trace.speed_mps.push(speed);
     }
